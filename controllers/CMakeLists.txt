@@ -53,6 +53,15 @@ add_library(gpmpc_gp STATIC
 target_link_libraries(gpmpc_gp PUBLIC gpmpc_components Eigen3::Eigen PRIVATE NLopt::nlopt LibXml2::LibXml2)
 gpmpc_set_warnings(gpmpc_gp)
 
+# gpmpc_mpc: the optimal-control core (horizon propagation, expected cost and its
+# adjoint gradient, the solvers); plain C++ and Eigen, no component notions.
+add_library(gpmpc_mpc STATIC
+  mpc/step_model.cpp
+  mpc/expected_cost.cpp
+  mpc/solver.cpp)
+target_link_libraries(gpmpc_mpc PUBLIC gpmpc_gp PRIVATE NLopt::nlopt)
+gpmpc_set_warnings(gpmpc_mpc)
+
 add_library(gpmpc_gp_cli STATIC gp/gp_commands.cpp)
 target_link_libraries(gpmpc_gp_cli PUBLIC gpmpc_gp gpmpc_cli PRIVATE CLI11::CLI11)
 gpmpc_set_warnings(gpmpc_gp_cli)

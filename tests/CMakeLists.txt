@@ -20,6 +20,7 @@ gpmpc_add_test(test_components test_component.cpp test_master.cpp LIBS gpmpc_com
 gpmpc_add_test(test_scenarios test_scenario.cpp test_cli.cpp test_references.cpp
                LIBS gpmpc_cli gpmpc_gp_cli gpmpc_builtin)
 gpmpc_add_test(test_gp test_gp.cpp LIBS gpmpc_gp)
+gpmpc_add_test(test_mpc test_mpc.cpp LIBS gpmpc_mpc)
 gpmpc_add_test(test_gp_commands test_gp_commands.cpp LIBS gpmpc_gp_cli gpmpc_builtin)
 gpmpc_add_test(test_kernels test_kernels.cpp LIBS gpmpc_gp)
 

@@ -103,4 +103,46 @@ double GaussianProcess::variance(const Eigen::Ref<const Vector>& x, bool with_no
   return latent + (with_noise ? hyper_.noise_variance() : 0.0);
 }
 
+GaussianProcess::PointMoments GaussianProcess::moments(const Eigen::Ref<const Vector>& x, bool with_noise,
+                                                       Vector* mean_gradient, Vector* variance_gradient) const {
+  const Vector k = kernel_vector(x);
+  PointMoments m;
+  m.mean = k.dot(beta_);
+  // sf^2 - |L^-1 k|^2 through the triangular factor, as variance() does: the stored
+  // inverse would be cheaper, but loses the gradient's digits when K is ill conditioned
+  // (sf/sn of hundreds, as the shipped models have).
+  const Vector half = llt_.matrixL().solve(k);
+  m.variance = std::max(hyper_.signal_variance() - half.squaredNorm(), 0.0) +
+               (with_noise ? hyper_.noise_variance() : 0.0);
+  Vector v;
+  if (variance_gradient != nullptr) v = llt_.matrixU().solve(half);  // K^-1 k
+  if (mean_gradient != nullptr || variance_gradient != nullptr) {
+    // d k_i / dx = -k_i Lambda^-1 (x - X_i): both gradients are Lambda^-1 (x sum w - X^T w)
+    // for a weight vector w, so one product with X^T serves both.
+    const Eigen::ArrayXd inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
+    Matrix W(k.size(), 2);
+    W.col(0) = k.cwiseProduct(beta_);
+    W.col(1) = variance_gradient != nullptr ? Vector(k.cwiseProduct(v)) : Vector::Zero(k.size());
+    const Matrix XtW = X_.transpose() * W;
+    if (mean_gradient != nullptr) {
+      *mean_gradient = -(inv_l2 * (x.array() * W.col(0).sum() - XtW.col(0).array())).matrix();
+    }
+    if (variance_gradient != nullptr) {
+      *variance_gradient = (2.0 * inv_l2 * (x.array() * W.col(1).sum() - XtW.col(1).array())).matrix();
+    }
+  }
+  return m;
+}
+
+Vector GaussianProcess::mean_hessian_product(const Eigen::Ref<const Vector>& x, const Vector& p) const {
+  // m(x) = sum_i beta_i k_i(x); with d_i = x - X_i,
+  // H = sum_i beta_i k_i (Lambda^-1 d_i d_i^T Lambda^-1 - Lambda^-1), so
+  // H p = Lambda^-1 (sum_i w_i (d_i^T Lambda^-1 p) d_i - (sum_i w_i) p), w = beta o k.
+  const Eigen::ArrayXd inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
+  const Vector w = kernel_vector(x).cwiseProduct(beta_);
+  const Matrix d = (-X_).rowwise() + x.transpose();
+  const Vector s = d * (inv_l2 * p.array()).matrix();
+  return (inv_l2 * (d.transpose() * w.cwiseProduct(s) - w.sum() * p).array()).matrix();
+}
+
 }  // namespace gpmpc::gp

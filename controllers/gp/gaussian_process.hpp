@@ -66,6 +66,20 @@ class GaussianProcess {
   /// `gradient`, d variance / dx.
   double variance(const Eigen::Ref<const Vector>& x, bool with_noise, Vector* gradient = nullptr) const;
 
+  /// Mean and variance at a deterministic x from one kernel vector, with their input
+  /// gradients when `mean_gradient` / `variance_gradient` are given (either may be
+  /// null): the fast path of a horizon's first step. Bit-identical to mean() and
+  /// variance().
+  struct PointMoments {
+    double mean = 0;
+    double variance = 0;
+  };
+  PointMoments moments(const Eigen::Ref<const Vector>& x, bool with_noise, Vector* mean_gradient,
+                       Vector* variance_gradient) const;
+
+  /// H p, with H the Hessian of the mean at x (for the Taylor mode's reverse pass).
+  [[nodiscard]] Vector mean_hessian_product(const Eigen::Ref<const Vector>& x, const Vector& p) const;
+
  private:
   Matrix X_;
   Vector y_;

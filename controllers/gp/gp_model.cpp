@@ -114,8 +114,9 @@ GpModel::PointPrediction GpModel::predict(const Vector& x, bool with_noise, bool
     const auto& gp = gps_[static_cast<std::size_t>(a)];
     const double sy = target_scaling_.scale(a);
     Vector gm, gv;
-    p.mean(a) = target_scaling_.offset(a) + sy * gp.mean(xs, derivatives ? &gm : nullptr);
-    p.variance(a) = sy * sy * gp.variance(xs, with_noise, derivatives ? &gv : nullptr);
+    const auto m = gp.moments(xs, with_noise, derivatives ? &gm : nullptr, derivatives ? &gv : nullptr);
+    p.mean(a) = target_scaling_.offset(a) + sy * m.mean;
+    p.variance(a) = sy * sy * m.variance;
     if (derivatives) {
       // d/dx = d/dxs * dxs/dx, dxs/dx = 1/scale
       p.mean_jacobian.row(a) = (sy * gm.cwiseQuotient(input_scaling_.scale)).transpose();
@@ -142,7 +143,8 @@ GaussianPrediction GpModel::predict(const Vector& mu, const Matrix& Sigma, Propa
   return s;
 }
 
-InputAdjoint GpModel::predict_vjp(const Vector& mu, const Matrix& Sigma, const PredictionAdjoint& adjoint) const {
+InputAdjoint GpModel::predict_vjp(const Vector& mu, const Matrix& Sigma, const PredictionAdjoint& adjoint,
+                                  PropagationMode mode) const {
   // Scaled quantities: mu_s = (mu - o) / s, Sigma_s = S^-1 Sigma S^-1, and on the way
   // out mean = o_y + s_y mean_s, cov = S_y cov_s S_y, cross = S cross_s S_y.
   const Vector inv_sx = input_scaling_.scale.cwiseInverse();
@@ -154,51 +156,76 @@ InputAdjoint GpModel::predict_vjp(const Vector& mu, const Matrix& Sigma, const P
   scaled.mean = adjoint.mean.cwiseProduct(sy);
   scaled.covariance = sy.asDiagonal() * adjoint.covariance * sy.asDiagonal();
   scaled.input_output_covariance = sx.asDiagonal() * adjoint.input_output_covariance * sy.asDiagonal();
-  auto g = moment_match_vjp(gps_, mu_s, Sigma_s, scaled);
+  auto g = predict_gaussian_vjp(gps_, mu_s, Sigma_s, mode, scaled);
   g.mu = g.mu.cwiseProduct(inv_sx);
   g.Sigma = inv_sx.asDiagonal() * g.Sigma * inv_sx.asDiagonal();
   return g;
 }
 
-StateDistribution propagate(const GpModel& model, const StateDistribution& state, const Vector& control,
-                            PropagationMode mode, bool with_noise) {
+namespace {
+/// The model input [mu; u] of a propagation step, checked against the model's sizes.
+Vector model_input(const GpModel& model, const StateDistribution& state, const Vector& control,
+                   std::string_view call) {
   const auto E = static_cast<Eigen::Index>(model.target_names().size());
   const auto D = static_cast<Eigen::Index>(model.input_names().size());
-  require(state.mean.size() == E && control.size() == D - E, ErrorCode::bad_argument,
-          "propagate: the state must have one entry per target and the control the remaining inputs");
+  require(state.mean.size() == E && state.covariance.rows() == E && state.covariance.cols() == E &&
+              control.size() == D - E,
+          ErrorCode::bad_argument,
+          std::string(call) + ": the state must have one entry per target and the control the remaining inputs");
   Vector mu(D);
   mu << state.mean, control;
+  return mu;
+}
+bool is_zero(const Matrix& m) { return (m.array() == 0.0).all(); }
+}  // namespace
+
+StateDistribution propagate(const GpModel& model, const StateDistribution& state, const Vector& control,
+                            PropagationMode mode, bool with_noise) {
+  const auto E = state.mean.size();
+  const Vector mu = model_input(model, state, control, "propagate");
+  StateDistribution next;
+  if (is_zero(state.covariance)) {
+    const auto p = model.predict(mu, with_noise);
+    next.mean = state.mean + p.mean;
+    next.covariance = p.variance.asDiagonal();
+    return next;
+  }
+  const auto D = mu.size();
   Matrix Sigma = Matrix::Zero(D, D);
   Sigma.topLeftCorner(E, E) = state.covariance;  // the control is deterministic
   const auto delta = model.predict(mu, Sigma, mode, with_noise);
   const Matrix C = delta.input_output_covariance.topRows(E);  // Cov[x_k, delta]
-  StateDistribution next;
   next.mean = state.mean + delta.mean;
   next.covariance = state.covariance + delta.covariance + C + C.transpose();
   return next;
 }
 
-}  // namespace gpmpc::gp
-
-namespace gpmpc::gp {
-
 StepAdjoint propagate_vjp(const GpModel& model, const StateDistribution& state, const Vector& control,
-                          const Vector& next_mean_adjoint, const Matrix& next_covariance_adjoint) {
-  const auto E = static_cast<Eigen::Index>(model.target_names().size());
-  const auto D = static_cast<Eigen::Index>(model.input_names().size());
-  require(state.mean.size() == E && control.size() == D - E && next_mean_adjoint.size() == E &&
-              next_covariance_adjoint.rows() == E && next_covariance_adjoint.cols() == E,
+                          const Vector& next_mean_adjoint, const Matrix& next_covariance_adjoint,
+                          PropagationMode mode) {
+  const auto E = state.mean.size();
+  const Vector mu = model_input(model, state, control, "propagate_vjp");
+  const auto D = mu.size();
+  require(next_mean_adjoint.size() == E && next_covariance_adjoint.rows() == E && next_covariance_adjoint.cols() == E,
           ErrorCode::bad_argument, "propagate_vjp: sizes do not match the model");
-  Vector mu(D);
-  mu << state.mean, control;
+  const Matrix cov_bar = 0.5 * (next_covariance_adjoint + next_covariance_adjoint.transpose());
+  StepAdjoint out;
+  if (is_zero(state.covariance)) {
+    // mu' = x + m(x, u), Sigma' = diag var(x, u): only the mean and variance gradients.
+    const auto p = model.predict(mu, false, true);
+    const Vector g = p.mean_jacobian.transpose() * next_mean_adjoint +
+                     p.variance_jacobian.transpose() * cov_bar.diagonal();
+    out.mean = next_mean_adjoint + g.head(E);
+    out.control = g.tail(D - E);
+    out.covariance = cov_bar;
+    return out;
+  }
   Matrix Sigma = Matrix::Zero(D, D);
   Sigma.topLeftCorner(E, E) = state.covariance;
-  const Matrix cov_bar = 0.5 * (next_covariance_adjoint + next_covariance_adjoint.transpose());
   // mu' = mu + mu_delta; Sigma' = Sigma + Sigma_delta + C + C^T with C the top rows of Cov[x, delta].
   PredictionAdjoint delta{next_mean_adjoint, cov_bar, Matrix::Zero(D, E)};
   delta.input_output_covariance.topRows(E) = 2 * cov_bar;
-  const auto g = model.predict_vjp(mu, Sigma, delta);
-  StepAdjoint out;
+  const auto g = model.predict_vjp(mu, Sigma, delta, mode);
   out.mean = next_mean_adjoint + g.mu.head(E);
   out.control = g.mu.tail(D - E);
   out.covariance = cov_bar + g.Sigma.topLeftCorner(E, E);

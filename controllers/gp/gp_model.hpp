@@ -66,9 +66,10 @@ class GpModel {
   [[nodiscard]] GaussianPrediction predict(const Vector& mu, const Matrix& Sigma, PropagationMode mode,
                                            bool with_noise) const;
 
-  /// Reverse mode through exact moment matching, physical units (see moment_match_vjp).
-  [[nodiscard]] InputAdjoint predict_vjp(const Vector& mu, const Matrix& Sigma,
-                                         const PredictionAdjoint& adjoint) const;
+  /// Reverse mode through predict(mu, Sigma, mode, ...), physical units (see
+  /// predict_gaussian_vjp).
+  [[nodiscard]] InputAdjoint predict_vjp(const Vector& mu, const Matrix& Sigma, const PredictionAdjoint& adjoint,
+                                         PropagationMode mode = PropagationMode::exact) const;
 
  private:
   std::vector<std::string> input_names_;
@@ -86,6 +87,10 @@ class GpModel {
 /// are a deterministic control u:
 ///   mu_{k+1} = mu_k + mu_delta,  Sigma_{k+1} = Sigma_k + Sigma_delta + C + C^T,
 /// with C = Cov[x_k, delta].
+/// When Sigma_k is exactly zero (a measured state: the first step of every horizon)
+/// every mode reduces to the deterministic prediction, mu_delta = m(x, u) and
+/// Sigma_delta = diag(var(x, u)) with C = 0, and that is what is computed: the same
+/// numbers as exact moment matching at a small fraction of its cost.
 struct StateDistribution {
   Vector mean;
   Matrix covariance;
@@ -93,14 +98,18 @@ struct StateDistribution {
 StateDistribution propagate(const GpModel& model, const StateDistribution& state, const Vector& control,
                             PropagationMode mode, bool with_noise);
 
-/// Reverse mode through one exact propagation step: from the adjoints of
-/// (mu_{k+1}, Sigma_{k+1}) to those of (mu_k, Sigma_k) and of the control u_k.
+/// Reverse mode through one propagation step in `mode`: from the adjoints of
+/// (mu_{k+1}, Sigma_{k+1}) to those of (mu_k, Sigma_k) and of the control u_k. At
+/// Sigma_k = 0 it takes the deterministic path too; the covariance adjoint it returns
+/// there is that of the deterministic prediction (the Sigma_k-direction is not
+/// differentiated, as nothing upstream of a measured state depends on it).
 struct StepAdjoint {
   Vector mean;        ///< d loss / d mu_k
   Matrix covariance;  ///< d loss / d Sigma_k (symmetric)
   Vector control;     ///< d loss / d u_k
 };
 StepAdjoint propagate_vjp(const GpModel& model, const StateDistribution& state, const Vector& control,
-                          const Vector& next_mean_adjoint, const Matrix& next_covariance_adjoint);
+                          const Vector& next_mean_adjoint, const Matrix& next_covariance_adjoint,
+                          PropagationMode mode = PropagationMode::exact);
 
 }  // namespace gpmpc::gp

@@ -261,11 +261,11 @@ GaussianPrediction linearised(std::span<const GaussianProcess> gps, const Vector
   Matrix J(E, D);
   Vector var(E);
   for (Eigen::Index a = 0; a < E; ++a) {
-    const auto& gp = gps[static_cast<std::size_t>(a)];
     Vector g;
-    out.mean(a) = gp.mean(mu, &g);
+    const auto m = gps[static_cast<std::size_t>(a)].moments(mu, with_noise, &g, nullptr);
+    out.mean(a) = m.mean;
     J.row(a) = g.transpose();
-    var(a) = gp.variance(mu, with_noise);
+    var(a) = m.variance;
   }
   if (propagate_input) {
     out.covariance = J * Sigma * J.transpose();
@@ -278,6 +278,33 @@ GaussianPrediction linearised(std::span<const GaussianProcess> gps, const Vector
   return out;
 }
 
+/// Reverse mode of `linearised`: with J-bar = (S + S^T) J Sigma + X^T Sigma from the
+/// covariance and cross adjoints (S, X), mu-bar = J^T m-bar + sum_a H_a J-bar_a +
+/// sum_a S_aa grad var_a and Sigma-bar = J^T S J + X J (Taylor only).
+InputAdjoint linearised_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
+                            bool propagate_input, const PredictionAdjoint& adjoint) {
+  const auto E = static_cast<Eigen::Index>(gps.size());
+  const Eigen::Index D = mu.size();
+  Matrix J(E, D);
+  InputAdjoint out{Vector::Zero(D), Matrix::Zero(D, D)};
+  for (Eigen::Index a = 0; a < E; ++a) {
+    Vector gm, gv;
+    (void)gps[static_cast<std::size_t>(a)].moments(mu, false, &gm, &gv);  // noise does not depend on mu
+    J.row(a) = gm.transpose();
+    out.mu += adjoint.mean(a) * gm + adjoint.covariance(a, a) * gv;
+  }
+  if (!propagate_input) return out;
+  const Matrix S = adjoint.covariance + adjoint.covariance.transpose();
+  const Matrix J_bar = S * J * Sigma + adjoint.input_output_covariance.transpose() * Sigma;
+  for (Eigen::Index a = 0; a < E; ++a) {
+    if (J_bar.row(a).squaredNorm() == 0) continue;
+    out.mu += gps[static_cast<std::size_t>(a)].mean_hessian_product(mu, J_bar.row(a).transpose());
+  }
+  out.Sigma = J.transpose() * adjoint.covariance * J + adjoint.input_output_covariance * J;
+  out.Sigma = 0.5 * (out.Sigma + out.Sigma.transpose()).eval();
+  return out;
+}
+
 }  // namespace
 
 GaussianPrediction predict_gaussian(std::span<const GaussianProcess> gps, const Vector& mu,
@@ -286,6 +313,16 @@ GaussianPrediction predict_gaussian(std::span<const GaussianProcess> gps, const 
     case PropagationMode::exact: return moment_match(gps, mu, Sigma, with_noise);
     case PropagationMode::taylor: return linearised(gps, mu, Sigma, with_noise, true);
     case PropagationMode::mean: return linearised(gps, mu, Sigma, with_noise, false);
+  }
+  return {};
+}
+
+InputAdjoint predict_gaussian_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
+                                  PropagationMode mode, const PredictionAdjoint& adjoint) {
+  switch (mode) {
+    case PropagationMode::exact: return moment_match_vjp(gps, mu, Sigma, adjoint);
+    case PropagationMode::taylor: return linearised_vjp(gps, mu, Sigma, true, adjoint);
+    case PropagationMode::mean: return linearised_vjp(gps, mu, Sigma, false, adjoint);
   }
   return {};
 }

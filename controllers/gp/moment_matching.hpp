@@ -50,6 +50,13 @@ struct InputAdjoint {
 InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
                               const PredictionAdjoint& adjoint);
 
+/// Reverse mode through predict_gaussian in any mode. For `taylor` (cov = J Sigma J^T +
+/// diag var, cross = Sigma J^T, J the mean's input Jacobian at mu) the pass needs the
+/// mean's Hessian, applied as Hessian-vector products; for `mean` (cov = diag var,
+/// cross = 0) only the mean and variance gradients. `exact` is moment_match_vjp.
+InputAdjoint predict_gaussian_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
+                                  PropagationMode mode, const PredictionAdjoint& adjoint);
+
 /// The full Jacobians of exact moment matching (PILCO style; for tests and clarity),
 /// with vec() taken column-major: d mean / d mu (E x D), d mean / d vec(Sigma)
 /// (E x D^2), d vec(cov) / d mu (E^2 x D), d vec(cov) / d vec(Sigma) (E^2 x D^2),

@@ -1,0 +1,210 @@
+#include "controllers/mpc/solver.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <nlopt.hpp>
+
+#include "components/error.hpp"
+
+namespace gpmpc::mpc {
+
+namespace {
+
+struct AlgorithmName {
+  Algorithm algorithm;
+  std::string_view name;
+};
+constexpr std::array<AlgorithmName, 8> kAlgorithms{{{Algorithm::lbfgs, "lbfgs"},
+                                                     {Algorithm::slsqp, "slsqp"},
+                                                     {Algorithm::mma, "mma"},
+                                                     {Algorithm::steepest, "steepest"},
+                                                     {Algorithm::bobyqa, "bobyqa"},
+                                                     {Algorithm::cobyla, "cobyla"},
+                                                     {Algorithm::sbplx, "sbplx"},
+                                                     {Algorithm::neldermead, "neldermead"}}};
+
+nlopt::algorithm nlopt_algorithm(Algorithm a) {
+  switch (a) {
+    case Algorithm::lbfgs: return nlopt::LD_LBFGS;
+    case Algorithm::slsqp: return nlopt::LD_SLSQP;
+    case Algorithm::mma: return nlopt::LD_MMA;
+    case Algorithm::bobyqa: return nlopt::LN_BOBYQA;
+    case Algorithm::cobyla: return nlopt::LN_COBYLA;
+    case Algorithm::sbplx: return nlopt::LN_SBPLX;
+    case Algorithm::neldermead: return nlopt::LN_NELDERMEAD;
+    case Algorithm::steepest: break;
+  }
+  throw Error(ErrorCode::bad_argument, "steepest descent is not an NLopt algorithm");
+}
+
+/// The cost on scaled controls z in [-1, 1]: u = centre + half_width * z. Keeps the
+/// best finite point seen, and the first exception thrown inside a callback.
+class ScaledProblem {
+ public:
+  ScaledProblem(ExpectedCost& cost, std::span<const double> lower, std::span<const double> upper)
+      : cost_(cost), centre_(lower.size()), half_(lower.size()), u_(lower.size()), grad_u_(lower.size()) {
+    for (std::size_t j = 0; j < lower.size(); ++j) {
+      centre_[j] = 0.5 * (lower[j] + upper[j]);
+      half_[j] = 0.5 * (upper[j] - lower[j]);
+    }
+  }
+
+  double operator()(std::span<const double> z, std::span<double> grad_z) {
+    for (std::size_t j = 0; j < z.size(); ++j) u_[j] = centre_[j] + half_[j] * z[j];
+    const double J = cost_.evaluate(u_, grad_z.empty() ? std::span<double>() : std::span<double>(grad_u_));
+    for (std::size_t j = 0; j < grad_z.size(); ++j) grad_z[j] = grad_u_[j] * half_[j];
+    if (std::isfinite(J) && J < best_cost_) {
+      best_cost_ = J;
+      best_u_ = u_;
+    }
+    return J;
+  }
+  [[nodiscard]] std::vector<double> to_scaled(std::span<const double> u) const {
+    std::vector<double> z(u.size());
+    for (std::size_t j = 0; j < u.size(); ++j) z[j] = std::clamp((u[j] - centre_[j]) / half_[j], -1.0, 1.0);
+    return z;
+  }
+  [[nodiscard]] bool found() const noexcept { return !best_u_.empty(); }
+  [[nodiscard]] double best_cost() const noexcept { return best_cost_; }
+  [[nodiscard]] const std::vector<double>& best_controls() const noexcept { return best_u_; }
+
+  std::exception_ptr error;
+  bool saw_non_finite = false;
+
+ private:
+  ExpectedCost& cost_;
+  std::vector<double> centre_, half_, u_, grad_u_;
+  double best_cost_ = std::numeric_limits<double>::infinity();
+  std::vector<double> best_u_;
+};
+
+double nlopt_callback(unsigned n, const double* z, double* grad, void* data) {
+  auto& p = *static_cast<ScaledProblem*>(data);
+  try {
+    const double J = p(std::span<const double>(z, n), grad != nullptr ? std::span<double>(grad, n) : std::span<double>());
+    if (!std::isfinite(J)) {
+      // NaN or Inf: no algorithm can make progress from here; stop and let the caller
+      // fall back.
+      p.saw_non_finite = true;
+      throw nlopt::forced_stop();
+    }
+    return J;
+  } catch (const nlopt::forced_stop&) {
+    throw;
+  } catch (...) {
+    p.error = std::current_exception();
+    throw nlopt::forced_stop();
+  }
+}
+
+void run_steepest_descent(ScaledProblem& problem, std::vector<double> z, const SolverOptions& o) {
+  std::vector<double> g(z.size());
+  double J = problem(z, g);
+  for (int evaluation = 1; evaluation < o.max_evaluations && std::isfinite(J); ++evaluation) {
+    std::vector<double> next(z.size());
+    for (std::size_t j = 0; j < z.size(); ++j) next[j] = std::clamp(z[j] - o.step_size * g[j], -1.0, 1.0);
+    std::vector<double> g_next(z.size());
+    const double J_next = problem(next, g_next);
+    if (!std::isfinite(J_next)) {
+      problem.saw_non_finite = true;
+      return;
+    }
+    // Eq. (20) takes fixed steps; one that no longer lowers the cost ends the search.
+    if (!(J_next < J)) break;
+    const bool converged = J - J_next <= o.atol + o.rtol * std::abs(J_next);
+    z = std::move(next);
+    g = std::move(g_next);
+    J = J_next;
+    if (converged) break;
+  }
+  if (!std::isfinite(J)) problem.saw_non_finite = true;
+}
+
+}  // namespace
+
+std::string_view to_string(Algorithm algorithm) noexcept {
+  for (const auto& a : kAlgorithms) {
+    if (a.algorithm == algorithm) return a.name;
+  }
+  return "?";
+}
+
+std::optional<Algorithm> parse_algorithm(std::string_view text) noexcept {
+  for (const auto& a : kAlgorithms) {
+    if (a.name == text) return a.algorithm;
+  }
+  return std::nullopt;
+}
+
+std::string algorithm_names() {
+  std::string s;
+  for (const auto& a : kAlgorithms) s += (s.empty() ? "" : ", ") + std::string(a.name);
+  return s;
+}
+
+bool uses_gradient(Algorithm algorithm) noexcept {
+  return algorithm == Algorithm::lbfgs || algorithm == Algorithm::slsqp || algorithm == Algorithm::mma ||
+         algorithm == Algorithm::steepest;
+}
+
+SolveResult solve(ExpectedCost& cost, std::span<const double> lower, std::span<const double> upper,
+                  std::span<const double> initial, const SolverOptions& options) {
+  const auto n = static_cast<std::size_t>(cost.decision_size());
+  require(lower.size() == n && upper.size() == n && initial.size() == n, ErrorCode::bad_argument,
+          "solve: expected " + std::to_string(n) + " bounds and initial controls");
+  for (std::size_t j = 0; j < n; ++j) {
+    require(std::isfinite(lower[j]) && std::isfinite(upper[j]) && lower[j] < upper[j], ErrorCode::bad_argument,
+            "solve: control bound " + std::to_string(j) + " must be finite with lower < upper");
+  }
+  require(options.max_evaluations >= 1, ErrorCode::bad_argument, "solve: the evaluation cap must be at least 1");
+  cost.reset_evaluations();
+  ScaledProblem problem(cost, lower, upper);
+  std::vector<double> z = problem.to_scaled(initial);
+  SolveResult result;
+
+  if (options.algorithm == Algorithm::steepest) {
+    run_steepest_descent(problem, std::move(z), options);
+  } else {
+    nlopt::opt opt(nlopt_algorithm(options.algorithm), static_cast<unsigned>(n));
+    opt.set_lower_bounds(std::vector<double>(n, -1.0));
+    opt.set_upper_bounds(std::vector<double>(n, 1.0));
+    opt.set_min_objective(nlopt_callback, &problem);
+    opt.set_xtol_rel(options.rtol);
+    opt.set_ftol_rel(options.rtol);
+    if (options.atol > 0) opt.set_ftol_abs(options.atol);
+    opt.set_maxeval(options.max_evaluations);
+    if (options.max_seconds > 0) opt.set_maxtime(options.max_seconds);
+    if (!uses_gradient(options.algorithm)) {
+      // The derivative-free methods' first trust region or simplex: a tenth of the box.
+      opt.set_initial_step(std::vector<double>(n, 0.1));
+    }
+    double value = 0;
+    try {
+      (void)opt.optimize(z, value);
+    } catch (const nlopt::roundoff_limited&) {
+      // Progress stopped at rounding level: the best point so far stands.
+    } catch (const nlopt::forced_stop&) {
+      if (problem.error) std::rethrow_exception(problem.error);
+    } catch (const std::exception& e) {
+      result.message = std::string("NLopt ") + std::string(to_string(options.algorithm)) + " failed: " + e.what();
+    }
+  }
+  result.evaluations = cost.evaluations();
+  if (problem.saw_non_finite) {
+    result.message = "the expected cost was not finite (NaN or Inf)";
+  } else if (!problem.found()) {
+    if (result.message.empty()) result.message = "no finite cost was found";
+  } else if (result.message.empty()) {
+    result.success = true;
+  }
+  if (problem.found()) {
+    result.controls = problem.best_controls();
+    result.cost = problem.best_cost();
+  }
+  return result;
+}
+
+}  // namespace gpmpc::mpc

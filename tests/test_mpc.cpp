@@ -1,0 +1,370 @@
+// The optimal-control core against independent answers: the deterministic path against
+// general moment matching, every reverse-mode product and the expected-cost gradient
+// against central differences, and every solver against the LQ solution of a GP
+// trained on a linear system.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <functional>
+#include <limits>
+
+#include "components/error.hpp"
+#include "components/random.hpp"
+#include "controllers/mpc/solver.hpp"
+#include "test_support.hpp"
+
+namespace gpmpc::mpc {
+namespace {
+
+using gp::GpModel;
+using gp::PropagationMode;
+
+Matrix uniform_inputs(Eigen::Index n, Eigen::Index D, std::uint64_t seed, double lo, double hi) {
+  Random r(seed);
+  Matrix X(n, D);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (Eigen::Index d = 0; d < D; ++d) X(i, d) = lo + (hi - lo) * r.uniform();
+  }
+  return X;
+}
+
+/// A smooth nonlinear two-state, one-control system's state differences, with 5 %
+/// measurement noise (keeps |beta| small, so differences are not swamped by round-off).
+const GpModel& nonlinear_model() {
+  static const GpModel model = [] {
+    const Matrix X = uniform_inputs(60, 3, 81, -1, 1);
+    Matrix Y(60, 2);
+    Random noise(82);
+    for (Eigen::Index i = 0; i < 60; ++i) {
+      Y(i, 0) = 0.1 * std::sin(2 * X(i, 0)) + 0.08 * X(i, 2) + 0.005 * noise.normal();
+      Y(i, 1) = 0.1 * X(i, 0) * X(i, 1) - 0.05 * X(i, 2) * X(i, 2) + 0.03 * X(i, 2) + 0.005 * noise.normal();
+    }
+    return GpModel::train({"s1", "s2", "u"}, {"d1", "d2"}, X, Y, gp::Scaling::standard, gp::TrainingOptions{});
+  }();
+  return model;
+}
+
+/// Richardson extrapolation of central differences over steps 2e and e: the e^2
+/// truncation cancels, leaving ~e^4.
+double richardson(const std::function<double(double)>& f, double e) {
+  const double d1 = (f(e) - f(-e)) / (2 * e), d2 = (f(2 * e) - f(-2 * e)) / (4 * e);
+  return (4 * d1 - d2) / 3;
+}
+
+const char* name(PropagationMode mode) {
+  return mode == PropagationMode::exact ? "exact" : mode == PropagationMode::taylor ? "taylor" : "mean";
+}
+
+TEST(DeterministicPath, EqualsGeneralMomentMatchingAtZeroCovariance) {
+  const auto& model = nonlinear_model();
+  const StateDistribution state{(Vector(2) << 0.3, -0.4).finished(), Matrix::Zero(2, 2)};
+  const Vector u = (Vector(1) << 0.2).finished();
+  const Vector mu = (Vector(3) << 0.3, -0.4, 0.2).finished();
+  // The general path, called directly with Sigma = 0 (which propagate() never does).
+  const auto general = model.predict(mu, Matrix::Zero(3, 3), PropagationMode::exact, true);
+  for (auto mode : {PropagationMode::exact, PropagationMode::taylor, PropagationMode::mean}) {
+    const auto fast = gp::propagate(model, state, u, mode, true);
+    // Both are sums of the same ~60 kernel terms in another order: 1e-12 absolute on
+    // O(0.1) values.
+    EXPECT_TRUE(test::all_near(std::span<const double>(fast.mean.data(), 2),
+                               std::span<const double>(Vector(state.mean + general.mean).data(), 2), 1e-12))
+        << name(mode);
+    const Matrix expected_cov = general.covariance;  // Sigma_k = 0 and C = 0 at Sigma = 0
+    for (Eigen::Index a = 0; a < 2; ++a) {
+      for (Eigen::Index b = 0; b < 2; ++b) {
+        // The general second moment is sf^2 - tr(K^-1 Q) + beta^T Q beta - m^2: its
+        // cancellation leaves cond(K) eps ~ 1e-10 of the prior variance in round-off.
+        const double sy = model.target_scaling().scale(a);
+        const double prior = sy * sy * model.gps()[static_cast<std::size_t>(a)].hyperparameters().signal_variance();
+        EXPECT_NEAR(fast.covariance(a, b), expected_cov(a, b), 1e-10 * prior) << name(mode) << a << b;
+      }
+    }
+    EXPECT_NEAR(general.input_output_covariance.norm(), 0.0, 1e-15);
+  }
+  // The control gradient of the fast reverse pass against the general one.
+  const Vector mean_bar = (Vector(2) << 1.3, -0.6).finished();
+  Matrix cov_bar(2, 2);
+  cov_bar << 2.0, 0.4, 0.4, 0.7;
+  const auto fast = gp::propagate_vjp(model, state, u, mean_bar, cov_bar);
+  gp::PredictionAdjoint adj{mean_bar, cov_bar, Matrix::Zero(3, 2)};
+  adj.input_output_covariance.topRows(2) = 2 * cov_bar;
+  const auto general_adj = model.predict_vjp(mu, Matrix::Zero(3, 3), adj);
+  // Same derivative by two formulas; round-off only.
+  EXPECT_NEAR(fast.control(0), general_adj.mu(2), 1e-10);
+  EXPECT_NEAR(fast.mean(0), mean_bar(0) + general_adj.mu(0), 1e-10);
+  EXPECT_NEAR(fast.mean(1), mean_bar(1) + general_adj.mu(1), 1e-10);
+}
+
+TEST(DeterministicPath, MomentsAndGradientsMatchTheSeparateFormulas) {
+  const auto& gp = nonlinear_model().gps()[1];
+  const Vector x = (Vector(3) << 0.1, 0.5, -0.3).finished();
+  Vector gm, gv, gm2, gv2;
+  const auto m = gp.moments(x, true, &gm, &gv);
+  // The one-pass path computes the same expressions from one kernel vector; only the
+  // gradients' last sums are grouped differently (both columns in one product), and a
+  // gradient is the difference Lambda^-1 (x sum w - X^T w): 1e-12 of its norm.
+  EXPECT_EQ(m.mean, gp.mean(x, &gm2));
+  EXPECT_EQ(m.variance, gp.variance(x, true, &gv2));
+  EXPECT_TRUE(test::all_near(std::span<const double>(gm.data(), 3), std::span<const double>(gm2.data(), 3), 1e-12 * gm2.norm()));
+  EXPECT_TRUE(test::all_near(std::span<const double>(gv.data(), 3), std::span<const double>(gv2.data(), 3), 1e-12 * gv2.norm()));
+  // The mean's Hessian-vector product against differences of the gradient.
+  const Vector p = (Vector(3) << 0.7, -0.2, 0.4).finished();
+  const Vector Hp = gp.mean_hessian_product(x, p);
+  for (Eigen::Index d = 0; d < 3; ++d) {
+    const double fd = richardson(
+        [&](double e) {
+          Vector g;
+          (void)gp.mean(Vector(x + e * p), &g);
+          return g(d);
+        },
+        1e-3);
+    // Richardson error ~e^4 |m'''''| plus round-off 1e-14 / 1e-3.
+    EXPECT_NEAR(Hp(d), fd, 1e-7 * std::max(1.0, std::abs(fd))) << d;
+  }
+}
+
+TEST(ReverseMode, TaylorAndMeanModesMatchCentralDifferences) {
+  const auto& model = nonlinear_model();
+  const Vector mu = (Vector(3) << 0.2, -0.1, 0.3).finished();
+  Matrix Sigma = Matrix::Zero(3, 3);
+  Sigma.topLeftCorner(2, 2) << 0.04, 0.01, 0.01, 0.02;
+  gp::PredictionAdjoint adj{(Vector(2) << 1.5, -0.7).finished(), Matrix(2, 2), Matrix(3, 2)};
+  adj.covariance << 2.0, 0.3, 0.3, 1.0;
+  adj.input_output_covariance << 0.5, -0.2, 0.1, 0.3, -0.4, 0.6;
+  for (auto mode : {PropagationMode::taylor, PropagationMode::mean}) {
+    auto loss = [&](const Vector& m, const Matrix& S) {
+      const auto p = model.predict(m, S, mode, true);
+      return adj.mean.dot(p.mean) + adj.covariance.cwiseProduct(p.covariance).sum() +
+             adj.input_output_covariance.cwiseProduct(p.input_output_covariance).sum();
+    };
+    const auto g = model.predict_vjp(mu, Sigma, adj, mode);
+    for (Eigen::Index d = 0; d < 3; ++d) {
+      const double fd = richardson([&](double e) {
+        Vector m = mu;
+        m(d) += e;
+        return loss(m, Sigma);
+      }, 1e-3);
+      // Richardson (~e^4) plus round-off (1e-14 over 1e-3): 1e-7 relative, 1e-9 absolute.
+      EXPECT_NEAR(g.mu(d), fd, 1e-7 * std::abs(fd) + 1e-9) << name(mode) << " mu " << d;
+      for (Eigen::Index c = 0; c <= d; ++c) {
+        const double fds = richardson([&](double e) {
+          Matrix S = Sigma;
+          S(d, c) += e;
+          if (c != d) S(c, d) += e;
+          return loss(mu, S);
+        }, 1e-3);
+        EXPECT_NEAR(c == d ? g.Sigma(d, d) : 2 * g.Sigma(d, c), fds, 1e-7 * std::abs(fds) + 1e-9)
+            << name(mode) << " Sigma " << d << c;
+      }
+    }
+  }
+}
+
+/// J(u) for the nonlinear model with weights on both states and the control.
+ExpectedCost make_cost(const StepModel& model, int H) {
+  CostWeights w{(Vector(2) << 3.0, 1.5).finished(), (Vector(1) << 0.2).finished(), (Vector(1) << 0.1).finished()};
+  ExpectedCost cost(model, w, H);
+  Matrix r(H, 2);
+  for (int i = 0; i < H; ++i) r.row(i) << 0.3 * std::sin(0.4 * i), -0.2 + 0.05 * i;
+  cost.set_reference(r);
+  return cost;
+}
+
+TEST(ExpectedCost, GradientMatchesCentralDifferencesForEveryModeAndHorizon) {
+  const auto& model = nonlinear_model();
+  for (auto mode : {PropagationMode::exact, PropagationMode::taylor, PropagationMode::mean}) {
+    const GpStepModel step(model, mode, true);
+    for (int H : {1, 3, 10}) {
+      for (bool uncertain_start : {false, true}) {
+        auto cost = make_cost(step, H);
+        StateDistribution x0{(Vector(2) << 0.1, -0.3).finished(), Matrix::Zero(2, 2)};
+        if (uncertain_start) x0.covariance << 0.01, 0.002, 0.002, 0.005;
+        cost.set_initial_state(x0);
+        std::vector<double> u(static_cast<std::size_t>(H));
+        for (int i = 0; i < H; ++i) u[static_cast<std::size_t>(i)] = 0.4 * std::cos(1.3 * i) - 0.1;
+        std::vector<double> g(u.size());
+        const double J = cost.evaluate(u, g);
+        ASSERT_TRUE(std::isfinite(J));
+        for (std::size_t j = 0; j < u.size(); ++j) {
+          const double fd = richardson([&](double e) {
+            auto v = u;
+            v[j] += e;
+            return cost.evaluate(v, {});
+          }, 3e-3);
+          // Richardson truncation (~e^4) plus round-off: the exact second moment's
+          // cancellation (sf^2 - tr(K^-1 Q) + ...) leaves ~1e-10 |J| of noise in J, which
+          // the difference divides by e = 3e-3. So 1e-6 relative plus 1e-7 |J|.
+          EXPECT_NEAR(g[j], fd, 1e-6 * std::abs(fd) + 1e-7 * std::abs(J))
+              << name(mode) << " H=" << H << " uncertain=" << uncertain_start << " u" << j;
+        }
+      }
+    }
+  }
+}
+
+TEST(ExpectedCost, UncertaintyEntersThroughTheTrace) {
+  // tr(Q Sigma) is part of J: the cost of a run equals the hand sum over its trajectory.
+  const GpStepModel step(nonlinear_model(), PropagationMode::exact, true);
+  auto cost = make_cost(step, 4);
+  cost.set_initial_state({(Vector(2) << 0.1, -0.3).finished(), Matrix::Zero(2, 2)});
+  const std::vector<double> u{0.1, -0.2, 0.3, 0.0};
+  const double J = cost.evaluate(u, {});
+  double sum = 0;
+  const Vector q = (Vector(2) << 3.0, 1.5).finished();
+  for (int i = 0; i < 4; ++i) {
+    const auto& s = cost.trajectory()[static_cast<std::size_t>(i)];
+    const Vector r = (Vector(2) << 0.3 * std::sin(0.4 * i), -0.2 + 0.05 * i).finished();
+    const Vector e = s.mean - r;
+    sum += e.dot(q.cwiseProduct(e)) + q.dot(s.covariance.diagonal()) + 0.2 * (u[static_cast<std::size_t>(i)] - 0.1) * (u[static_cast<std::size_t>(i)] - 0.1);
+    EXPECT_GT(s.covariance.trace(), 0.0);
+  }
+  EXPECT_NEAR(J, sum, 1e-13 * std::abs(sum));  // one formula summed in the same order
+}
+
+// --- every solver against the LQ solution -----------------------------------------------
+
+/// A sampled double integrator, p' = p + h v + h^2/2 a, v' = v + h a (h = 0.2), learned by
+/// a GP from noise-free samples of its state differences over [-1, 1]^3.
+struct LinearProblem {
+  static constexpr double h = 0.2;
+  GpModel model;
+  Matrix A, B;
+  LinearProblem() : model(train()), A(2, 2), B(2, 1) {
+    A << 1, h, 0, 1;
+    B << h * h / 2, h;
+  }
+  static GpModel train() {
+    const Matrix X = uniform_inputs(120, 3, 91, -1.2, 1.2);
+    Matrix Y(120, 2);
+    for (Eigen::Index i = 0; i < 120; ++i) {
+      Y(i, 0) = h * X(i, 1) + h * h / 2 * X(i, 2);
+      Y(i, 1) = h * X(i, 2);
+    }
+    return GpModel::train({"p", "v", "a"}, {"d_p", "d_v"}, X, Y, gp::Scaling::standard, gp::TrainingOptions{});
+  }
+};
+
+TEST(Solvers, EveryAlgorithmReachesTheLqSolution) {
+  const LinearProblem lp;
+  const int H = 3;
+  const Vector q = (Vector(2) << 10.0, 1.0).finished();
+  const double r = 0.5;
+  const Vector x0 = (Vector(2) << 0.4, -0.2).finished();
+  Matrix ref(H, 2);
+  ref << 0.1, 0.0, 0.0, 0.0, -0.1, 0.0;
+
+  // The LQ answer: stacked x = T x0 + S u; minimise (x - r)^T Q (x - r) + r |u|^2.
+  Matrix S = Matrix::Zero(2 * H, H), T(2 * H, 2);
+  Matrix Ak = Matrix::Identity(2, 2);
+  for (int i = 0; i < H; ++i) {
+    Ak = lp.A * Ak;
+    T.middleRows(2 * i, 2) = Ak;
+    for (int j = 0; j <= i; ++j) {
+      Matrix Aij = Matrix::Identity(2, 2);
+      for (int k = j; k < i; ++k) Aij = lp.A * Aij;
+      S.block(2 * i, j, 2, 1) = Aij * lp.B;
+    }
+  }
+  const Vector Qs = q.replicate(H, 1);
+  const Vector rs = Eigen::Map<const Matrix>(Matrix(ref.transpose()).data(), 2 * H, 1);
+  const Matrix lhs = S.transpose() * Qs.asDiagonal() * S + r * Matrix::Identity(H, H);
+  const Vector u_lq = lhs.ldlt().solve(S.transpose() * Qs.asDiagonal() * (rs - T * x0));
+
+  // The GP reproduces the linear map to about 1e-5 over the data's box (checked here);
+  // with lhs's smallest eigenvalue that moves the minimiser by well under 1e-3.
+  for (const Vector& x : {Vector((Vector(3) << 0.4, -0.2, u_lq(0)).finished()), Vector((Vector(3) << -0.5, 0.3, 0.2).finished())}) {
+    const auto p = lp.model.predict(x, false);
+    const Vector exact = (lp.A - Matrix::Identity(2, 2)) * x.head(2) + lp.B * x(2);
+    EXPECT_NEAR(p.mean(0), exact(0), 1e-4);
+    EXPECT_NEAR(p.mean(1), exact(1), 1e-4);
+  }
+
+  // Mean propagation, so that the cost is the LQ cost plus the GP's own (tiny, nearly
+  // constant) predictive variances.
+  const GpStepModel step(lp.model, PropagationMode::mean, false);
+  ExpectedCost cost(step, {q, (Vector(1) << r).finished(), Vector::Zero(1)}, H);
+  cost.set_initial_state({x0, Matrix::Zero(2, 2)});
+  cost.set_reference(ref);
+  const std::vector<double> lower(H, -1.0), upper(H, 1.0), start(H, 0.0);
+  for (int k = 0; k < H; ++k) ASSERT_LT(std::abs(u_lq(k)), 0.9) << "the bounds must not be active";
+  for (Algorithm a : {Algorithm::lbfgs, Algorithm::slsqp, Algorithm::mma, Algorithm::steepest, Algorithm::bobyqa,
+                      Algorithm::cobyla, Algorithm::sbplx, Algorithm::neldermead}) {
+    SolverOptions o;
+    o.algorithm = a;
+    o.rtol = 1e-10;
+    o.max_evaluations = 5000;
+    o.step_size = 0.02;
+    const auto result = solve(cost, lower, upper, start, o);
+    ASSERT_TRUE(result.success) << to_string(a) << ": " << result.message;
+    for (int k = 0; k < H; ++k) {
+      // GP fit error (above) plus each method's stopping accuracy: 2e-3 on O(0.1..1).
+      EXPECT_NEAR(result.controls[static_cast<std::size_t>(k)], u_lq(k), 2e-3) << to_string(a) << " u" << k;
+    }
+    EXPECT_GT(result.evaluations, 0);
+  }
+}
+
+TEST(Solvers, ActiveBoundsAreHonoured) {
+  const LinearProblem lp;
+  const GpStepModel step(lp.model, PropagationMode::mean, false);
+  // Far from the reference with no control penalty: the unconstrained answer lies far
+  // outside |a| <= 0.3, so the solution sits on the bound.
+  ExpectedCost cost(step, {(Vector(2) << 10.0, 0.0).finished(), Vector::Zero(1), Vector::Zero(1)}, 1);
+  cost.set_initial_state({(Vector(2) << 0.0, 0.0).finished(), Matrix::Zero(2, 2)});
+  cost.set_reference((Matrix(1, 2) << 1.0, 0.0).finished());
+  for (Algorithm a : {Algorithm::lbfgs, Algorithm::bobyqa}) {
+    SolverOptions o;
+    o.algorithm = a;
+    const auto result = solve(cost, std::vector<double>{-0.3}, std::vector<double>{0.3}, std::vector<double>{0.0}, o);
+    ASSERT_TRUE(result.success) << result.message;
+    EXPECT_NEAR(result.controls[0], 0.3, 1e-9) << to_string(a);  // exactly on the bound, up to the map to [-1, 1]
+  }
+}
+
+/// A step model that returns NaN from some control on: the solver must say so.
+class NanModel final : public StepModel {
+ public:
+  [[nodiscard]] Eigen::Index state_size() const override { return 1; }
+  [[nodiscard]] Eigen::Index control_size() const override { return 1; }
+  [[nodiscard]] StateDistribution step(const StateDistribution& s, const Vector& u) const override {
+    StateDistribution n{s.mean + u, s.covariance};
+    if (u(0) > 0.05) n.mean(0) = std::numeric_limits<double>::quiet_NaN();
+    return n;
+  }
+  [[nodiscard]] StepAdjoint step_vjp(const StateDistribution&, const Vector&, const Vector& mb,
+                                     const Matrix& cb) const override {
+    return {mb, cb, mb};
+  }
+};
+
+TEST(Solvers, ANonFiniteCostIsAFailureNotAResult) {
+  const NanModel model;
+  ExpectedCost cost(model, {Vector::Ones(1), Vector::Zero(1), Vector::Zero(1)}, 1);
+  cost.set_reference(Matrix::Ones(1, 1));
+  for (Algorithm a : {Algorithm::lbfgs, Algorithm::bobyqa, Algorithm::steepest}) {
+    SolverOptions o;
+    o.algorithm = a;
+    const auto result = solve(cost, std::vector<double>{-1}, std::vector<double>{1}, std::vector<double>{0}, o);
+    EXPECT_FALSE(result.success) << to_string(a);
+    EXPECT_NE(result.message.find("not finite"), std::string::npos) << result.message;
+  }
+}
+
+TEST(Solvers, NamesRoundTripAndBadArgumentsAreRefused) {
+  for (const char* n : {"lbfgs", "slsqp", "mma", "steepest", "bobyqa", "cobyla", "sbplx", "neldermead"}) {
+    const auto a = parse_algorithm(n);
+    ASSERT_TRUE(a.has_value()) << n;
+    EXPECT_EQ(to_string(*a), n);
+  }
+  EXPECT_FALSE(parse_algorithm("newton").has_value());
+  EXPECT_TRUE(uses_gradient(Algorithm::lbfgs));
+  EXPECT_FALSE(uses_gradient(Algorithm::bobyqa));
+  const NanModel model;
+  EXPECT_THROW(ExpectedCost(model, {Vector::Ones(1), Vector::Zero(1), Vector::Zero(1)}, 0), Error);
+  ExpectedCost cost(model, {Vector::Ones(1), Vector::Zero(1), Vector::Zero(1)}, 1);
+  EXPECT_THROW((void)solve(cost, std::vector<double>{1}, std::vector<double>{-1}, std::vector<double>{0}, {}), Error);
+}
+
+}  // namespace
+}  // namespace gpmpc::mpc

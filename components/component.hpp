@@ -152,6 +152,11 @@ class Component {
   /// changing nothing, when the bytes are not such a state.
   void restore_state(std::string_view bytes);
 
+  /// Why the component has no variable `name`, when it can tell, e.g. "ref previews 5
+  /// samples: set its parameter preview to at least 10"; empty otherwise. Appended to
+  /// the scenario loader's unknown-variable message.
+  [[nodiscard]] virtual std::string missing_variable_hint(std::string_view /*name*/) const { return {}; }
+
   /// The experiment the component suggests when run on its own.
   [[nodiscard]] virtual DefaultExperiment default_experiment() const { return {}; }
 

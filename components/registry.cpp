@@ -1,8 +1,28 @@
 #include "components/registry.hpp"
 
+#include <algorithm>
+#include <charconv>
+
 #include "components/error.hpp"
 
 namespace gpmpc {
+
+bool ComponentType::is_structural(std::string_view parameter) const {
+  return std::find(structural.begin(), structural.end(), parameter) != structural.end();
+}
+
+std::int32_t structural_integer(const StructuralValues& values, std::string_view name, std::int32_t fallback,
+                                std::int32_t lo, std::int32_t hi) {
+  const auto it = values.find(name);
+  if (it == values.end()) return fallback;
+  const std::string& text = it->second;
+  std::int32_t v = 0;
+  const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
+  require(r.ec == std::errc{} && r.ptr == text.data() + text.size() && v >= lo && v <= hi, ErrorCode::bad_argument,
+          "structural parameter '" + std::string(name) + "' = '" + text + "': expected an integer from " +
+              std::to_string(lo) + " to " + std::to_string(hi));
+  return v;
+}
 
 void Registry::add(ComponentType type) {
   const std::string name = type.name;

@@ -2,6 +2,7 @@
 /// @file
 /// Maps the type names used in scenario XML to component factories.
 
+#include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
@@ -13,11 +14,34 @@
 
 namespace gpmpc {
 
+/// The values of a type's structural parameters, by name, as written (scenario text,
+/// --set, an FMU's start values). A structural parameter fixes the variable set (a
+/// reference's preview length, a controller's horizon), so it is read before the
+/// component is made; it is also an ordinary fixed Integer parameter of the component,
+/// whose check_parameters() refuses any later value other than the one it was made with.
+using StructuralValues = std::map<std::string, std::string, std::less<>>;
+
 struct ComponentType {
   std::string name;     ///< as written in scenario XML, e.g. "quadrotor"
   std::string summary;  ///< one line for `gpmpc describe`
-  std::function<std::unique_ptr<Component>(std::string instance_name)> create;
+  std::function<std::unique_ptr<Component>(std::string instance_name, const StructuralValues& structural)> factory;
+  /// Names of the structural parameters; the others in a StructuralValues are ignored.
+  std::vector<std::string> structural;
+
+  /// Makes a component; throws bad_argument naming the parameter when a structural
+  /// value is not acceptable.
+  [[nodiscard]] std::unique_ptr<Component> create(std::string instance_name,
+                                                  const StructuralValues& values = {}) const {
+    return factory(std::move(instance_name), values);
+  }
+  [[nodiscard]] bool is_structural(std::string_view parameter) const;
 };
+
+/// A structural Integer parameter's value: `fallback` when absent from `values`, else
+/// the whole text parsed as an integer in [lo, hi]; throws bad_argument naming the
+/// parameter, the value and the range otherwise.
+std::int32_t structural_integer(const StructuralValues& values, std::string_view name, std::int32_t fallback,
+                                std::int32_t lo, std::int32_t hi);
 
 class Registry {
  public:

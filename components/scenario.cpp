@@ -180,13 +180,46 @@ std::optional<VariableRef> resolve(const System& system, const std::string& text
   const auto& c = system.component(*component);
   const auto vr = c.find_variable(text.substr(dot + 1));
   if (!vr) {
+    const std::string hint = c.missing_variable_hint(text.substr(dot + 1));
     problems.add(line, std::string(role) + " '" + text + "': component '" + c.instance_name() +
                            "' (type " + std::string(c.type_name()) + ") has no variable '" +
-                           text.substr(dot + 1) + "'; valid choices are: " +
-                           names_with(c, expected));
+                           text.substr(dot + 1) + "'" + (hint.empty() ? "" : " (" + hint + ")") +
+                           "; valid choices are: " + names_with(c, expected));
     return std::nullopt;
   }
   return VariableRef{*component, *vr};
+}
+
+/// The connections with every bus prefix item replaced by one connection per input of
+/// its target that starts with the prefix, in the target's declaration order.
+std::vector<ConnectionSpec> expand_bus_prefixes(const System& system, const std::vector<ConnectionSpec>& specs,
+                                                Problems& problems) {
+  std::vector<ConnectionSpec> out;
+  for (const auto& cs : specs) {
+    if (!cs.prefix) {
+      out.push_back(cs);
+      continue;
+    }
+    const auto dot_to = cs.to.find('.'), dot_from = cs.from.find('.');
+    const auto target = system.find_component(cs.to.substr(0, dot_to));
+    if (!target) {
+      problems.add(cs.line, "bus target '" + cs.to.substr(0, dot_to) + "': no component of that name; components are: " +
+                                component_names(system));
+      continue;
+    }
+    const std::string prefix = cs.to.substr(dot_to + 1);
+    std::size_t matched = 0;
+    for (const auto& d : system.component(*target).variables()) {
+      if (d.causality != Causality::input || d.name.compare(0, prefix.size(), prefix) != 0) continue;
+      out.push_back({cs.from.substr(0, dot_from) + "." + d.name, cs.to.substr(0, dot_to) + "." + d.name, cs.line});
+      ++matched;
+    }
+    if (matched == 0) {
+      problems.add(cs.line, "bus item '" + prefix + "*': component '" + cs.to.substr(0, dot_to) +
+                                "' has no input whose name starts with '" + prefix + "'");
+    }
+  }
+  return out;
 }
 
 }  // namespace
@@ -330,7 +363,9 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
       const auto to = *attribute(node, "to");
       std::istringstream names(*attribute(node, "variables"));
       for (std::string v; names >> v;) {
-        spec.connections.push_back({from + "." + v, to + "." + v, line_of(node)});
+        const bool prefix = v.back() == '*';
+        if (prefix) v.pop_back();
+        spec.connections.push_back({from + "." + v, to + "." + v, line_of(node), prefix});
       }
     } else if (is_element(node, "output")) {
       spec.output_file = *attribute(node, "file");
@@ -408,7 +443,36 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
                                 "'; known types are: " + registry.names_joined());
       continue;
     } else {
-      component = registry.get(cs.type).create(cs.name);
+      const auto& type = registry.get(cs.type);
+      // Structural parameters shape the variable set, so they are read first; a --set
+      // of one wins over the scenario's value, as for every parameter.
+      StructuralValues structural;
+      std::map<std::string, int, std::less<>> structural_lines;
+      for (const auto& p : cs.parameters) {
+        if (type.is_structural(p.name)) {
+          structural[p.name] = p.value;
+          structural_lines[p.name] = p.line;
+        }
+      }
+      if (auto it = overrides.find(cs.name); it != overrides.end()) {
+        for (const auto& o : it->second) {
+          const std::string variable = o.target.substr(o.target.find('.') + 1);
+          if (type.is_structural(variable)) {
+            structural[variable] = o.value;
+            structural_lines.erase(variable);
+          }
+        }
+      }
+      try {
+        component = type.create(cs.name, structural);
+      } catch (const Error& e) {
+        int line = cs.line;
+        for (const auto& [name, l] : structural_lines) {
+          if (std::string_view(e.what()).find("'" + name + "'") != std::string_view::npos) line = l;
+        }
+        problems.add(line, "component '" + cs.name + "': " + e.what());
+        continue;
+      }
       component->set_resource_directory(scenario_directory);
     }
     std::int64_t period_steps = 1;
@@ -498,7 +562,7 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
   }
 
   std::vector<int> connection_lines;
-  for (const auto& cs : spec.connections) {
+  for (const auto& cs : expand_bus_prefixes(out.system, spec.connections, problems)) {
     const auto from = resolve(out.system, cs.from, cs.line, {Causality::output}, "connection source", problems);
     const auto to = resolve(out.system, cs.to, cs.line, {Causality::input}, "connection target", problems);
     if (!from || !to) continue;

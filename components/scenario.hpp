@@ -42,6 +42,9 @@ struct ConnectionSpec {
   std::string from;
   std::string to;
   int line = 0;
+  /// A bus item "prefix*": `from` and `to` hold "component.prefix", and the connection
+  /// stands for one per input of the target whose name starts with the prefix.
+  bool prefix = false;
 };
 
 struct RecordSpec {

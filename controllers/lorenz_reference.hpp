@@ -9,8 +9,15 @@
 ///     p_ref(t) = p0 + s (X(tau) - c),   tau = transient + (t - t0) / alpha,
 /// with velocity s/alpha * f(X) and acceleration s/alpha^2 * (df/dX) f(X), exact for the
 /// integrated X. The defaults keep the speed below about 1 m/s.
+///
+/// Preview (P > 0): CVODE runs P samples ahead of the current time and the samples
+/// in between are kept, so the reference must step every preview_step (its `period`
+/// in the scenario, or the communication step); a step of another size is an error.
+/// CVODE's steps do not depend on where it is sampled, so the current outputs are the
+/// same with or without preview.
 
 #include <array>
+#include <deque>
 #include <optional>
 
 #include "controllers/position_reference.hpp"
@@ -20,7 +27,7 @@ namespace gpmpc::controllers {
 
 class LorenzReference final : public PositionReference, private plant::OdeSystem {
  public:
-  explicit LorenzReference(std::string instance_name);
+  explicit LorenzReference(std::string instance_name, const StructuralValues& structural = {});
   [[nodiscard]] std::string_view type_name() const override { return "lorenz_reference"; }
   [[nodiscard]] std::vector<Statistic> statistics() const override;
 
@@ -29,7 +36,11 @@ class LorenzReference final : public PositionReference, private plant::OdeSystem
   void on_enter_initialization() override;
   void on_do_step(double t, double h) override;
   void rhs(double t, const double* x, double* x_dot) override;
+  /// dX/dtau of the Lorenz system.
+  [[nodiscard]] std::array<double, 3> field(const double* X) const;
   void publish();
+  [[nodiscard]] ReferenceSample sample_of(const std::array<double, 3>& X) const;
+  [[nodiscard]] double lorenz_time(double t) const { return transient_ + (t - start_time()) / alpha_s_; }
 
   double sigma_ = 10;
   double rho_ = 28;
@@ -44,6 +55,8 @@ class LorenzReference final : public PositionReference, private plant::OdeSystem
 
   std::array<double, 3> X_{};
   std::optional<plant::CvodeIntegrator> integrator_;
+  std::deque<std::array<double, 3>> ahead_;  ///< X at the next P preview samples
+  std::int64_t next_sample_ = 0;             ///< preview-grid index of the next sample to compute
 };
 
 }  // namespace gpmpc::controllers

@@ -100,7 +100,12 @@ ExportedInstance::ExportedInstance(std::string instance_name, std::string_view t
 }
 
 void ExportedInstance::build_component() {
-  component_ = registry_.get(config_.type).create(name_);
+  const auto& type = registry_.get(config_.type);
+  StructuralValues structural;
+  for (const auto& [name, text] : config_.parameters) {
+    if (type.is_structural(name)) structural[name] = text;
+  }
+  component_ = type.create(name_, structural);
   component_->set_resource_directory(resources_);
   for (const auto& [name, text] : config_.parameters) {
     const auto vr = component_->value_reference(name);

@@ -75,8 +75,15 @@ ExportResult export_fmu(const ExportRequest& request, const Registry& registry) 
   require(request.fmi_version == 2 || request.fmi_version == 3, ErrorCode::bad_argument,
           "--fmi " + std::to_string(request.fmi_version) + ": expected 2 or 3");
 
-  // The parameters, checked exactly as the FMU will apply them.
-  auto component = type.create(identifier);
+  // The parameters, checked exactly as the FMU will apply them; structural ones first.
+  StructuralValues structural;
+  for (const auto& text : request.sets) {
+    const auto eq = text.find('=');
+    if (eq != std::string::npos && type.is_structural(text.substr(0, eq))) {
+      structural[text.substr(0, eq)] = text.substr(eq + 1);
+    }
+  }
+  auto component = type.create(identifier, structural);
   FmuConfig config;
   config.fmi_version = request.fmi_version;
   config.type = request.type;

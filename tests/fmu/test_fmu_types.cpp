@@ -61,9 +61,11 @@ class ResourceReader final : public Component {
 void register_test_types(Registry& registry) {
   register_builtin_components(registry);
   registry.add({"failing_step", "y = u; doStep fails from fail_time on",
-                [](std::string n) { return std::make_unique<FailingStep>(std::move(n)); }});
+                [](std::string n, const StructuralValues&) { return std::make_unique<FailingStep>(std::move(n)); },
+                {}});
   registry.add({"resource_reader", "outputs the number in a resource file",
-                [](std::string n) { return std::make_unique<ResourceReader>(std::move(n)); }});
+                [](std::string n, const StructuralValues&) { return std::make_unique<ResourceReader>(std::move(n)); },
+                {}});
 }
 
 }  // namespace gpmpc::test

@@ -2,18 +2,22 @@
 
 
 #include "components/error.hpp"
+#include "components/master.hpp"
 
 namespace gpmpc {
 
 TransitionRecorder::TransitionRecorder(const std::filesystem::path& directory, TransitionDataset dataset)
     : dataset_(std::move(dataset)), file_(directory / (dataset_.name + ".csv"), "dataset") {}
 
-void TransitionRecorder::on_start(const System& /*system*/, const Experiment& /*experiment*/) {
+void TransitionRecorder::on_start(const System& /*system*/, const Experiment& experiment) {
   line_.clear();
   for (const auto& s : dataset_.states) line_ += (line_.empty() ? "" : ",") + s.name;
   for (const auto& c : dataset_.controls) line_ += "," + c.name;
   for (const auto& s : dataset_.states) line_ += ",d_" + s.name;
-  line_ += '\n';
+  line_ += ",period\n";
+  period_text_ = ",";
+  append_real(period_text_, static_cast<double>(dataset_.period_steps) * experiment.step_size);
+  period_text_ += '\n';
   file_.write(line_);
 }
 
@@ -38,7 +42,7 @@ void TransitionRecorder::on_sample(std::int64_t step, double /*time*/, const Sys
       line_ += ',';
       append_real(line_, state[i] - previous_[i]);
     }
-    line_ += '\n';
+    line_ += period_text_;
     file_.write(line_);
     ++rows_;
   }

@@ -26,7 +26,9 @@ struct TransitionDataset {
   std::vector<NamedVariable> controls;
 };
 
-/// Writes <directory>/<name>.csv with the columns <states>, <controls>, d_<states>.
+/// Writes <directory>/<name>.csv with the columns <states>, <controls>, d_<states>,
+/// period (the sample period [s], the same in every row: a model trained on the file
+/// records it, and a controller of another period refuses the model).
 /// A row is written at every sample t_k = k * period after the first: the state at
 /// t_{k-1}, the control read at t_k (i.e. the command held over [t_{k-1}, t_k), which
 /// is what a discrete controller of that period published) and the state change.
@@ -49,6 +51,7 @@ class TransitionRecorder final : public Observer {
   bool have_previous_ = false;
   std::int64_t rows_ = 0;
   std::string line_;
+  std::string period_text_;  ///< ",<period>\n", the tail of every row
 };
 
 }  // namespace gpmpc

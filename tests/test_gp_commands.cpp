@@ -134,8 +134,9 @@ TEST(GpCommands, CollectWritesConsistentTransitions) {
   EXPECT_NE(r.out.find("(10000 transitions)"), std::string::npos) << r.out;
   const auto t = read_csv(dir / "translation.csv");
   EXPECT_EQ(t.header, (std::vector<std::string>{"x", "x_dot", "y", "y_dot", "z", "z_dot", "U1", "ux", "uy", "d_x",
-                                                "d_x_dot", "d_y", "d_y_dot", "d_z", "d_z_dot"}));
+                                                "d_x_dot", "d_y", "d_y_dot", "d_z", "d_z_dot", "period"}));
   ASSERT_EQ(t.rows.size(), 10000u);
+  for (const auto& row : t.rows) ASSERT_EQ(row[15], 0.01);  // the dataset's period, written once as text
   for (std::size_t k = 0; k + 1 < t.rows.size(); ++k) {
     for (std::size_t i = 0; i < 6; ++i) {
       // x_k + (x_{k+1} - x_k) rounds back to x_{k+1} to within one ulp.
@@ -170,6 +171,10 @@ TEST(GpCommands, ShippedModelsAreWhatTheirCommandsRegenerate) {
     const auto again = gp::read_model(out);
     EXPECT_EQ(shipped.input_names(), again.input_names());
     EXPECT_EQ(shipped.target_names(), again.target_names());
+    // The period comes from the data's period column.
+    ASSERT_TRUE(shipped.sample_period().has_value());
+    EXPECT_EQ(*shipped.sample_period(), 0.01);
+    EXPECT_EQ(again.sample_period(), shipped.sample_period());
     // The data and their selection are deterministic to the bit.
     EXPECT_EQ(shipped.training_inputs(), again.training_inputs());
     EXPECT_EQ(shipped.training_targets(), again.training_targets());

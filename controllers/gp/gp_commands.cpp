@@ -1,6 +1,7 @@
 #include "controllers/gp/gp_commands.hpp"
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -43,10 +44,32 @@ struct TrainArgs {
   int restarts = 2;
   std::uint64_t seed = 1;
   double noise_floor = 1e-6;
+  std::optional<double> period;
 };
+
+/// The sample period of the training data: --period, else the constant `period` column
+/// that `gpmpc collect` writes; nullopt when neither is there.
+std::optional<double> data_period(const CsvTable& table, const TrainArgs& a) {
+  if (a.period) {
+    require(std::isfinite(*a.period) && *a.period > 0, ErrorCode::bad_argument,
+            "--period " + format_real(*a.period) + ": expected a positive sample period [s]");
+    return a.period;
+  }
+  const auto it = std::find(table.header.begin(), table.header.end(), "period");
+  if (it == table.header.end() || table.rows.empty()) return std::nullopt;
+  const auto c = static_cast<std::size_t>(it - table.header.begin());
+  const double p = table.rows.front()[c];
+  for (std::size_t i = 0; i < table.rows.size(); ++i) {
+    require(table.rows[i][c] == p && p > 0, ErrorCode::bad_model_file,
+            a.data + ":" + std::to_string(i + 2) + ": column 'period' must hold one positive sample period [s] in every row, got " +
+                format_real(table.rows[i][c]) + " after " + format_real(p));
+  }
+  return p;
+}
 
 int train(const TrainArgs& a, std::ostream& out) {
   const auto table = read_csv(a.data);
+  const auto period = data_period(table, a);
   const auto inputs = split_names(a.inputs);
   const auto targets = split_names(a.targets);
   require(!inputs.empty() && !targets.empty(), ErrorCode::bad_argument, "--inputs and --targets need at least one column each");
@@ -97,6 +120,7 @@ int train(const TrainArgs& a, std::ostream& out) {
     }
   }();
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  model.set_sample_period(period);
 
   out << "trained " << targets.size() << " GPs on " << n << " of " << total << " rows of " << a.data
       << " (" << inputs.size() << " inputs, scaling " << a.scale << ") in " << std::fixed
@@ -133,7 +157,10 @@ int train(const TrainArgs& a, std::ostream& out) {
     out << std::fixed << "\n";
   }
   write_model(model, a.output);
-  out << "wrote " << a.output << "\n";
+  out << "wrote " << a.output;
+  if (model.sample_period()) out << " (sample period " << format_real(*model.sample_period()) << " s)";
+  else out << " (no sample period: give --period for a model a controller can use)";
+  out << "\n";
   return 0;
 }
 
@@ -234,6 +261,8 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_option("--seed", args->seed, "seed of the perturbed starts")->capture_default_str();
                         c.add_option("--noise-floor", args->noise_floor, "smallest noise std relative to std(target)")
                             ->capture_default_str();
+                        c.add_option("--period", args->period,
+                                     "sample period [s] of the data (default: its 'period' column)");
                         c.add_option("-o,--output", args->output, "model file to write")->required();
                         return [args](std::ostream& out, std::ostream&) { return train(*args, out); };
                       }});

@@ -4,6 +4,7 @@
 /// SE-ARD GP per target on shared training inputs, and the input/target scaling that
 /// is applied transparently. Every prediction and derivative is in physical units.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,11 @@ class GpModel {
   [[nodiscard]] const Matrix& training_targets() const noexcept { return Y_; }  ///< physical
   [[nodiscard]] const std::vector<GaussianProcess>& gps() const noexcept { return gps_; }  ///< scaled
 
+  /// The sample period [s] the targets are differences over, when known: a controller
+  /// of another period must not use the model.
+  [[nodiscard]] std::optional<double> sample_period() const noexcept { return sample_period_; }
+  void set_sample_period(std::optional<double> seconds) noexcept { sample_period_ = seconds; }
+
   struct PointPrediction {
     Vector mean;
     Vector variance;
@@ -80,6 +86,7 @@ class GpModel {
   Matrix X_;
   Matrix Y_;
   std::vector<GaussianProcess> gps_;
+  std::optional<double> sample_period_;
 };
 
 /// One step of state propagation through a model whose first E inputs are the state,

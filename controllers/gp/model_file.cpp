@@ -84,6 +84,7 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
   xmlDocSetRootElement(doc.get(), root);
   set(root, "format", "gpmpc-gp/1");
   set(root, "scaling", std::string(to_string(model.scaling())));
+  if (model.sample_period()) set(root, "period", format_real(*model.sample_period()));
   for (std::size_t j = 0; j < model.input_names().size(); ++j) {
     xmlNode* n = xmlNewChild(root, nullptr, X("input"), nullptr);
     set(n, "name", model.input_names()[j]);
@@ -135,6 +136,11 @@ GpModel read_model(const std::filesystem::path& path) {
     scaling = parse_scaling(r.attribute(root, "scaling"));
   } catch (const Error& e) {
     r.fail(root, e.what());
+  }
+  std::optional<double> period;
+  if (xmlHasProp(root, X("period")) != nullptr) {
+    period = r.real(root, "period");
+    if (!(*period > 0)) r.fail(root, "period: " + format_real(*period) + " s must be positive");
   }
   std::vector<std::string> inputs, targets;
   std::vector<double> in_off, in_scale, out_off, out_scale;
@@ -188,8 +194,10 @@ GpModel read_model(const std::filesystem::path& path) {
   Matrix Xm = Eigen::Map<const RowMajor>(X_values.data(), X_rows, D);
   Matrix Ym = Eigen::Map<const RowMajor>(Y_values.data(), Y_rows, E);
   auto vec = [](const std::vector<double>& v) { return Vector(Eigen::Map<const Vector>(v.data(), static_cast<Eigen::Index>(v.size()))); };
-  return GpModel(std::move(inputs), std::move(targets), scaling, {vec(in_off), vec(in_scale)},
-                 {vec(out_off), vec(out_scale)}, std::move(Xm), std::move(Ym), std::move(hyper));
+  GpModel model(std::move(inputs), std::move(targets), scaling, {vec(in_off), vec(in_scale)},
+                {vec(out_off), vec(out_scale)}, std::move(Xm), std::move(Ym), std::move(hyper));
+  model.set_sample_period(period);
+  return model;
 }
 
 }  // namespace gpmpc::gp

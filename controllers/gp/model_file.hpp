@@ -3,7 +3,7 @@
 /// The GP model file: everything needed to predict, in XML, reals in their shortest
 /// round-trip form so that write -> read is bit-exact.
 ///
-///   <gp_model format="gpmpc-gp/1" scaling="minmax">
+///   <gp_model format="gpmpc-gp/1" scaling="minmax" period="0.01">
 ///     <input name="x" offset="..." scale="..."/>              one per input, in order
 ///     <target name="d_x" offset="..." scale="..."
 ///             log_signal_std="..." log_noise_std="...">       one per target, in order
@@ -15,6 +15,7 @@
 ///   </gp_model>
 ///
 /// physical = offset + scale * scaled; hyperparameters are those of the scaled GPs.
+/// `period` (optional) is the sample period [s] the targets are differences over.
 /// Files are parsed without network access and with DOCTYPEs rejected.
 
 #include <filesystem>

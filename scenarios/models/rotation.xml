@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<gp_model format="gpmpc-gp/1" scaling="minmax">
+<gp_model format="gpmpc-gp/1" scaling="minmax" period="0.01">
   <input name="phi" offset="-0.06953724411313475" scale="0.15150489154845653"/>
   <input name="phi_dot" offset="-0.21209387715010555" scale="0.4546961443735212"/>
   <input name="theta" offset="-0.05472349843871937" scale="0.10108341710747731"/>

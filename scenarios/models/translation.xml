@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<gp_model format="gpmpc-gp/1" scaling="minmax">
+<gp_model format="gpmpc-gp/1" scaling="minmax" period="0.01">
   <input name="x" offset="-0.9402510321681594" scale="1.989425323700939"/>
   <input name="x_dot" offset="-0.37011794324533165" scale="0.7022441035582752"/>
   <input name="y" offset="-1.19201596940505" scale="2.5683208581477257"/>

@@ -27,6 +27,8 @@ struct ComponentType {
   std::function<std::unique_ptr<Component>(std::string instance_name, const StructuralValues& structural)> factory;
   /// Names of the structural parameters; the others in a StructuralValues are ignored.
   std::vector<std::string> structural;
+  /// Why `gpmpc export` cannot make an FMU of this type; empty when it can.
+  std::string not_exportable{};
 
   /// Makes a component; throws bad_argument naming the parameter when a structural
   /// value is not acceptable.

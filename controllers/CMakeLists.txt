@@ -6,14 +6,23 @@ add_library(gpmpc_controllers STATIC
 target_link_libraries(gpmpc_controllers PUBLIC gpmpc_core gpmpc_plant)
 gpmpc_set_warnings(gpmpc_controllers)
 
-# gpmpc_builtin: the registry of every shipped component type.
-add_library(gpmpc_builtin STATIC builtin_components.cpp)
-target_link_libraries(gpmpc_builtin PUBLIC gpmpc_controllers gpmpc_plant gpmpc_core)
+# gpmpc_mpc_controllers: the GP-MPC and nominal-MPC components over controllers/mpc.
+add_library(gpmpc_mpc_controllers STATIC mpc_controller.cpp)
+target_link_libraries(gpmpc_mpc_controllers PUBLIC gpmpc_mpc gpmpc_core gpmpc_plant)
+gpmpc_set_warnings(gpmpc_mpc_controllers)
+
+# gpmpc_builtin_core: the registry of the types the FMU binaries carry;
+# gpmpc_builtin: every shipped type.
+add_library(gpmpc_builtin_core STATIC builtin_components.cpp)
+target_link_libraries(gpmpc_builtin_core PUBLIC gpmpc_controllers gpmpc_plant gpmpc_core)
+gpmpc_set_warnings(gpmpc_builtin_core)
+add_library(gpmpc_builtin STATIC mpc_components.cpp)
+target_link_libraries(gpmpc_builtin PUBLIC gpmpc_builtin_core gpmpc_mpc_controllers)
 gpmpc_set_warnings(gpmpc_builtin)
 
-# The FMU binaries of every shipped type, next to the gpmpc executable (build/fmu/).
+# The FMU binaries of the exportable types, next to the gpmpc executable (build/fmu/).
 add_library(gpmpc_fmu_types STATIC fmu_types.cpp)
-target_link_libraries(gpmpc_fmu_types PUBLIC gpmpc_builtin gpmpc_fmi_core)
+target_link_libraries(gpmpc_fmu_types PUBLIC gpmpc_builtin_core gpmpc_fmi_core)
 gpmpc_set_warnings(gpmpc_fmu_types)
 gpmpc_add_fmu_binaries(gpmpc gpmpc_fmu_types ${PROJECT_BINARY_DIR}/fmu)
 
@@ -58,8 +67,9 @@ gpmpc_set_warnings(gpmpc_gp)
 add_library(gpmpc_mpc STATIC
   mpc/step_model.cpp
   mpc/expected_cost.cpp
-  mpc/solver.cpp)
-target_link_libraries(gpmpc_mpc PUBLIC gpmpc_gp PRIVATE NLopt::nlopt)
+  mpc/solver.cpp
+  mpc/nominal_model.cpp)
+target_link_libraries(gpmpc_mpc PUBLIC gpmpc_gp gpmpc_plant PRIVATE NLopt::nlopt)
 gpmpc_set_warnings(gpmpc_mpc)
 
 add_library(gpmpc_gp_cli STATIC gp/gp_commands.cpp)

@@ -28,7 +28,7 @@ ComponentType make_structural_type(std::string name, std::string summary, std::v
 }
 }  // namespace
 
-void register_builtin_components(Registry& registry) {
+void register_fmu_exportable_components(Registry& registry) {
   registry.add(make_type<plant::QuadrotorComponent>(
       "quadrotor", "12-state quadrotor plant with rotor saturation, integrated by CVODE"));
   registry.add(make_structural_type<controllers::LorenzReference>(

@@ -4,6 +4,6 @@
 namespace gpmpc::fmi {
 
 // The shipped FMU binaries serve every built-in type.
-void register_fmu_types(Registry& registry) { register_builtin_components(registry); }
+void register_fmu_types(Registry& registry) { register_fmu_exportable_components(registry); }
 
 }  // namespace gpmpc::fmi

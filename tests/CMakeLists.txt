@@ -40,7 +40,7 @@ endforeach()
 # --- FMU export and import ---------------------------------------------------------------
 # Test FMU binaries: the built-in types plus failing_step and resource_reader.
 add_library(gpmpc_test_fmu_types STATIC fmu/test_fmu_types.cpp)
-target_link_libraries(gpmpc_test_fmu_types PUBLIC gpmpc_builtin gpmpc_fmi_core)
+target_link_libraries(gpmpc_test_fmu_types PUBLIC gpmpc_builtin_core gpmpc_fmi_core)
 gpmpc_set_warnings(gpmpc_test_fmu_types)
 gpmpc_add_fmu_binaries(gpmpc_test gpmpc_test_fmu_types ${CMAKE_CURRENT_BINARY_DIR}/fmu)
 add_library(gpmpc_test_missing_symbols SHARED fmu/missing_symbols.cpp)

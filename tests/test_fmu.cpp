@@ -78,7 +78,7 @@ INSTANTIATE_TEST_SUITE_P(Shipped, RoundTrip,
 // component, driven in lockstep with the same inputs, give bit-identical outputs.
 TEST(FmuLockstep, EveryTypeMatchesItsNativeComponentBitForBit) {
   Registry registry;
-  register_builtin_components(registry);
+  register_fmu_exportable_components(registry);
   for (const auto& type : registry.names()) {
     for (const int version : {2, 3}) {
       SCOPED_TRACE(type + " FMI " + std::to_string(version));
@@ -199,7 +199,7 @@ TEST(FmuExport, ArchiveHoldsTheStandardLayoutAndTheDocumentation) {
                                           "resources/gpmpc-fmu.cfg", "documentation/index.html"}));
   const std::string html = read_text(dir.path() / "documentation" / "index.html");
   Registry registry;
-  register_builtin_components(registry);
+  register_fmu_exportable_components(registry);
   const auto component = registry.get("baseline_translation").create("c");
   for (const auto& d : component->variables()) {
     EXPECT_NE(html.find("<td>" + d.name + "</td>"), std::string::npos) << d.name;
@@ -399,7 +399,7 @@ TEST_P(ModelDescriptionRules, FollowTheStandard) {
   // Honest flags: FMU state exactly when the type can copy its state; no derivatives,
   // no asynchrony, no event mode.
   Registry registry;
-  register_builtin_components(registry);
+  register_fmu_exportable_components(registry);
   const std::string copies = registry.get(type).create("c")->can_save_state() ? "true" : "false";
   EXPECT_EQ(attr(cs, version == 2 ? "canGetAndSetFMUstate" : "canGetAndSetFMUState"), copies);
   EXPECT_EQ(attr(cs, version == 2 ? "canSerializeFMUstate" : "canSerializeFMUState"), copies);
@@ -506,7 +506,7 @@ std::string token_of(const std::filesystem::path& fmu, int version) {
 
 std::vector<std::string> registered_types() {
   Registry registry;
-  register_builtin_components(registry);
+  register_fmu_exportable_components(registry);
   return registry.names();
 }
 

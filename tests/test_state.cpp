@@ -14,6 +14,7 @@ namespace {
 
 std::unique_ptr<Component> started(const Registry& registry, const std::string& type) {
   auto c = registry.get(type).create("c");
+  c->set_resource_directory(source_dir() / "scenarios");  // the GP controllers' shipped models
   c->setup_experiment(0.0, std::nullopt, std::nullopt);
   c->enter_initialization_mode();
   c->exit_initialization_mode();

@@ -65,6 +65,8 @@ std::string documentation(const Component& component, const ModelDescriptionOpti
 
 ExportResult export_fmu(const ExportRequest& request, const Registry& registry) {
   const auto& type = registry.get(request.type);
+  require(type.not_exportable.empty(), ErrorCode::bad_argument,
+          "type '" + request.type + "' cannot be exported as an FMU yet: " + type.not_exportable);
   const auto& output = request.output;
   require(output.extension() == ".fmu", ErrorCode::bad_argument,
           "-o " + output.string() + ": expected a file name ending in .fmu");

@@ -59,7 +59,7 @@ class ResourceReader final : public Component {
 };
 
 void register_test_types(Registry& registry) {
-  register_builtin_components(registry);
+  register_fmu_exportable_components(registry);
   registry.add({"failing_step", "y = u; doStep fails from fail_time on",
                 [](std::string n, const StructuralValues&) { return std::make_unique<FailingStep>(std::move(n)); },
                 {}});

@@ -498,14 +498,18 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
                                 std::to_string(period_steps) + " steps");
     }
     std::map<std::string, int, std::less<>> lines;
+    std::optional<double> sample_period;  // of a component that declares one (see below)
+    if (const auto sp = component->find_variable("sample_period")) {
+      if (const auto* d = std::get_if<double>(&component->variable(*sp).start)) sample_period = *d;
+    }
     for (const auto& p : cs.parameters) {
       if (lines.count(p.name) != 0) {
         problems.add(p.line, "parameter '" + cs.name + "." + p.name + "' is already set at line " +
                                  std::to_string(lines[p.name]));
         continue;
       }
-      apply_value(*component, p.name, p.value,
-                  [&](const std::string& m) { problems.add(p.line, m); });
+      const auto v = apply_value(*component, p.name, p.value, [&](const std::string& m) { problems.add(p.line, m); });
+      if (p.name == "sample_period" && v && std::holds_alternative<double>(*v)) sample_period = std::get<double>(*v);
       lines[p.name] = p.line;
     }
     std::map<std::string, std::string, std::less<>> texts;
@@ -513,9 +517,10 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
       overridden_components.insert(cs.name);
       for (const auto& o : it->second) {
         const std::string variable = o.target.substr(o.target.find('.') + 1);
-        apply_value(*component, variable, o.value, [&](const std::string& m) {
+        const auto v = apply_value(*component, variable, o.value, [&](const std::string& m) {
           problems.add_raw("--set " + o.target + "=" + o.value + ": " + m);
         });
+        if (variable == "sample_period" && v && std::holds_alternative<double>(*v)) sample_period = std::get<double>(*v);
         texts[variable] = o.target + "=" + o.value;
       }
     }
@@ -524,6 +529,19 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
         seed_vr && component->variable(*seed_vr).type == ValueType::integer &&
         lines.count("seed") == 0 && texts.count("seed") == 0) {
       component->set_integer(*seed_vr, derive_seed(run_seed, cs.name));
+    }
+    // A discrete-time component that declares its sample period (a Real parameter
+    // `sample_period`, as the MPC controllers do) must be stepped at that period.
+    if (sample_period && std::isfinite(out.experiment.step_size)) {
+      const double declared = *sample_period;
+      const double actual = static_cast<double>(period_steps) * out.experiment.step_size;
+      if (std::abs(declared - actual) > 1e-9 * actual) {
+        const auto l = lines.find("sample_period");
+        problems.add(l != lines.end() ? l->second : cs.line,
+                     "component '" + cs.name + "': it is stepped every " + format_real(actual) +
+                         " s, but its sample_period is " + format_real(declared) + " s; give it period=\"" +
+                         format_real(declared) + "\" or set sample_period to " + format_real(actual));
+      }
     }
     line_of_value.push_back(std::move(lines));
     override_text.push_back(std::move(texts));

@@ -72,7 +72,14 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"bad_loop.xml", 6, "algebraic loop among direct-feedthrough outputs: tctrl.phi_d -> actrl.phi_d, actrl.U2 -> tctrl.psi_d"},
         BadCase{"bad_doctype.xml", 2, "DOCTYPE declarations are not allowed"},
         BadCase{"bad_dataset_period.xml", 5, "dataset 'translation': period 0.015 s is not a positive whole multiple of the communication step 0.01 s"},
-        BadCase{"bad_dataset_variable.xml", 7, "dataset variable 'plant.thrust': component 'plant' (type quadrotor) has no variable 'thrust'"}),
+        BadCase{"bad_dataset_variable.xml", 7, "dataset variable 'plant.thrust': component 'plant' (type quadrotor) has no variable 'thrust'"},
+        BadCase{"bad_preview_short.xml", 6, "has no variable 'x_ref_2' (ref previews 1 samples: set its parameter preview to at least 2 (an MPC of horizon H needs preview >= H))"},
+        BadCase{"bad_horizon.xml", 5, "component 'tctrl': structural parameter 'horizon' = '0': expected an integer from 1 to 50"},
+        BadCase{"bad_solver.xml", 5, "'actrl.solver': 'newton' is not a solver; valid solvers are: lbfgs, slsqp, mma, steepest, bobyqa, cobyla, sbplx, neldermead"},
+        BadCase{"bad_model_missing.xml", 5, "no_such_model.xml': No such file or directory"},
+        BadCase{"bad_model_mismatch.xml", 5, "rotation.xml: the model's inputs are (phi,phi_dot,theta,theta_dot,psi,psi_dot,U2,U3,U4) and its targets (d_phi,d_phi_dot,d_theta,d_theta_dot,d_psi,d_psi_dot); gpmpc_translation needs the inputs (x,x_dot,y,y_dot,z,z_dot,U1,ux,uy)"},
+        BadCase{"bad_model_period.xml", 5, "the model was trained for a sample period of 0.01 s, but sample_period is 0.02 s"},
+        BadCase{"bad_sample_period.xml", 4, "component 'actrl': it is stepped every 0.02 s, but its sample_period is 0.01 s; give it period=\"0.01\" or set sample_period to 0.02"}),
     [](const testing::TestParamInfo<BadCase>& param_info) {
       std::string name = param_info.param.file;
       return name.substr(0, name.find('.'));
@@ -115,7 +122,8 @@ TEST_P(ShippedScenario, LoadsAndSaysAtTheTopWhatItShows) {
 }
 
 INSTANTIATE_TEST_SUITE_P(All, ShippedScenario,
-                         testing::Values("hover.xml", "step.xml", "lorenz_cascade.xml"));
+                         testing::Values("hover.xml", "step.xml", "lorenz_cascade.xml",
+                                         "lorenz_gpmpc.xml", "lorenz_pmpc.xml", "lorenz_nmpc.xml"));
 
 }  // namespace
 }  // namespace gpmpc

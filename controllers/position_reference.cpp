@@ -97,8 +97,17 @@ void PositionReference::publish_preview(int j, const ReferenceSample& s) {
 }
 
 void FunctionReference::publish(double t) {
-  publish_current(sample(t), yaw(t));
-  for (int j = 1; j <= preview(); ++j) publish_preview(j, sample(t + j * preview_step()));
+  // On the preview grid, times are t0 + k T from the integer k, so that preview sample j
+  // published now is, to the bit, the value published j samples later.
+  const double T = preview_step();
+  const double k = std::round((t - start_time()) / T);
+  const bool on_grid = std::abs((t - start_time()) / T - k) < 1e-9;
+  const double now = on_grid ? start_time() + k * T : t;
+  publish_current(sample(now), yaw(now));
+  for (int j = 1; j <= preview(); ++j) {
+    const double when = on_grid ? start_time() + (k + j) * T : t + j * T;
+    publish_preview(j, sample(when));
+  }
 }
 
 // --- step ---------------------------------------------------------------------------------

@@ -1,0 +1,384 @@
+// The MPC controller components and the nominal model: the nominal equations against
+// the plant's right-hand side, their RK4 sensitivities and the NMPC cost gradient
+// against central differences, closed-loop hover, step and Lorenz flights against the
+// baseline, the fallback on a non-finite cost, determinism, and the references' preview.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <limits>
+
+#include "components/error.hpp"
+#include "components/master.hpp"
+#include "components/recorders.hpp"
+#include "components/scenario.hpp"
+#include "controllers/builtin_components.hpp"
+#include "controllers/mpc_controller.hpp"
+#include "controllers/position_reference.hpp"
+#include "controllers/mpc/nominal_model.hpp"
+#include "plant/quadrotor_model.hpp"
+#include "test_support.hpp"
+
+namespace gpmpc {
+namespace {
+
+using mpc::Matrix;
+using mpc::Subsystem;
+using mpc::Vector;
+
+const Registry& registry() {
+  static const Registry r = [] {
+    Registry reg;
+    register_builtin_components(reg);
+    return reg;
+  }();
+  return r;
+}
+
+// --- the nominal model ------------------------------------------------------------------
+
+TEST(NominalModel, TranslationIsThePlantsRightHandSideAtTheInvertedAttitude) {
+  plant::QuadrotorParameters p;
+  const mpc::NominalStepModel model(Subsystem::translation, p, 0.01, 4);
+  const Vector x = (Vector(6) << 0.3, 0.4, -0.2, -0.5, 2.0, 0.1).finished();
+  for (double psi : {0.0, 0.7}) {
+    // An attitude and the (ux, uy) it gives by eq. (6).
+    const double phi = 0.12, theta = -0.2;
+    const double ux = std::cos(phi) * std::sin(theta) * std::cos(psi) + std::sin(phi) * std::sin(psi);
+    const double uy = std::cos(phi) * std::sin(theta) * std::sin(psi) - std::sin(phi) * std::cos(psi);
+    const Vector u = (Vector(3) << 7.1, ux, uy).finished();
+    Vector f;
+    model.derivative(x, u, f, nullptr, nullptr);
+    plant::State s{};
+    for (int i = 0; i < 6; ++i) s[static_cast<std::size_t>(i)] = x(i);
+    s[plant::kPhi] = phi;
+    s[plant::kTheta] = theta;
+    s[plant::kPsi] = psi;
+    plant::State sd{};
+    plant::quadrotor_rhs(p, s.data(), {u(0), 0, 0, 0}, 0, {}, sd.data());
+    // sqrt(1 - ux^2 - uy^2) = cos(phi) cos(theta): one identity, round-off only.
+    for (int i = 0; i < 6; ++i) EXPECT_NEAR(f(i), sd[static_cast<std::size_t>(i)], 1e-13) << "psi " << psi << " i " << i;
+  }
+}
+
+TEST(NominalModel, RotationIsThePlantsRightHandSideAtHoverRotorSpeeds) {
+  plant::QuadrotorParameters p;
+  const mpc::NominalStepModel model(Subsystem::rotation, p, 0.01, 4);
+  const Vector x = (Vector(6) << 0.1, 0.8, -0.05, -1.1, 0.3, 0.6).finished();
+  const Vector u = (Vector(3) << 0.05, -0.03, 0.004).finished();
+  Vector f;
+  model.derivative(x, u, f, nullptr, nullptr);
+  plant::State s{};
+  for (int i = 0; i < 6; ++i) s[static_cast<std::size_t>(6 + i)] = x(i);
+  plant::State sd{};
+  plant::quadrotor_rhs(p, s.data(), {6.3765, u(0), u(1), u(2)}, 0.0, {}, sd.data());  // Omega_R = 0
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(f(i), sd[static_cast<std::size_t>(6 + i)], 1e-12) << i;
+}
+
+TEST(NominalModel, JacobiansAndRk4SensitivitiesMatchCentralDifferences) {
+  plant::QuadrotorParameters p;
+  for (auto subsystem : {Subsystem::translation, Subsystem::rotation}) {
+    const mpc::NominalStepModel model(subsystem, p, 0.02, 3);
+    const Vector x = (Vector(6) << 0.3, 0.4, -0.2, -0.5, 0.2, 0.9).finished();
+    const Vector u = subsystem == Subsystem::translation ? Vector((Vector(3) << 7.1, 0.1, -0.15).finished())
+                                                         : Vector((Vector(3) << 0.05, -0.03, 0.004).finished());
+    Matrix A, B;
+    const Vector next = model.sample(x, u, &A, &B);
+    EXPECT_EQ(next, model.sample(x, u, nullptr, nullptr));
+    const double e = 1e-6;
+    for (int j = 0; j < 6; ++j) {
+      Vector xp = x, xm = x;
+      xp(j) += e;
+      xm(j) -= e;
+      const Vector fd = (model.sample(xp, u, nullptr, nullptr) - model.sample(xm, u, nullptr, nullptr)) / (2 * e);
+      // Central differences: truncation e^2 |f'''| ~ 1e-12, round-off 1e-16 / 1e-6.
+      for (int i = 0; i < 6; ++i) EXPECT_NEAR(A(i, j), fd(i), 1e-8) << i << j;
+    }
+    for (int j = 0; j < 3; ++j) {
+      Vector up = u, um = u;
+      up(j) += e;
+      um(j) -= e;
+      const Vector fd = (model.sample(x, up, nullptr, nullptr) - model.sample(x, um, nullptr, nullptr)) / (2 * e);
+      for (int i = 0; i < 6; ++i) EXPECT_NEAR(B(i, j), fd(i), 1e-8 * std::max(1.0, std::abs(fd(i)))) << i << j;
+    }
+  }
+}
+
+TEST(NominalModel, ExpectedCostGradientMatchesCentralDifferences) {
+  const mpc::NominalStepModel model(Subsystem::translation, plant::QuadrotorParameters{}, 0.01, 4);
+  for (int H : {1, 3, 10}) {
+    mpc::ExpectedCost cost(model, {Vector::Constant(6, 50.0), (Vector(3) << 0.1, 2.0, 2.0).finished(),
+                                   (Vector(3) << 6.3765, 0, 0).finished()}, H);
+    cost.set_initial_state({(Vector(6) << 0, 0.2, 0, -0.1, 1, 0).finished(), Matrix::Zero(6, 6)});
+    Matrix r(H, 6);
+    for (int i = 0; i < H; ++i) r.row(i) << 0.01 * i, 0.1, 0, 0, 1 + 0.005 * i, 0.05;
+    cost.set_reference(r);
+    std::vector<double> u;
+    for (int i = 0; i < H; ++i) u.insert(u.end(), {6.5 + 0.1 * std::sin(i), 0.02 * std::cos(i), -0.01 * i});
+    std::vector<double> g(u.size());
+    const double J = cost.evaluate(u, g);
+    for (std::size_t j = 0; j < u.size(); ++j) {
+      const double e = 1e-5;
+      auto up = u, um = u;
+      up[j] += e;
+      um[j] -= e;
+      const double fd = (cost.evaluate(up, {}) - cost.evaluate(um, {})) / (2 * e);
+      // Smooth polynomial-like cost: truncation ~e^2, round-off 1e-16 |J| / e.
+      EXPECT_NEAR(g[j], fd, 1e-6 * std::abs(fd) + 1e-10 * std::abs(J) / e) << "H=" << H << " u" << j;
+    }
+  }
+}
+
+TEST(NominalModel, RefusesAnUncertainState) {
+  const mpc::NominalStepModel model(Subsystem::rotation, plant::QuadrotorParameters{}, 0.01, 1);
+  EXPECT_THROW((void)model.step({Vector::Zero(6), Matrix::Identity(6, 6)}, Vector::Zero(3)), Error);
+  EXPECT_THROW(mpc::NominalStepModel(Subsystem::rotation, plant::QuadrotorParameters{}, 0.0, 1), Error);
+}
+
+// --- the references' preview -------------------------------------------------------------
+
+TEST(Preview, EachPreviewSampleIsTheLaterCurrentValue) {
+  for (const char* type : {"lorenz_reference", "step_reference", "circle_reference", "lemniscate_reference",
+                           "helix_reference"}) {
+    SCOPED_TRACE(type);
+    auto ref = registry().get(type).create("ref", {{"preview", "4"}});
+    ref->set_real(ref->value_reference("preview_step"), 0.01);
+    if (std::string(type) == "step_reference") test::set(*ref, "step_time", 0.05);
+    ref->setup_experiment(0, std::nullopt, std::nullopt);
+    ref->enter_initialization_mode();
+    ref->exit_initialization_mode();
+    std::vector<std::array<double, 6>> current, preview3;
+    auto read = [&] {
+      std::array<double, 6> c{}, p{};
+      int i = 0;
+      for (const char* a : {"x", "y", "z"}) {
+        c[static_cast<std::size_t>(i)] = test::get(*ref, std::string(a) + "_ref");
+        c[static_cast<std::size_t>(3 + i)] = test::get(*ref, std::string(a) + "_dot_ref");
+        p[static_cast<std::size_t>(i)] = test::get(*ref, std::string(a) + "_ref_3");
+        p[static_cast<std::size_t>(3 + i)] = test::get(*ref, std::string(a) + "_dot_ref_3");
+        ++i;
+      }
+      current.push_back(c);
+      preview3.push_back(p);
+    };
+    read();
+    for (int n = 0; n < 40; ++n) {
+      ref->do_step(n * 0.01, 0.01);
+      read();
+    }
+    // The preview 3 samples ahead is, to the bit, what the reference later publishes.
+    for (std::size_t k = 0; k + 3 < current.size(); ++k) EXPECT_EQ(preview3[k], current[k + 3]) << "sample " << k;
+  }
+}
+
+TEST(Preview, CurvesReachTheirTopSpeedAndTheirVelocityIsTheDerivative) {
+  for (const char* type : {"circle_reference", "lemniscate_reference", "helix_reference"}) {
+    SCOPED_TRACE(type);
+    auto ref = registry().get(type).create("ref");
+    test::set(*ref, "radius", 5);
+    test::set(*ref, "speed", 8);
+    test::set(*ref, "ramp_time", 2);
+    ref->setup_experiment(0, std::nullopt, std::nullopt);
+    ref->enter_initialization_mode();
+    ref->exit_initialization_mode();
+    const double h = 1e-3;
+    double top = 0;
+    std::array<double, 3> prev{}, prev_v{};
+    for (int n = 0; n < 8000; ++n) {
+      ref->do_step(n * h, h);
+      std::array<double, 3> p{}, v{};
+      int i = 0;
+      for (const char* a : {"x", "y", "z"}) {
+        p[static_cast<std::size_t>(i)] = test::get(*ref, std::string(a) + "_ref");
+        v[static_cast<std::size_t>(i)] = test::get(*ref, std::string(a) + "_dot_ref");
+        ++i;
+      }
+      if (n > 0) {
+        for (std::size_t j = 0; j < 3; ++j) {
+          // Backward difference against the mean of the two velocities: exact for a
+          // quadratic, ~h^2 |p'''| (< 1e-4 m/s at these speeds) otherwise.
+          EXPECT_NEAR((p[j] - prev[j]) / h, 0.5 * (v[j] + prev_v[j]), 1e-3) << "step " << n << " axis " << j;
+        }
+      }
+      top = std::max(top, std::hypot(v[0], v[1], v[2]));
+      prev = p;
+      prev_v = v;
+    }
+    EXPECT_NEAR(top, 8.0, 1e-9 * 8.0 + 1e-6) << "top speed";
+  }
+}
+
+// --- closed loop ---------------------------------------------------------------------------
+
+/// Loads a shipped scenario with overrides and a shorter stop time, runs it and returns
+/// the summary's tracking metrics by name.
+struct Flight {
+  std::map<std::string, double> rms;
+  RunReport report;
+  std::vector<std::vector<double>> controls;  ///< every output of tctrl and actrl per sample
+  std::vector<std::vector<double>> watched;   ///< the `watch` variables per sample
+};
+Flight fly(const std::filesystem::path& scenario, std::vector<Override> overrides, double stop_time,
+           const std::vector<std::string>& watch = {}) {
+  LoadOptions options;
+  options.overrides = std::move(overrides);
+  auto s = load_scenario(scenario, registry(), options);
+  s.experiment.stop_time = stop_time;
+  Master master(s.system, s.experiment);
+  RunSummary summary(s.metrics, nullptr);
+  master.add_observer(summary);
+  std::vector<VariableRef> recorded;
+  for (const char* c : {"tctrl", "actrl"}) {
+    const auto i = *s.system.find_component(c);
+    for (const auto& d : s.system.component(i).variables()) {
+      if (d.causality == Causality::output && d.type == ValueType::real) recorded.push_back({i, d.value_reference});
+    }
+  }
+  MemoryRecorder memory(recorded);
+  master.add_observer(memory);
+  std::vector<VariableRef> watched;
+  for (const auto& w : watch) watched.push_back(s.system.resolve(w));
+  MemoryRecorder watcher(watched);
+  master.add_observer(watcher);
+  Flight f;
+  f.report = master.run();
+  for (const auto& r : summary.results()) f.rms[r.label] = std::sqrt(r.mse);
+  f.controls = memory.rows();
+  f.watched = watcher.rows();
+  return f;
+}
+std::filesystem::path shipped(const std::string& name) { return test::source_dir() / "scenarios" / name; }
+
+TEST(ClosedLoop, GpAndNominalMpcHoldHoverAndTrackAStep) {
+  // From the Lorenz start point, a 0.2 m step in x and z at 1 s, inside the GP's data.
+  std::vector<Override> step = {{"ref.step_time", "1"}};
+  for (const char* axis_value : {"x_initial=-0.245", "x_final=-0.045", "y_initial=-0.187", "y_final=-0.187",
+                                 "z_initial=1.985", "z_final=2.185"}) {
+    const std::string a = axis_value;
+    step.push_back({"ref." + a.substr(0, a.find('=')), a.substr(a.find('=') + 1)});
+  }
+  for (const char* variant : {"gpmpc/lbfgs", "gpmpc/bobyqa", "nmpc/lbfgs"}) {
+    SCOPED_TRACE(variant);
+    const std::string v = variant;
+    auto o = step;
+    o.push_back({"tctrl.solver", v.substr(v.find('/') + 1)});
+    o.push_back({"actrl.solver", v.substr(v.find('/') + 1)});
+    const auto f = fly(test::scenario_path(v.rfind("gpmpc", 0) == 0 ? "good_step_gpmpc.xml" : "good_step_nmpc.xml"), o, 6.0,
+                       {"plant.x", "plant.y", "plant.z"});
+    ASSERT_TRUE(f.report.completed) << f.report.failure;
+    // Hover before the step (t < 1 s) and settled after it (the last second), each
+    // axis's mean error: within 2 cm of the set point (the GP models' bias and the
+    // cost's pull toward the data; the nominal model is exact). Diverging is metres.
+    const std::array<double, 3> before{-0.245, -0.187, 1.985}, after{-0.045, -0.187, 2.185};
+    for (std::size_t axis = 0; axis < 3; ++axis) {
+      double hover = 0, settled = 0;
+      for (std::size_t k = 0; k < 100; ++k) hover += std::abs(f.watched[k][axis] - before[axis]) / 100;
+      for (std::size_t k = 500; k < 600; ++k) settled += std::abs(f.watched[k][axis] - after[axis]) / 100;
+      EXPECT_LT(hover, 0.02) << "axis " << axis;
+      EXPECT_LT(settled, 0.02) << "axis " << axis;
+    }
+  }
+}
+
+TEST(ClosedLoop, OnTheLorenzReferenceGpMpcStaysWithinAFewTimesTheBaselinesError) {
+  // 20 s of the paper's task under its unit-variance noise. The cascade baseline (PD with
+  // feed-forward) tracks to about 1.3 cm RMS; G-PMPC and PMPC at H = 1 on the 170-point
+  // GP models to about 3-5 cm over 100 s. Stated tolerance: each axis within 6x the
+  // baseline's RMS (a controller that loses the vehicle is metres off).
+  std::vector<Override> unit_noise;
+  for (int k = 1; k <= 6; ++k) unit_noise.push_back({"noise.sigma" + std::to_string(k), "1"});
+  const auto baseline = fly(shipped("lorenz_cascade.xml"), unit_noise, 20.0);
+  ASSERT_TRUE(baseline.report.completed);
+  for (const char* scenario : {"lorenz_gpmpc.xml", "lorenz_pmpc.xml", "lorenz_nmpc.xml"}) {
+    SCOPED_TRACE(scenario);
+    const auto f = fly(shipped(scenario), {}, 20.0);
+    ASSERT_TRUE(f.report.completed) << f.report.failure;
+    for (const char* axis : {"x", "y", "z"}) {
+      EXPECT_LT(f.rms.at(axis), 6 * baseline.rms.at(axis)) << axis << ": " << f.rms.at(axis) << " vs baseline "
+                                                           << baseline.rms.at(axis);
+    }
+  }
+}
+
+TEST(ClosedLoop, TheSameScenarioAndSeedGiveBitIdenticalControls) {
+  const auto a = fly(shipped("lorenz_gpmpc.xml"), {}, 2.0);
+  const auto b = fly(shipped("lorenz_gpmpc.xml"), {}, 2.0);
+  ASSERT_TRUE(a.report.completed);
+  ASSERT_EQ(a.controls.size(), b.controls.size());
+  for (std::size_t k = 0; k < a.controls.size(); ++k) {
+    ASSERT_EQ(0, std::memcmp(a.controls[k].data(), b.controls[k].data(), a.controls[k].size() * sizeof(double)))
+        << "sample " << k;
+  }
+}
+
+// --- the component ------------------------------------------------------------------------
+
+std::unique_ptr<Component> started(const std::string& type, const StructuralValues& structural = {}) {
+  auto c = registry().get(type).create("c", structural);
+  c->set_resource_directory(test::source_dir() / "scenarios");
+  c->setup_experiment(0, std::nullopt, std::nullopt);
+  c->enter_initialization_mode();
+  c->exit_initialization_mode();
+  return c;
+}
+
+TEST(MpcComponent, ANonFiniteCostHoldsThePreviousControlAndIsCounted) {
+  for (const char* type : {"gpmpc_rotation", "nmpc_rotation"}) {
+    SCOPED_TRACE(type);
+    auto c = started(type);
+    test::set(*c, "theta_d", 0.02);
+    c->do_step(0, 0.01);
+    ASSERT_EQ(c->get_integer(c->value_reference("fallback")), 0);
+    const double U3 = test::get(*c, "U3");
+    ASSERT_NE(U3, 0.0);
+    test::set(*c, "phi", std::numeric_limits<double>::quiet_NaN());  // an injected NaN
+    c->do_step(0.01, 0.01);
+    EXPECT_EQ(c->get_integer(c->value_reference("fallback")), 1);
+    EXPECT_EQ(test::get(*c, "U3"), U3) << "the previous control is held";
+    EXPECT_TRUE(std::isnan(test::get(*c, "cost")));
+    test::set(*c, "phi", 0.0);
+    c->do_step(0.02, 0.01);
+    EXPECT_EQ(c->get_integer(c->value_reference("fallback")), 0) << "and it recovers";
+    double fallbacks = -1;
+    for (const auto& s : c->statistics()) {
+      if (s.name == "fallbacks") fallbacks = s.value;
+    }
+    EXPECT_EQ(fallbacks, 1.0);
+  }
+}
+
+TEST(MpcComponent, TheHorizonShapesTheInputsAndTheSampleIsChecked) {
+  auto c = started("gpmpc_translation", {{"horizon", "3"}});
+  EXPECT_TRUE(c->find_variable("x_ref_3").has_value());
+  EXPECT_TRUE(c->find_variable("z_dot_ref_3").has_value());
+  EXPECT_FALSE(c->find_variable("x_ref_4").has_value());
+  EXPECT_EQ(c->get_integer(c->value_reference("horizon")), 3);
+  // Stepped at another period than its sample period: an error naming the fix.
+  try {
+    c->do_step(0, 0.02);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("stepped by 0.02 s, but its sample_period is 0.01 s"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(MpcComponent, DesiredAttitudeInvertsEquationSix) {
+  auto c = started("nmpc_translation");
+  // Demand an acceleration: a reference ahead in x and y.
+  test::set(*c, "x_ref_1", 0.01);
+  test::set(*c, "y_ref_1", -0.01);
+  for (double psi : {0.0, 0.6}) {
+    test::set(*c, "psi_d", psi);
+    c->do_step(c->time(), 0.01);
+    const double ux = test::get(*c, "ux"), uy = test::get(*c, "uy");
+    const double phi = test::get(*c, "phi_d"), theta = test::get(*c, "theta_d");
+    ASSERT_GT(std::abs(ux) + std::abs(uy), 1e-4);
+    // Eq. (6) forward from the published attitude returns the intermediate controls.
+    EXPECT_NEAR(std::cos(phi) * std::sin(theta) * std::cos(psi) + std::sin(phi) * std::sin(psi), ux, 1e-12);
+    EXPECT_NEAR(std::cos(phi) * std::sin(theta) * std::sin(psi) - std::sin(phi) * std::cos(psi), uy, 1e-12);
+  }
+}
+
+}  // namespace
+}  // namespace gpmpc

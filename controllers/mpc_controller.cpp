@@ -434,6 +434,7 @@ void MpcController::solve(double t) {
   }
   solve_seconds_.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   total_evaluations_ += result.evaluations;
+  if (result.stopped_early) ++early_stops_;
   iterations_ = static_cast<std::int32_t>(result.evaluations);
   if (!result.success) {
     // Hold the previous control; keep the warm start for the next sample.
@@ -471,6 +472,7 @@ std::vector<Statistic> MpcController::statistics() const {
   return {{"solves", static_cast<double>(solve_seconds_.size())},
           {"solver_evaluations", static_cast<double>(total_evaluations_)},
           {"fallbacks", static_cast<double>(fallbacks_)},
+          {"early_stops", static_cast<double>(early_stops_)},
           {"solve_ms_median", 1e3 * percentile(solve_seconds_, 0.5)},
           {"solve_ms_p95", 1e3 * percentile(solve_seconds_, 0.95)},
           {"solve_ms_max", 1e3 * percentile(solve_seconds_, 1.0)}};

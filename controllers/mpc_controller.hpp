@@ -128,6 +128,7 @@ class MpcController final : public Component {
   std::vector<double> solve_seconds_;
   long total_evaluations_ = 0;
   long fallbacks_ = 0;
+  long early_stops_ = 0;  ///< solves whose NLopt run ended in a generic failure after progress
 };
 
 }  // namespace gpmpc::controllers

@@ -84,5 +84,46 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
   EXPECT_FALSE(active().name.empty());
 }
 
+TEST(Kernels, PointMomentsOfEveryVariantMatchTheBaseline) {
+  const std::ptrdiff_t n = 41, d = 6;
+  const auto X = random_vector(n * d, 11, 1.0), x = random_vector(d, 12, 0.5), beta = random_vector(n, 13, 3.0);
+  auto L = random_vector(n * n, 14, 0.2);
+  for (std::ptrdiff_t j = 0; j < n; ++j) {
+    for (std::ptrdiff_t i = 0; i < j; ++i) L[j * n + i] = 0;  // lower triangular
+    L[j * n + j] = 1.5;
+  }
+  std::vector<double> inv_l2(d, 0.8), work(4 * n), gm0(d), gv0(d), gm(d), gv(d);
+  PointArgs a;
+  a.n = n;
+  a.d = d;
+  a.X = X.data();
+  a.x = x.data();
+  a.inv_l2 = inv_l2.data();
+  a.log_sf2 = 0.3;
+  a.beta = beta.data();
+  a.L_inv = L.data();
+  a.work = work.data();
+  a.mean_gradient = gm0.data();
+  a.variance_gradient = gv0.data();
+  const auto r0 = available(0).point_moments(a);
+  // The mean without gradients is the same number.
+  PointArgs value_only = a;
+  value_only.mean_gradient = value_only.variance_gradient = nullptr;
+  EXPECT_EQ(available(0).point_moments(value_only).mean, r0.mean);
+  for (std::size_t v = 0; v < available_count(); ++v) {
+    SCOPED_TRACE(std::string(available(v).name));
+    a.mean_gradient = gm.data();
+    a.variance_gradient = gv.data();
+    const auto r = available(v).point_moments(a);
+    // Other vector widths sum in other orders: 1e-12 of the summed magnitudes.
+    EXPECT_NEAR(r.mean, r0.mean, 1e-12 * (1 + std::abs(r0.mean)));
+    EXPECT_NEAR(r.variance, r0.variance, 1e-12 * (1 + std::abs(r0.variance)));
+    for (std::ptrdiff_t c = 0; c < d; ++c) {
+      EXPECT_NEAR(gm[static_cast<std::size_t>(c)], gm0[static_cast<std::size_t>(c)], 1e-12 * (1 + std::abs(gm0[static_cast<std::size_t>(c)])));
+      EXPECT_NEAR(gv[static_cast<std::size_t>(c)], gv0[static_cast<std::size_t>(c)], 1e-12 * (1 + std::abs(gv0[static_cast<std::size_t>(c)])));
+    }
+  }
+}
+
 }  // namespace
 }  // namespace gpmpc::gp::kernels

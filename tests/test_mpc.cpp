@@ -101,13 +101,34 @@ TEST(DeterministicPath, MomentsAndGradientsMatchTheSeparateFormulas) {
   const Vector x = (Vector(3) << 0.1, 0.5, -0.3).finished();
   Vector gm, gv, gm2, gv2;
   const auto m = gp.moments(x, true, &gm, &gv);
-  // The one-pass path computes the same expressions from one kernel vector; only the
-  // gradients' last sums are grouped differently (both columns in one product), and a
-  // gradient is the difference Lambda^-1 (x sum w - X^T w): 1e-12 of its norm.
-  EXPECT_EQ(m.mean, gp.mean(x, &gm2));
-  EXPECT_EQ(m.variance, gp.variance(x, true, &gv2));
-  EXPECT_TRUE(test::all_near(std::span<const double>(gm.data(), 3), std::span<const double>(gm2.data(), 3), 1e-12 * gm2.norm()));
-  EXPECT_TRUE(test::all_near(std::span<const double>(gv.data(), 3), std::span<const double>(gv2.data(), 3), 1e-12 * gv2.norm()));
+  // Against a plain computation written here: k by a loop, K^-1 from the stored
+  // inverse, var = sf^2 - k^T K^-1 k. The kernel uses the inverse Cholesky factor
+  // instead; the two differ by cond(K) eps sf^2 ~ 1e-11 sf^2 here (noise 5 % of the signal).
+  const auto& h = gp.hyperparameters();
+  const Eigen::Index n = gp.training_size();
+  Vector k(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    double q = 0;
+    for (Eigen::Index c = 0; c < 3; ++c) q += std::pow((x(c) - gp.inputs()(i, c)) / std::exp(h.log_lengthscale(c)), 2);
+    k(i) = h.signal_variance() * std::exp(-0.5 * q);
+  }
+  const Vector v = gp.inverse_kernel() * k;
+  const double sf2 = h.signal_variance();
+  // k^T beta cancels (beta has both signs): round-off relative to sum |k_i beta_i|.
+  EXPECT_NEAR(m.mean, k.dot(gp.beta()), 1e-13 * k.cwiseAbs().dot(gp.beta().cwiseAbs()));
+  EXPECT_NEAR(m.variance, sf2 - k.dot(v) + h.noise_variance(), 1e-10 * sf2);
+  for (Eigen::Index c = 0; c < 3; ++c) {
+    double dm = 0, dv = 0;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double dk = -k(i) * (x(c) - gp.inputs()(i, c)) / std::exp(2 * h.log_lengthscale(c));
+      dm += dk * gp.beta()(i);
+      dv -= 2 * dk * v(i);
+    }
+    EXPECT_NEAR(gm(c), dm, 1e-10 * std::abs(dm) + 1e-13) << c;
+    EXPECT_NEAR(gv(c), dv, 1e-8 * sf2) << c;
+  }
+  EXPECT_EQ(gp.mean(x, &gm2), m.mean);  // mean() and variance() are this same path
+  EXPECT_EQ(gp.variance(x, true, &gv2), m.variance);
   // The mean's Hessian-vector product against differences of the gradient.
   const Vector p = (Vector(3) << 0.7, -0.2, 0.4).finished();
   const Vector Hp = gp.mean_hessian_product(x, p);
@@ -327,7 +348,7 @@ class NanModel final : public StepModel {
  public:
   [[nodiscard]] Eigen::Index state_size() const override { return 1; }
   [[nodiscard]] Eigen::Index control_size() const override { return 1; }
-  [[nodiscard]] StateDistribution step(const StateDistribution& s, const Vector& u) const override {
+  [[nodiscard]] StateDistribution step(const StateDistribution& s, const Vector& u, bool) const override {
     StateDistribution n{s.mean + u, s.covariance};
     if (u(0) > 0.05) n.mean(0) = std::numeric_limits<double>::quiet_NaN();
     return n;

@@ -4,6 +4,7 @@
 #include <numbers>
 
 #include "components/error.hpp"
+#include "controllers/gp/kernels/kernels.hpp"
 
 namespace gpmpc::gp {
 
@@ -64,6 +65,7 @@ GaussianProcess::GaussianProcess(Matrix X, Vector y, Hyperparameters hyper)
   jitter_ = factor.jitter;
   beta_ = llt_.solve(y_);
   K_inv_ = llt_.solve(Matrix::Identity(X_.rows(), X_.rows()));
+  L_inv_ = llt_.matrixL().solve(Matrix::Identity(X_.rows(), X_.rows()));
   const double log_det = 2.0 * llt_.matrixLLT().diagonal().array().log().sum();
   lml_ = -0.5 * y_.dot(beta_) - 0.5 * log_det -
          0.5 * static_cast<double>(X_.rows()) * std::log(2 * std::numbers::pi);
@@ -77,61 +79,41 @@ Vector GaussianProcess::kernel_vector(const Eigen::Ref<const Vector>& x) const {
 }
 
 double GaussianProcess::mean(const Eigen::Ref<const Vector>& x, Vector* gradient) const {
-  const Vector k = kernel_vector(x);
-  if (gradient != nullptr) {
-    // d k_i / dx = -k_i Lambda^-1 (x - X_i)
-    const Eigen::ArrayXd inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
-    const Vector w = k.cwiseProduct(beta_);
-    *gradient = -(inv_l2 * ((x.transpose() * w.sum()) - w.transpose() * X_).transpose().array()).matrix();
-  }
-  return k.dot(beta_);
+  return moments(x, false, gradient, nullptr).mean;
 }
 
 double GaussianProcess::variance(const Eigen::Ref<const Vector>& x, bool with_noise,
                                  Vector* gradient) const {
-  const Vector k = kernel_vector(x);
-  // sf^2 - |L^-1 k|^2 through the triangular factor: better conditioned than k^T K^-1 k.
-  const Vector half = llt_.matrixL().solve(k);
-  if (gradient != nullptr) {
-    const Vector v = llt_.matrixU().solve(half);  // K^-1 k
-    // d/dx (sf^2 - k^T K^-1 k) = -2 (dk/dx)^T K^-1 k, with dk_i/dx = -k_i Lambda^-1 (x - X_i)
-    const Eigen::ArrayXd inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
-    const Vector w = k.cwiseProduct(v);
-    *gradient = (2.0 * inv_l2 * ((x.transpose() * w.sum()) - w.transpose() * X_).transpose().array()).matrix();
-  }
-  const double latent = std::max(hyper_.signal_variance() - half.squaredNorm(), 0.0);
-  return latent + (with_noise ? hyper_.noise_variance() : 0.0);
+  return moments(x, with_noise, nullptr, gradient).variance;
 }
 
 GaussianProcess::PointMoments GaussianProcess::moments(const Eigen::Ref<const Vector>& x, bool with_noise,
                                                        Vector* mean_gradient, Vector* variance_gradient) const {
-  const Vector k = kernel_vector(x);
-  PointMoments m;
-  m.mean = k.dot(beta_);
-  // sf^2 - |L^-1 k|^2 through the triangular factor, as variance() does: the stored
-  // inverse would be cheaper, but loses the gradient's digits when K is ill conditioned
-  // (sf/sn of hundreds, as the shipped models have).
-  const Vector half = llt_.matrixL().solve(k);
-  m.variance = std::max(hyper_.signal_variance() - half.squaredNorm(), 0.0) +
-               (with_noise ? hyper_.noise_variance() : 0.0);
-  Vector v;
-  if (variance_gradient != nullptr) v = llt_.matrixU().solve(half);  // K^-1 k
-  if (mean_gradient != nullptr || variance_gradient != nullptr) {
-    // d k_i / dx = -k_i Lambda^-1 (x - X_i): both gradients are Lambda^-1 (x sum w - X^T w)
-    // for a weight vector w, so one product with X^T serves both.
-    const Eigen::ArrayXd inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
-    Matrix W(k.size(), 2);
-    W.col(0) = k.cwiseProduct(beta_);
-    W.col(1) = variance_gradient != nullptr ? Vector(k.cwiseProduct(v)) : Vector::Zero(k.size());
-    const Matrix XtW = X_.transpose() * W;
-    if (mean_gradient != nullptr) {
-      *mean_gradient = -(inv_l2 * (x.array() * W.col(0).sum() - XtW.col(0).array())).matrix();
-    }
-    if (variance_gradient != nullptr) {
-      *variance_gradient = (2.0 * inv_l2 * (x.array() * W.col(1).sum() - XtW.col(1).array())).matrix();
-    }
-  }
-  return m;
+  // sf^2 - |L^-1 k|^2 with the stored inverse factor, in the dispatched kernel: two
+  // triangular matrix-vector products instead of two triangular solves. Its round-off
+  // grows with cond(L) = sqrt(cond(K)), not with cond(K) as k^T K^-1 k through the
+  // stored K^-1 would (that loses the gradient's digits when sf/sn is in the hundreds).
+  const Eigen::Index n = X_.rows(), d = X_.cols();
+  thread_local Vector work;
+  work.resize(4 * n);
+  const Vector xv = x;
+  const Vector inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
+  if (mean_gradient != nullptr) mean_gradient->resize(d);
+  if (variance_gradient != nullptr) variance_gradient->resize(d);
+  kernels::PointArgs args;
+  args.n = n;
+  args.d = d;
+  args.X = X_.data();
+  args.x = xv.data();
+  args.inv_l2 = inv_l2.data();
+  args.log_sf2 = 2 * hyper_.log_signal_std;
+  args.beta = beta_.data();
+  args.L_inv = L_inv_.data();
+  args.mean_gradient = mean_gradient != nullptr ? mean_gradient->data() : nullptr;
+  args.variance_gradient = variance_gradient != nullptr ? variance_gradient->data() : nullptr;
+  args.work = work.data();
+  const auto r = kernels::active().point_moments(args);
+  return {r.mean, r.variance + (with_noise ? hyper_.noise_variance() : 0.0)};
 }
 
 Vector GaussianProcess::mean_hessian_product(const Eigen::Ref<const Vector>& x, const Vector& p) const {

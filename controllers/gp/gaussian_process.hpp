@@ -68,8 +68,7 @@ class GaussianProcess {
 
   /// Mean and variance at a deterministic x from one kernel vector, with their input
   /// gradients when `mean_gradient` / `variance_gradient` are given (either may be
-  /// null): the fast path of a horizon's first step. Bit-identical to mean() and
-  /// variance().
+  /// null): the fast path of a horizon's first step. variance() is this.
   struct PointMoments {
     double mean = 0;
     double variance = 0;
@@ -87,6 +86,7 @@ class GaussianProcess {
   Eigen::LLT<Matrix> llt_;
   Vector beta_;
   Matrix K_inv_;
+  Matrix L_inv_;  ///< inverse of the Cholesky factor L (lower triangular)
   double jitter_ = 0;
   double lml_ = 0;
 };

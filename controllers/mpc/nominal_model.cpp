@@ -108,7 +108,8 @@ void require_measured(const StateDistribution& state) {
 }
 }  // namespace
 
-StateDistribution NominalStepModel::step(const StateDistribution& state, const Vector& control) const {
+StateDistribution NominalStepModel::step(const StateDistribution& state, const Vector& control,
+                                         bool /*will_differentiate*/) const {
   require_measured(state);
   return {sample(state.mean, control, nullptr, nullptr), Matrix::Zero(6, 6)};
 }

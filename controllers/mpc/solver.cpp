@@ -56,6 +56,7 @@ class ScaledProblem {
     for (std::size_t j = 0; j < z.size(); ++j) u_[j] = centre_[j] + half_[j] * z[j];
     const double J = cost_.evaluate(u_, grad_z.empty() ? std::span<double>() : std::span<double>(grad_u_));
     for (std::size_t j = 0; j < grad_z.size(); ++j) grad_z[j] = grad_u_[j] * half_[j];
+    if (evaluations_++ == 0) first_cost_ = J;
     if (std::isfinite(J) && J < best_cost_) {
       best_cost_ = J;
       best_u_ = u_;
@@ -68,6 +69,8 @@ class ScaledProblem {
     return z;
   }
   [[nodiscard]] bool found() const noexcept { return !best_u_.empty(); }
+  /// The cost at the starting point (the first evaluation).
+  [[nodiscard]] double first_cost() const noexcept { return first_cost_; }
   [[nodiscard]] double best_cost() const noexcept { return best_cost_; }
   [[nodiscard]] const std::vector<double>& best_controls() const noexcept { return best_u_; }
 
@@ -78,6 +81,8 @@ class ScaledProblem {
   ExpectedCost& cost_;
   std::vector<double> centre_, half_, u_, grad_u_;
   double best_cost_ = std::numeric_limits<double>::infinity();
+  double first_cost_ = std::numeric_limits<double>::quiet_NaN();
+  long evaluations_ = 0;
   std::vector<double> best_u_;
 };
 
@@ -190,6 +195,10 @@ SolveResult solve(ExpectedCost& cost, std::span<const double> lower, std::span<c
       if (problem.error) std::rethrow_exception(problem.error);
     } catch (const std::exception& e) {
       result.message = std::string("NLopt ") + std::string(to_string(options.algorithm)) + " failed: " + e.what();
+      if (problem.found() && problem.best_cost() < problem.first_cost()) {
+        result.stopped_early = true;
+        result.message += "; the best point found, which lowered the cost, is used";
+      }
     }
   }
   result.evaluations = cost.evaluations();
@@ -197,7 +206,7 @@ SolveResult solve(ExpectedCost& cost, std::span<const double> lower, std::span<c
     result.message = "the expected cost was not finite (NaN or Inf)";
   } else if (!problem.found()) {
     if (result.message.empty()) result.message = "no finite cost was found";
-  } else if (result.message.empty()) {
+  } else if (result.message.empty() || result.stopped_early) {
     result.success = true;
   }
   if (problem.found()) {

@@ -46,8 +46,12 @@ struct SolveResult {
   std::vector<double> controls;  ///< the best point found, physical units
   double cost = 0;
   long evaluations = 0;
-  /// False when no finite cost was found, or the solver failed; `message` says why.
+  /// False when no finite cost was found, a cost was not finite, or the solver failed
+  /// before any progress; `message` says why.
   bool success = false;
+  /// NLopt ended in a generic failure (L-BFGS's line search, now and then) after it had
+  /// lowered the cost: the best point found is the result, and `message` says so.
+  bool stopped_early = false;
   std::string message;
 };
 

@@ -60,10 +60,33 @@ struct EvidenceResult {
   bool factorised = false;  ///< false: not positive definite even with 1e-4 jitter
 };
 
+/// Mean and latent variance of an SE-ARD GP at a deterministic x, with their input
+/// gradients when the gradient pointers are not null:
+///   k_i = exp(log_sf2 - 1/2 sum_d inv_l2_d (X_id - x_d)^2),  mean = k^T beta,
+///   variance = exp(log_sf2) - |L_inv k|^2  (clamped at 0), L_inv lower triangular.
+struct PointArgs {
+  std::ptrdiff_t n = 0;
+  std::ptrdiff_t d = 0;
+  const double* X = nullptr;       ///< n x d, column-major
+  const double* x = nullptr;       ///< d
+  const double* inv_l2 = nullptr;  ///< d: 1 / l^2
+  double log_sf2 = 0;
+  const double* beta = nullptr;   ///< n
+  const double* L_inv = nullptr;  ///< n x n, column-major, lower triangular
+  double* mean_gradient = nullptr;      ///< d, or null
+  double* variance_gradient = nullptr;  ///< d, or null
+  double* work = nullptr;               ///< 4 n workspace
+};
+struct PointResult {
+  double mean = 0;
+  double variance = 0;  ///< latent, without noise
+};
+
 struct KernelTable {
   std::string_view name;  ///< "x86-64", "x86-64-v3" or "x86-64-v4"
   PairResult (*moment_pair)(const PairArgs&);
   EvidenceResult (*evidence)(const EvidenceArgs&);
+  PointResult (*point_moments)(const PointArgs&);
 };
 
 /// The table for this CPU (the best variant it supports). GPMPC_ISA=x86-64 |

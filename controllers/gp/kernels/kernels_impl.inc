@@ -128,4 +128,34 @@ EvidenceResult evidence(const EvidenceArgs& a) {
   return r;
 }
 
+PointResult point_moments(const PointArgs& a) {
+  const std::ptrdiff_t n = a.n, d = a.d;
+  const CMapM X(a.X, n, d), L_inv(a.L_inv, n, n);
+  const CMapV x(a.x, d), inv_l2(a.inv_l2, d), beta(a.beta, n);
+  Eigen::Map<Eigen::VectorXd> k(a.work, n), half(a.work + n, n), v(a.work + 2 * n, n), w(a.work + 3 * n, n);
+  k.setZero();
+  for (std::ptrdiff_t c = 0; c < d; ++c) k.array() += inv_l2(c) * (X.col(c).array() - x(c)).square();
+  k = (a.log_sf2 - 0.5 * k.array()).exp().matrix();
+  PointResult r;
+  r.mean = k.dot(beta);
+  half.noalias() = L_inv.triangularView<Eigen::Lower>() * k;
+  r.variance = std::max(std::exp(a.log_sf2) - half.squaredNorm(), 0.0);
+  // d k_i / dx = -k_i Lambda^-1 (x - X_i): a gradient is Lambda^-1 (x sum w - X^T w).
+  auto gradient = [&](double scale, double* out) {
+    Eigen::Map<Eigen::VectorXd> g(out, d);
+    g.noalias() = X.transpose() * w;
+    g = (scale * inv_l2.array() * (x.array() * w.sum() - g.array())).matrix();
+  };
+  if (a.mean_gradient != nullptr) {
+    w = k.cwiseProduct(beta);
+    gradient(-1.0, a.mean_gradient);
+  }
+  if (a.variance_gradient != nullptr) {
+    v.noalias() = L_inv.transpose().triangularView<Eigen::Upper>() * half;  // K^-1 k
+    w = k.cwiseProduct(v);
+    gradient(2.0, a.variance_gradient);
+  }
+  return r;
+}
+
 }  // namespace gpmpc::gp::kernels::GPMPC_KERNEL_NAMESPACE

@@ -11,3 +11,8 @@ add_executable(bench_gp bench_gp.cpp)
 target_link_libraries(bench_gp PRIVATE gpmpc_gp gpmpc_builtin gpmpc_components benchmark::benchmark_main)
 target_compile_definitions(bench_gp PRIVATE GPMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gpmpc_set_warnings(bench_gp)
+
+add_executable(bench_mpc bench_mpc.cpp)
+target_link_libraries(bench_mpc PRIVATE gpmpc_mpc gpmpc_components benchmark::benchmark_main)
+target_compile_definitions(bench_mpc PRIVATE GPMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gpmpc_set_warnings(bench_mpc)

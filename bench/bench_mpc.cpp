@@ -1,0 +1,184 @@
+// Benchmarks of the GP-MPC core. Run: build/bench/bench_mpc
+// (--benchmark_repetitions=5 --benchmark_report_aggregates_only=true for medians).
+// On the shipped Lorenz models (D = 170 training points, 9 inputs, 6 targets) unless
+// the name says otherwise; a state and reference from the Lorenz flight.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "components/random.hpp"
+#include "controllers/gp/model_file.hpp"
+#include "controllers/mpc/solver.hpp"
+
+namespace {
+
+using namespace gpmpc;
+using namespace gpmpc::mpc;
+
+const gp::GpModel& translation_model() {
+  static const auto m = gp::read_model(std::filesystem::path(GPMPC_SOURCE_DIR) / "scenarios/models/translation.xml");
+  return m;
+}
+const gp::GpModel& rotation_model() {
+  static const auto m = gp::read_model(std::filesystem::path(GPMPC_SOURCE_DIR) / "scenarios/models/rotation.xml");
+  return m;
+}
+
+/// The same model on its first n data rows (n <= 170), or on synthetic rows beyond: the
+/// scaling in D of the deterministic path.
+gp::GpModel resized(const gp::GpModel& m, Eigen::Index n) {
+  Matrix X(n, m.training_inputs().cols()), Y(n, m.training_targets().cols());
+  Random r(5);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Index k = i % m.training_inputs().rows();
+    // Rows past the data: the data perturbed by 1 % of each input's scale.
+    for (Eigen::Index d = 0; d < X.cols(); ++d) {
+      X(i, d) = m.training_inputs()(k, d) + (i >= m.training_inputs().rows() ? 0.01 * m.input_scaling().scale(d) * r.normal() : 0);
+    }
+    Y.row(i) = m.training_targets().row(k);
+  }
+  std::vector<gp::Hyperparameters> h;
+  for (const auto& g : m.gps()) h.push_back(g.hyperparameters());
+  return gp::GpModel(m.input_names(), m.target_names(), m.scaling(), m.input_scaling(), m.target_scaling(), X, Y, h);
+}
+
+const Vector& translation_state() {
+  static const Vector x = (Vector(6) << -0.3, 0.05, -0.25, -0.08, 1.9, -0.1).finished();
+  return x;
+}
+
+CostWeights translation_weights() {
+  return {(Vector(6) << 5000, 20, 5000, 20, 5000, 20).finished(), (Vector(3) << 0.025, 1, 1).finished(),
+          (Vector(3) << 6.3765, 0, 0).finished()};
+}
+CostWeights rotation_weights() {
+  return {(Vector(6) << 4770, 2.9, 4770, 2.9, 2000, 2.5).finished(), Vector::Ones(3), Vector::Zero(3)};
+}
+
+Matrix translation_reference(int H) {
+  Matrix r(H, 6);
+  for (int i = 0; i < H; ++i) r.row(i) << -0.3 + 0.0005 * (i + 1), 0.05, -0.25 - 0.0008 * (i + 1), -0.08, 1.9 - 0.001 * (i + 1), -0.1;
+  return r;
+}
+
+std::vector<double> repeated(const std::vector<double>& u, int H) {
+  std::vector<double> out;
+  for (int i = 0; i < H; ++i) out.insert(out.end(), u.begin(), u.end());
+  return out;
+}
+
+gp::PropagationMode mode_of(std::int64_t k) {
+  return k == 0 ? gp::PropagationMode::exact : k == 1 ? gp::PropagationMode::taylor : gp::PropagationMode::mean;
+}
+const char* mode_name(std::int64_t k) { return k == 0 ? "exact" : k == 1 ? "taylor" : "mean"; }
+
+// --- the deterministic path -------------------------------------------------------------
+
+void BM_DeterministicPredictionWithGradient(benchmark::State& state) {
+  const auto model = resized(translation_model(), state.range(0));
+  Vector x(9);
+  x << translation_state(), 6.4, 0.01, -0.02;
+  for (auto _ : state) benchmark::DoNotOptimize(model.predict(x, true, true));
+  state.SetLabel("6 targets: mean, variance and both input Jacobians");
+}
+BENCHMARK(BM_DeterministicPredictionWithGradient)->Arg(170)->Arg(50)->Arg(100)->Arg(400)->Arg(1000)
+    ->Unit(benchmark::kMicrosecond);
+
+// --- cost and gradient over the horizon -----------------------------------------------
+
+void cost_benchmark(benchmark::State& state, bool gradient) {
+  const int H = static_cast<int>(state.range(0));
+  const GpStepModel step(translation_model(), mode_of(state.range(1)), true);
+  ExpectedCost cost(step, translation_weights(), H);
+  cost.set_initial_state({translation_state(), Matrix::Zero(6, 6)});
+  cost.set_reference(translation_reference(H));
+  const auto u = repeated({6.4, 0.01, -0.02}, H);
+  std::vector<double> g(gradient ? u.size() : 0);
+  for (auto _ : state) benchmark::DoNotOptimize(cost.evaluate(u, g));
+  state.SetLabel(std::string(mode_name(state.range(1))) + (gradient ? ", cost + adjoint gradient" : ", cost"));
+}
+void BM_Cost(benchmark::State& state) { cost_benchmark(state, false); }
+void BM_CostAndGradient(benchmark::State& state) { cost_benchmark(state, true); }
+void horizons(benchmark::internal::Benchmark* b) {
+  for (int mode : {0, 1, 2}) {
+    for (int H : {1, 2, 5, 10, 20}) b->Args({H, mode});
+  }
+  b->Unit(benchmark::kMicrosecond);
+}
+BENCHMARK(BM_Cost)->Apply(horizons);
+BENCHMARK(BM_CostAndGradient)->Apply(horizons);
+
+// --- solves ----------------------------------------------------------------------------------
+
+/// One solve from the trim (a cold start: closed-loop solves start warm and take fewer
+/// evaluations). Counters: evaluations per solve.
+void solve_benchmark(benchmark::State& state, const gp::GpModel& model, const CostWeights& w, const Vector& x0,
+                     const Matrix& reference, const std::vector<double>& trim, const std::vector<double>& lo,
+                     const std::vector<double>& hi, int H, gp::PropagationMode mode, Algorithm algorithm) {
+  const GpStepModel step(model, mode, true);
+  ExpectedCost cost(step, w, H);
+  cost.set_initial_state({x0, Matrix::Zero(6, 6)});
+  cost.set_reference(reference);
+  SolverOptions o;
+  o.algorithm = algorithm;
+  o.max_evaluations = 100;
+  const auto lower = repeated(lo, H), upper = repeated(hi, H), start = repeated(trim, H);
+  long evaluations = 0, solves = 0;
+  for (auto _ : state) {
+    const auto r = solve(cost, lower, upper, start, o);
+    evaluations += r.evaluations;
+    ++solves;
+    benchmark::DoNotOptimize(r.cost);
+  }
+  state.counters["evaluations"] = static_cast<double>(evaluations) / static_cast<double>(std::max(1L, solves));
+}
+
+void BM_TranslationSolve(benchmark::State& state) {
+  const int H = static_cast<int>(state.range(0));
+  const auto algorithm = state.range(2) == 0 ? Algorithm::lbfgs : Algorithm::bobyqa;
+  solve_benchmark(state, translation_model(), translation_weights(), translation_state(), translation_reference(H),
+                  {6.3765, 0, 0}, {5.5, -0.06, -0.09}, {7.3, 0.06, 0.09}, H, mode_of(state.range(1)), algorithm);
+  state.SetLabel(std::string(mode_name(state.range(1))) + (algorithm == Algorithm::lbfgs ? ", G-PMPC (lbfgs)" : ", PMPC (bobyqa)"));
+}
+void BM_RotationSolve(benchmark::State& state) {
+  const int H = static_cast<int>(state.range(0));
+  const auto algorithm = state.range(2) == 0 ? Algorithm::lbfgs : Algorithm::bobyqa;
+  const Vector x0 = (Vector(6) << 0.01, -0.05, -0.008, 0.04, 0.001, -0.02).finished();
+  Matrix r(H, 6);
+  for (int i = 0; i < H; ++i) r.row(i) << 0.015, 0, -0.01, 0, 0, 0;
+  solve_benchmark(state, rotation_model(), rotation_weights(), x0, r, {0, 0, 0}, {-0.14, -0.17, -0.02},
+                  {0.17, 0.13, 0.02}, H, mode_of(state.range(1)), algorithm);
+  state.SetLabel(std::string(mode_name(state.range(1))) + (algorithm == Algorithm::lbfgs ? ", G-PMPC (lbfgs)" : ", PMPC (bobyqa)"));
+}
+void solve_cases(benchmark::internal::Benchmark* b) {
+  for (int algorithm : {0, 1}) {
+    for (int H : {1, 5, 10}) b->Args({H, 0, algorithm});  // exact
+    for (int H : {1, 5, 10, 20}) b->Args({H, 1, algorithm});  // taylor
+  }
+  b->Unit(benchmark::kMillisecond);
+}
+BENCHMARK(BM_TranslationSolve)->Apply(solve_cases);
+BENCHMARK(BM_RotationSolve)->Apply(solve_cases);
+
+/// One hierarchical control step: both G-PMPC solves, H = 1, exact, cold.
+void BM_ControlStepBothSolves(benchmark::State& state) {
+  const GpStepModel ts(translation_model(), gp::PropagationMode::exact, true);
+  const GpStepModel rs(rotation_model(), gp::PropagationMode::exact, true);
+  ExpectedCost tc(ts, translation_weights(), 1), rc(rs, rotation_weights(), 1);
+  tc.set_initial_state({translation_state(), Matrix::Zero(6, 6)});
+  tc.set_reference(translation_reference(1));
+  rc.set_initial_state({(Vector(6) << 0.01, -0.05, -0.008, 0.04, 0.001, -0.02).finished(), Matrix::Zero(6, 6)});
+  rc.set_reference((Matrix(1, 6) << 0.015, 0, -0.01, 0, 0, 0).finished());
+  SolverOptions o;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(solve(tc, std::vector<double>{5.5, -0.06, -0.09}, std::vector<double>{7.3, 0.06, 0.09},
+                                   std::vector<double>{6.3765, 0, 0}, o).cost);
+    benchmark::DoNotOptimize(solve(rc, std::vector<double>{-0.14, -0.17, -0.02}, std::vector<double>{0.17, 0.13, 0.02},
+                                   std::vector<double>{0, 0, 0}, o).cost);
+  }
+  state.SetLabel("translation + rotation, H = 1, exact, lbfgs, from the trim");
+}
+BENCHMARK(BM_ControlStepBothSolves)->Unit(benchmark::kMicrosecond);
+
+}  // namespace

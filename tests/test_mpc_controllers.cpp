@@ -17,6 +17,7 @@
 #include "controllers/position_reference.hpp"
 #include "controllers/mpc/nominal_model.hpp"
 #include "plant/quadrotor_model.hpp"
+#include "builtin_registry.hpp"
 #include "test_support.hpp"
 
 namespace gpmpc {
@@ -26,14 +27,7 @@ using mpc::Matrix;
 using mpc::Subsystem;
 using mpc::Vector;
 
-const Registry& registry() {
-  static const Registry r = [] {
-    Registry reg;
-    register_builtin_components(reg);
-    return reg;
-  }();
-  return r;
-}
+const Registry& registry() { return test::builtin_registry(); }
 
 // --- the nominal model ------------------------------------------------------------------
 

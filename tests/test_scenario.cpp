@@ -5,19 +5,13 @@
 #include "components/error.hpp"
 #include "components/scenario.hpp"
 #include "controllers/builtin_components.hpp"
+#include "builtin_registry.hpp"
 #include "test_support.hpp"
 
 namespace gpmpc {
 namespace {
 
-const Registry& registry() {
-  static const Registry r = [] {
-    Registry reg;
-    register_builtin_components(reg);
-    return reg;
-  }();
-  return r;
-}
+const Registry& registry() { return test::builtin_registry(); }
 
 std::string load_error(const std::string& file, const LoadOptions& options = {}) {
   try {

@@ -118,6 +118,10 @@ TEST(GpCommands, BadDataNameTheFileTheRowAndTheColumn) {
        "bad_model_value.xml:3: offset: 'zero' is not a finite number"},
       {{"predict", data("does_not_exist.xml"), data("points.csv"), "-o", out},
        "cannot read model file"},
+      {{"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--period", "-0.01", "-o", out},
+       "--period -0.01: expected a positive sample period [s]"},
+      {{"train", data("bad_period.csv"), "--inputs", "a,b", "--targets", "f", "-o", out},
+       "bad_period.csv:8: column 'period' must hold one positive sample period [s] in every row, got 0.02 after 0.01"},
   };
   for (const auto& c : cases) {
     const auto r = cli(c.args);

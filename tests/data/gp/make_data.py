@@ -24,3 +24,6 @@ write("bad_duplicates.csv", rows[:10] + rows[3:4])
 write("points.csv", [(0.1, 0.2), (-0.3, 0.4)], header="b,a")
 write("points_wrong.csv", [(0.1, 0.2)], header="a,c")
 write("cov.csv", [(0.01, 0.002), (0.002, 0.02)], header="a,b")
+# A period column that changes at row 7 (file line 8): not one sample period.
+write("bad_period.csv", [(r[0], r[1], r[2], 0.01 if k < 6 else 0.02) for k, r in enumerate(rows[:20])],
+      header="a,b,f,period")

@@ -72,6 +72,8 @@ add_library(gpmpc_mpc STATIC
 target_link_libraries(gpmpc_mpc PUBLIC gpmpc_gp gpmpc_plant PRIVATE NLopt::nlopt)
 gpmpc_set_warnings(gpmpc_mpc)
 
-add_library(gpmpc_gp_cli STATIC gp/gp_commands.cpp)
+# gpmpc_gp_cli: the train, predict and collect commands, a command-line adapter over
+# the GP library (which stays free of command-line notions).
+add_library(gpmpc_gp_cli STATIC cli/gp_commands.cpp)
 target_link_libraries(gpmpc_gp_cli PUBLIC gpmpc_gp gpmpc_cli PRIVATE CLI11::CLI11)
 gpmpc_set_warnings(gpmpc_gp_cli)

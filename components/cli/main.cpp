@@ -4,7 +4,7 @@
 
 #include "components/cli/cli.hpp"
 #include "controllers/builtin_components.hpp"
-#include "controllers/gp/gp_commands.hpp"
+#include "controllers/cli/gp_commands.hpp"
 
 int main(int argc, char** argv) {
   gpmpc::Registry registry;

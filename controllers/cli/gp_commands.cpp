@@ -1,4 +1,4 @@
-#include "controllers/gp/gp_commands.hpp"
+#include "controllers/cli/gp_commands.hpp"
 
 #include <CLI/CLI.hpp>
 #include <algorithm>

@@ -1,6 +1,7 @@
 #pragma once
 /// @file
-/// `gpmpc train` and `gpmpc predict`.
+/// `gpmpc train` and `gpmpc predict`: the command-line adapter over
+/// controllers/gp, plugged into the generic CLI of components/cli as extensions.
 
 #include <vector>
 

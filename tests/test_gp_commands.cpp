@@ -8,7 +8,7 @@
 #include "components/cli/cli.hpp"
 #include "components/csv.hpp"
 #include "controllers/builtin_components.hpp"
-#include "controllers/gp/gp_commands.hpp"
+#include "controllers/cli/gp_commands.hpp"
 #include "controllers/gp/model_file.hpp"
 #include "test_support.hpp"
 

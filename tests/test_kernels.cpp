@@ -82,6 +82,24 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
     }
   }
   EXPECT_FALSE(active().name.empty());
+  // The reverse pass of a pair: its G sum against the forward kernel's numbers
+  // (1^T (s (beta_a beta_b^T - K_inv) o Q) 1 = s (quadratic - trace)), and the variants.
+  std::vector<double> row0(n), col0(n), AGB0(d * d), row(n), col(n), AGB(d * d);
+  double sum0 = 0, sum = 0;
+  PairVjpArgs v0{diagonal, 0.7, row0.data(), col0.data(), AGB0.data(), &sum0};
+  base.moment_pair_vjp(v0);
+  EXPECT_NEAR(sum0, 0.7 * (diagonal0.quadratic - diagonal0.trace), 1e-12 * (std::abs(diagonal0.quadratic) + std::abs(diagonal0.trace)));
+  for (std::size_t k = 0; k < available_count(); ++k) {
+    SCOPED_TRACE(std::string(available(k).name));
+    PairVjpArgs vk{diagonal, 0.7, row.data(), col.data(), AGB.data(), &sum};
+    available(k).moment_pair_vjp(vk);
+    EXPECT_NEAR(sum, sum0, 1e-12 * (1 + std::abs(sum0)));
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      EXPECT_NEAR(row[static_cast<std::size_t>(i)], row0[static_cast<std::size_t>(i)], 1e-12 * (1 + std::abs(row0[static_cast<std::size_t>(i)])));
+      EXPECT_NEAR(col[static_cast<std::size_t>(i)], col0[static_cast<std::size_t>(i)], 1e-12 * (1 + std::abs(col0[static_cast<std::size_t>(i)])));
+    }
+    for (std::size_t i = 0; i < AGB.size(); ++i) EXPECT_NEAR(AGB[i], AGB0[i], 1e-11 * (1 + std::abs(AGB0[i])));
+  }
 }
 
 TEST(Kernels, PointMomentsOfEveryVariantMatchTheBaseline) {

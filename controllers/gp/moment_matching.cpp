@@ -164,12 +164,16 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
     out.Sigma += 0.5 * (t.V.transpose() * ww.asDiagonal() * t.V - ww.sum() * Pi);
   }
 
-  // Backward through E_ab = beta_a^T Q beta_b (- tr(K^-1 Q) when a = b), pair by pair.
-  // The n x n buffers are kept between calls (per thread): no allocation per pair.
-  const Vector ones = Vector::Ones(n);
-  thread_local Matrix Q, G;
+  // Backward through E_ab = beta_a^T Q beta_b (- tr(K^-1 Q) when a = b), pair by pair:
+  // the n x n part (Q, the adjoint G of its exponent, and G's row, column and A^T G B
+  // products) in the dispatched kernel, the D x D algebra here. The buffers are kept
+  // between calls (per thread): no allocation per pair.
+  thread_local Matrix Q, work;
   Q.resize(n, n);
-  G.resize(n, n);
+  work.resize(2 * n * D + 2 * n, 1);
+  Vector row(n), col(n);
+  Matrix AGB(D, D);
+  const auto& kernel = kernels::active();
   for (Eigen::Index a = 0; a < E; ++a) {
     for (Eigen::Index b = 0; b <= a; ++b) {
       const double s_bar = a == b ? adjoint.covariance(a, a) : S_bar(a, b);
@@ -180,31 +184,41 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       Matrix R = Sigma * delta.asDiagonal();
       R.diagonal().array() += 1.0;
       const Eigen::PartialPivLU<Matrix> lu(R);
-      const Eigen::PartialPivLU<Matrix> lu_t(R.transpose());  // for R^-T: a 9 x 9 factorisation
+      const Eigen::PartialPivLU<Matrix> lu_t(R.transpose());  // for R^-T: a D x D factorisation
       Matrix T = lu.solve(Sigma);
       T = 0.5 * (T + T.transpose()).eval();
       const Matrix& A = ta.scaled;
       const Matrix& B = tb.scaled;
-      const Matrix AT = A * T;
-      Q.noalias() = AT * B.transpose();
-      Q.colwise() += ta.log_k + 0.5 * AT.cwiseProduct(A).rowwise().sum();
-      Q.rowwise() += (tb.log_k + 0.5 * (B * T).cwiseProduct(B).rowwise().sum()).transpose();
-      Q = (Q.array() - 0.5 * std::log(std::abs(lu.determinant()))).exp().matrix();
       const auto& gpa = gps[static_cast<std::size_t>(a)];
-      G.noalias() = gpa.beta() * gps[static_cast<std::size_t>(b)].beta().transpose();
-      if (a == b) G -= gpa.inverse_kernel();
-      G = s_bar * G.cwiseProduct(Q);  // the adjoint of the exponent M
-      const Vector row = G * ones, col = G.transpose() * ones;
+      kernels::PairVjpArgs v;
+      v.pair.n = n;
+      v.pair.d = D;
+      v.pair.A = A.data();
+      v.pair.B = a == b ? A.data() : B.data();
+      v.pair.T = T.data();
+      v.pair.log_k_a = ta.log_k.data();
+      v.pair.log_k_b = a == b ? ta.log_k.data() : tb.log_k.data();
+      v.pair.c0 = -0.5 * std::log(std::abs(lu.determinant()));
+      v.pair.beta_a = gpa.beta().data();
+      v.pair.beta_b = gps[static_cast<std::size_t>(b)].beta().data();
+      v.pair.K_inv = a == b ? gpa.inverse_kernel().data() : nullptr;
+      v.pair.Q = Q.data();
+      v.pair.work = work.data();
+      v.s_bar = s_bar;
+      v.row = row.data();
+      v.col = col.data();
+      v.AGB = AGB.data();
+      double G_sum = 0;
+      v.G_sum = &G_sum;
+      kernel.moment_pair_vjp(v);
       // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j (solves with R^T, no inverse).
       out.mu += lu_t.solve(Vector(A.transpose() * row + B.transpose() * col));
       // d M_ij / d Sigma = 1/2 R^-T z z^T R^-1 - 1/2 R^-T Delta (dT = R^-1 dSigma R^-T);
       // with Z symmetric, R^-T Z R^-1 = R^-T (R^-T Z)^T.
-      const Matrix AGB = A.transpose() * G * B;
       const Matrix Z = A.transpose() * row.asDiagonal() * A + B.transpose() * col.asDiagonal() * B + AGB +
                        AGB.transpose();
       const Matrix RtZ = lu_t.solve(Z);
-      out.Sigma += 0.5 * lu_t.solve(Matrix(RtZ.transpose())) -
-                   0.5 * G.sum() * lu_t.solve(Matrix(delta.asDiagonal()));
+      out.Sigma += 0.5 * lu_t.solve(Matrix(RtZ.transpose())) - 0.5 * G_sum * lu_t.solve(Matrix(delta.asDiagonal()));
     }
   }
   out.Sigma = 0.5 * (out.Sigma + out.Sigma.transpose()).eval();

@@ -11,6 +11,7 @@ namespace gpmpc::gp::kernels {
   PairResult moment_pair(const PairArgs&);            \
   EvidenceResult evidence(const EvidenceArgs&);       \
   PointResult point_moments(const PointArgs&);        \
+  void moment_pair_vjp(const PairVjpArgs&);           \
   }
 GPMPC_DECLARE_VARIANT(baseline)
 GPMPC_DECLARE_VARIANT(v3)
@@ -19,9 +20,9 @@ GPMPC_DECLARE_VARIANT(v4)
 
 namespace {
 
-const KernelTable kBaseline{"x86-64", &baseline::moment_pair, &baseline::evidence, &baseline::point_moments};
-const KernelTable kV3{"x86-64-v3", &v3::moment_pair, &v3::evidence, &v3::point_moments};
-const KernelTable kV4{"x86-64-v4", &v4::moment_pair, &v4::evidence, &v4::point_moments};
+const KernelTable kBaseline{"x86-64", &baseline::moment_pair, &baseline::evidence, &baseline::point_moments, &baseline::moment_pair_vjp};
+const KernelTable kV3{"x86-64-v3", &v3::moment_pair, &v3::evidence, &v3::point_moments, &v3::moment_pair_vjp};
+const KernelTable kV4{"x86-64-v4", &v4::moment_pair, &v4::evidence, &v4::point_moments, &v4::moment_pair_vjp};
 
 std::vector<const KernelTable*> detect() {
   std::vector<const KernelTable*> tables{&kBaseline};

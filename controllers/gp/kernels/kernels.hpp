@@ -39,6 +39,19 @@ struct PairResult {
   double trace = 0;      ///< sum K_inv o Q (0 without K_inv)
 };
 
+/// The reverse pass of one pair: with Q as in moment_pair and
+///   G = s_bar (beta_a beta_b^T - K_inv) o Q   (K_inv term only when not null),
+/// writes row = G 1, col = G^T 1 (n each), AGB = A^T G B (d x d) and G_sum = 1^T G 1.
+/// pair.Q and pair.work are workspaces as for moment_pair.
+struct PairVjpArgs {
+  PairArgs pair;
+  double s_bar = 0;
+  double* row = nullptr;
+  double* col = nullptr;
+  double* AGB = nullptr;
+  double* G_sum = nullptr;
+};
+
 /// Negative log marginal likelihood of an SE-ARD GP and its gradient with respect to
 /// theta = [log l_1..log l_d, log sf, log sn] (d + 2 entries).
 struct EvidenceArgs {
@@ -87,6 +100,7 @@ struct KernelTable {
   PairResult (*moment_pair)(const PairArgs&);
   EvidenceResult (*evidence)(const EvidenceArgs&);
   PointResult (*point_moments)(const PointArgs&);
+  void (*moment_pair_vjp)(const PairVjpArgs&);
 };
 
 /// The table for this CPU (the best variant it supports). GPMPC_ISA=x86-64 |

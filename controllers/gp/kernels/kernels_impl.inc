@@ -16,7 +16,9 @@ using MapM = Eigen::Map<Mat>;
 using CMapM = Eigen::Map<const Mat>;
 using CMapV = Eigen::Map<const Eigen::VectorXd>;
 
-PairResult moment_pair(const PairArgs& a) {
+namespace {
+/// Q = exp(M) of a pair, into a.Q (full, mirrored for a diagonal pair).
+void pair_exponentials(const PairArgs& a) {
   const std::ptrdiff_t n = a.n, d = a.d;
   const CMapM A(a.A, n, d), B(a.B, n, d), T(a.T, d, d);
   const bool symmetric = a.A == a.B && a.log_k_a == a.log_k_b;
@@ -41,10 +43,36 @@ PairResult moment_pair(const PairArgs& a) {
         (Q.col(j).segment(first, rows).array() + ca.segment(first, rows).array() + (cb(j) + a.c0)).exp().matrix();
   }
   if (symmetric) Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
+}
+}  // namespace
+
+PairResult moment_pair(const PairArgs& a) {
+  pair_exponentials(a);
+  const CMapM Q(a.Q, a.n, a.n);
   PairResult r;
   r.quadratic = CMapV(a.beta_a, a.n).dot(Q * CMapV(a.beta_b, a.n));
   if (a.K_inv != nullptr) r.trace = CMapM(a.K_inv, a.n, a.n).cwiseProduct(Q).sum();
   return r;
+}
+
+void moment_pair_vjp(const PairVjpArgs& v) {
+  const PairArgs& a = v.pair;
+  const std::ptrdiff_t n = a.n, d = a.d;
+  pair_exponentials(a);
+  MapM G(a.Q, n, n);  // Q, overwritten by G = s (beta_a beta_b^T - K_inv) o Q
+  const CMapV ba(a.beta_a, n), bb(a.beta_b, n);
+  if (a.K_inv != nullptr) {
+    G = (v.s_bar * ((ba * bb.transpose()) - CMapM(a.K_inv, n, n)).array() * G.array()).matrix();
+  } else {
+    G = (v.s_bar * (ba * bb.transpose()).array() * G.array()).matrix();
+  }
+  Eigen::Map<Eigen::VectorXd> row(v.row, n), col(v.col, n);
+  row = G.rowwise().sum();
+  col = G.colwise().sum().transpose();
+  MapM GB(a.work, n, d);  // the forward's A T workspace is free now
+  GB.noalias() = G * CMapM(a.B, n, d);
+  MapM(v.AGB, d, d).noalias() = CMapM(a.A, n, d).transpose() * GB;
+  *v.G_sum = row.sum();
 }
 
 EvidenceResult evidence(const EvidenceArgs& a) {

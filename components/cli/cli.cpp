@@ -8,7 +8,9 @@
 #include <filesystem>
 #include <iomanip>
 #include <sstream>
+#include <thread>
 
+#include "components/cli/study.hpp"
 #include "components/datasets.hpp"
 #include "components/error.hpp"
 #include "components/fmi/fmu_import.hpp"
@@ -213,6 +215,10 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   run->add_option("--set", sets, "override a parameter: component.variable=value (repeatable)");
   run->add_option("--seed", seed, "run seed; components' seeds derive from it");
   run->add_flag("-q,--quiet", quiet, "no progress display and no scenario banner");
+  std::optional<long> runs;
+  long jobs = std::max(1u, std::thread::hardware_concurrency());
+  run->add_option("--runs", runs, "a study: N runs with seeds S, S+1, ...; -o names its results directory");
+  run->add_option("--jobs", jobs, "threads for a study (default: the number of cores)");
 
   auto* validate = app.add_subcommand("validate", "check a scenario without running it");
   validate->add_option("scenario", scenario, "scenario XML file")->required();
@@ -271,6 +277,9 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   }
 
   try {
+    if (run->parsed() && runs) {
+      return run_study({scenario, sets, seed, *runs, jobs, output}, registry, out, err);
+    }
     if (run->parsed()) return command_run(scenario, output, sets, seed, quiet, registry, out, err);
     if (validate->parsed()) return command_validate(scenario, sets, registry, out);
     if (describe->parsed()) return command_describe(type, registry, out);

@@ -1,0 +1,36 @@
+#pragma once
+/// @file
+/// `gpmpc run SCENARIO --runs N [--jobs J] [--seed S] -o DIR`: N runs of one scenario,
+/// run r with seed S + r (S: the scenario's seed), on J threads in this process, each
+/// run with its own components. Run r is bit for bit the run `gpmpc run SCENARIO --seed
+/// S+r` gives.
+///
+/// Writes DIR/runs.csv (run, seed, per metric MSE/RMS/max, every component's
+/// deterministic statistics), DIR/timing.csv (wall-time statistics, which differ from
+/// run to run) and DIR/summary.csv (mean, std, min, median, max of each runs.csv
+/// column), and prints a Table-I block: each metric's MSE, mean +- std. runs.csv and
+/// summary.csv are byte-identical whatever J is. A failed run is reported with its seed
+/// and left out of the tables; the exit code is then 2.
+
+#include <cstdint>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "components/cli/cli.hpp"
+
+namespace gpmpc {
+
+struct StudyOptions {
+  std::string scenario;
+  std::vector<std::string> sets;
+  std::optional<std::uint64_t> seed;
+  long runs = 1;
+  long jobs = 1;
+  std::string directory;
+};
+
+int run_study(const StudyOptions& options, const Registry& registry, std::ostream& out, std::ostream& err);
+
+}  // namespace gpmpc

@@ -49,7 +49,7 @@ const Vector& translation_state() {
 }
 
 CostWeights translation_weights() {
-  return {(Vector(6) << 5000, 20, 5000, 20, 5000, 20).finished(), (Vector(3) << 0.025, 1, 1).finished(),
+  return {(Vector(6) << 2500, 20, 2500, 20, 2500, 20).finished(), (Vector(3) << 0.025, 1, 1).finished(),
           (Vector(3) << 6.3765, 0, 0).finished()};
 }
 CostWeights rotation_weights() {

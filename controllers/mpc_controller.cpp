@@ -62,12 +62,12 @@ MpcController::MpcController(Subsystem subsystem, MpcModelKind kind, std::string
   const double thrust_per_rotor = plant_defaults.b * plant_defaults.Omega_max * plant_defaults.Omega_max;
   if (subsystem_ == Subsystem::translation) {
     model_file_ = "models/translation.xml";
-    // Tuned on lorenz_gpmpc.xml (H = 1): there the solution is nearly a PD law of gains
-    // kp = Q_p h^2 / (2 R'), kd = Q_v h / R' (R' the control weight in acceleration
-    // units), here about 24 / s^2 and 19 / s. Lower gains let the tr(Q Sigma) term pull
-    // the controls toward the data; higher ones meet the attitude loop's lag (measured:
-    // Q_p = 2e4 with Q_v = 40 diverges).
-    q_ = {5000, 20, 5000, 20, 5000, 20};
+    // Tuned on lorenz_gpmpc.xml (H = 1) over 20 seeds: there the solution is nearly a
+    // PD law of gains kp = Q_p h^2 / (2 R'), kd = Q_v h / R' (R' the control weight in
+    // acceleration units), here about 12 / s^2 and 19 / s. Lower gains let the
+    // tr(Q Sigma) term pull the controls toward the data; a stiffer law (Q_p = 5000,
+    // Q_v = 20) flies seed 1 but loses the vehicle on 22 of 50 seeds.
+    q_ = {2500, 20, 2500, 20, 2500, 20};
     r_ = {0.025, 1, 1};
     trim_ = {plant_defaults.m * plant_defaults.g, 0, 0};
     u_max_ = {4 * thrust_per_rotor, 0, 0};

@@ -6,12 +6,13 @@
   nmpc.xml (the nominal model's MPC) and cascade.xml (the baseline). The GP
   controller's thrust trim is the data's hover thrust (m g of the real vehicle: a
   data-driven controller measures it); everything else is as lorenz_gpmpc.xml.
-  Measured (seed 1): with the weights tuned on the nominal vehicle this flight is LOST
-  (position errors of tens of metres). The translation controller alone does fly it:
-  with baseline_attitude in place of gpmpc_rotation the RMS error is 6.2 / 3.2 / 3.7 cm
-  in x / y / z, against nmpc.xml's 1.3 / 1.3 / 13.6 cm (its thrust deficit) and
-  cascade.xml's 2.0 / 2.2 / 32 cm. The rotation GP-MPC at H = 1 loses the heavier, more
-  damped vehicle; see README "GP-MPC controllers".
+  Measured (seed 1), with the defaults tuned on the nominal vehicle: this flight is
+  LOST (errors of tens of metres), and so is the GP translation controller with
+  baseline_attitude in place of gpmpc_rotation. With the stiffer translation weights
+  Q_p = 5000 (--set tctrl.Q_x=5000 --set tctrl.Q_y=5000 --set tctrl.Q_z=5000) and
+  baseline_attitude, the GP translation controller flew it at 6.2 / 3.2 / 3.7 cm RMS in
+  x / y / z, against nmpc.xml's 1.3 / 1.3 / 13.6 cm (its thrust deficit) and
+  cascade.xml's 2.0 / 2.2 / 32 cm. See README "Reproducing the paper".
 -->
 <scenario name="mismatch_gpmpc">
   <description>G-PMPC on GP models of the mismatched vehicle, Lorenz task, unit-variance noise.</description>

@@ -176,25 +176,35 @@ Vector model_input(const GpModel& model, const StateDistribution& state, const V
   mu << state.mean, control;
   return mu;
 }
-bool is_zero(const Matrix& m) { return (m.array() == 0.0).all(); }
 }  // namespace
+
+bool is_measured(const StateDistribution& state) { return (state.covariance.array() == 0.0).all(); }
+
+StateDistribution measured_step(const StateDistribution& state, const GpModel::PointPrediction& prediction) {
+  return {state.mean + prediction.mean, prediction.variance.asDiagonal()};
+}
+
+StepAdjoint measured_step_vjp(const GpModel::PointPrediction& prediction, const Vector& next_mean_adjoint,
+                              const Matrix& next_covariance_adjoint) {
+  // mu' = x + m(x, u), Sigma' = diag var(x, u): only the mean and variance gradients.
+  const Matrix cov_bar = 0.5 * (next_covariance_adjoint + next_covariance_adjoint.transpose());
+  const Vector g = prediction.mean_jacobian.transpose() * next_mean_adjoint +
+                   prediction.variance_jacobian.transpose() * cov_bar.diagonal();
+  const auto E = next_mean_adjoint.size();
+  return {next_mean_adjoint + g.head(E), cov_bar, g.tail(g.size() - E)};
+}
 
 StateDistribution propagate(const GpModel& model, const StateDistribution& state, const Vector& control,
                             PropagationMode mode, bool with_noise) {
   const auto E = state.mean.size();
   const Vector mu = model_input(model, state, control, "propagate");
-  StateDistribution next;
-  if (is_zero(state.covariance)) {
-    const auto p = model.predict(mu, with_noise);
-    next.mean = state.mean + p.mean;
-    next.covariance = p.variance.asDiagonal();
-    return next;
-  }
+  if (is_measured(state)) return measured_step(state, model.predict(mu, with_noise));
   const auto D = mu.size();
   Matrix Sigma = Matrix::Zero(D, D);
   Sigma.topLeftCorner(E, E) = state.covariance;  // the control is deterministic
   const auto delta = model.predict(mu, Sigma, mode, with_noise);
   const Matrix C = delta.input_output_covariance.topRows(E);  // Cov[x_k, delta]
+  StateDistribution next;
   next.mean = state.mean + delta.mean;
   next.covariance = state.covariance + delta.covariance + C + C.transpose();
   return next;
@@ -208,24 +218,15 @@ StepAdjoint propagate_vjp(const GpModel& model, const StateDistribution& state, 
   const auto D = mu.size();
   require(next_mean_adjoint.size() == E && next_covariance_adjoint.rows() == E && next_covariance_adjoint.cols() == E,
           ErrorCode::bad_argument, "propagate_vjp: sizes do not match the model");
+  if (is_measured(state)) return measured_step_vjp(model.predict(mu, false, true), next_mean_adjoint, next_covariance_adjoint);
   const Matrix cov_bar = 0.5 * (next_covariance_adjoint + next_covariance_adjoint.transpose());
-  StepAdjoint out;
-  if (is_zero(state.covariance)) {
-    // mu' = x + m(x, u), Sigma' = diag var(x, u): only the mean and variance gradients.
-    const auto p = model.predict(mu, false, true);
-    const Vector g = p.mean_jacobian.transpose() * next_mean_adjoint +
-                     p.variance_jacobian.transpose() * cov_bar.diagonal();
-    out.mean = next_mean_adjoint + g.head(E);
-    out.control = g.tail(D - E);
-    out.covariance = cov_bar;
-    return out;
-  }
   Matrix Sigma = Matrix::Zero(D, D);
   Sigma.topLeftCorner(E, E) = state.covariance;
   // mu' = mu + mu_delta; Sigma' = Sigma + Sigma_delta + C + C^T with C the top rows of Cov[x, delta].
   PredictionAdjoint delta{next_mean_adjoint, cov_bar, Matrix::Zero(D, E)};
   delta.input_output_covariance.topRows(E) = 2 * cov_bar;
   const auto g = model.predict_vjp(mu, Sigma, delta, mode);
+  StepAdjoint out;
   out.mean = next_mean_adjoint + g.mu.head(E);
   out.control = g.mu.tail(D - E);
   out.covariance = cov_bar + g.Sigma.topLeftCorner(E, E);

@@ -115,8 +115,20 @@ struct StepAdjoint {
   Matrix covariance;  ///< d loss / d Sigma_k (symmetric)
   Vector control;     ///< d loss / d u_k
 };
+
 StepAdjoint propagate_vjp(const GpModel& model, const StateDistribution& state, const Vector& control,
                           const Vector& next_mean_adjoint, const Matrix& next_covariance_adjoint,
                           PropagationMode mode = PropagationMode::exact);
+
+/// A measured state: its covariance is exactly zero, so a step is the deterministic
+/// prediction (see propagate).
+[[nodiscard]] bool is_measured(const StateDistribution& state);
+/// The deterministic step from a measured state, given the prediction at [x; u]:
+/// mu' = x + m, Sigma' = diag var.
+StateDistribution measured_step(const StateDistribution& state, const GpModel::PointPrediction& prediction);
+/// Its reverse mode, from a prediction made with its Jacobians (`derivatives`): only
+/// the mean and variance gradients; the covariance adjoint is passed on symmetrised.
+StepAdjoint measured_step_vjp(const GpModel::PointPrediction& prediction, const Vector& next_mean_adjoint,
+                              const Matrix& next_covariance_adjoint);
 
 }  // namespace gpmpc::gp

@@ -103,7 +103,7 @@ Vector NominalStepModel::sample(const Vector& x0, const Vector& u, Matrix* A, Ma
 
 namespace {
 void require_measured(const StateDistribution& state) {
-  require((state.covariance.array() == 0.0).all(), ErrorCode::bad_argument,
+  require(gp::is_measured(state), ErrorCode::bad_argument,
           "the nominal model is deterministic: it propagates a measured state (zero covariance) only");
 }
 }  // namespace

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <numbers>
+#include <tuple>
 
 #include "components/error.hpp"
 #include "components/state_bytes.hpp"
@@ -294,7 +295,7 @@ void MpcController::validate(std::vector<ParameterProblem>& problems) const {
     problems.push_back({"sample_period", "must be positive [s], got " + format_real(sample_period_s_)});
   }
   if (kind_ == MpcModelKind::gp) {
-    if (propagation_ != "exact" && propagation_ != "taylor" && propagation_ != "mean") {
+    if (!gp::parse_propagation_mode(propagation_)) {
       problems.push_back({"propagation", "'" + propagation_ + "' is not a propagation mode; valid modes are: exact, taylor, mean"});
     }
     if (!(data_margin_ >= 0)) problems.push_back({"data_margin", "must be >= 0, got " + format_real(data_margin_)});
@@ -313,7 +314,7 @@ void MpcController::validate(std::vector<ParameterProblem>& problems) const {
   }
 }
 
-std::vector<double> MpcController::control_bounds(bool upper) const {
+std::pair<std::vector<double>, std::vector<double>> MpcController::control_bounds() const {
   std::array<double, kControls> lo{}, hi{};
   if (subsystem_ == Subsystem::translation) {
     const double s = std::sin(max_tilt_);
@@ -340,9 +341,10 @@ std::vector<double> MpcController::control_bounds(bool upper) const {
       }
     }
   }
-  std::vector<double> out;
+  std::pair<std::vector<double>, std::vector<double>> out;
   for (int j = 0; j < horizon_; ++j) {
-    for (int i = 0; i < kControls; ++i) out.push_back(upper ? hi[i] : lo[i]);
+    out.first.insert(out.first.end(), lo.begin(), lo.end());
+    out.second.insert(out.second.end(), hi.begin(), hi.end());
   }
   return out;
 }
@@ -366,10 +368,7 @@ void MpcController::prepare() {
   if (kind_ == MpcModelKind::gp) {
     const auto why = load_model();
     require(why.empty(), ErrorCode::bad_model_file, instance_name() + ".model: " + why);
-    const auto mode = propagation_ == "taylor" ? gp::PropagationMode::taylor
-                      : propagation_ == "mean" ? gp::PropagationMode::mean
-                                               : gp::PropagationMode::exact;
-    step_model_ = std::make_unique<mpc::GpStepModel>(*model_, mode, propagate_noise_);
+    step_model_ = std::make_unique<mpc::GpStepModel>(*model_, *gp::parse_propagation_mode(propagation_), propagate_noise_);
   } else {
     step_model_ = std::make_unique<mpc::NominalStepModel>(subsystem_, nominal_, sample_period_s_, substeps_);
   }
@@ -382,8 +381,7 @@ void MpcController::prepare() {
   options_.max_evaluations = max_evaluations_;
   options_.step_size = step_size_;
   options_.max_seconds = max_solve_time_s_;
-  lower_ = control_bounds(false);
-  upper_ = control_bounds(true);
+  std::tie(lower_, upper_) = control_bounds();
 }
 
 void MpcController::on_exit_initialization() { solve(start_time()); }

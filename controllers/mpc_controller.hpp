@@ -28,8 +28,10 @@
 /// cost (the predicted expected cost at the solution) and trace_sigma (tr Sigma at the
 /// horizon's end) are deterministic; solve wall times are statistics only.
 
+#include <array>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "components/component.hpp"
@@ -68,7 +70,8 @@ class MpcController final : public Component {
 
   /// Loads (once per path) and checks the GP model; the problem text, or empty.
   std::string load_model() const;
-  [[nodiscard]] std::vector<double> control_bounds(bool upper) const;
+  /// The lower and upper bounds of the stacked controls (H times the per-control ones).
+  [[nodiscard]] std::pair<std::vector<double>, std::vector<double>> control_bounds() const;
   [[nodiscard]] mpc::Vector measured_state() const;
   [[nodiscard]] mpc::Matrix reference() const;
   void solve(double t);

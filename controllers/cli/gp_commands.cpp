@@ -210,11 +210,10 @@ int predict(const PredictArgs& a, std::ostream& out) {
       }
     }
   }
-  const PropagationMode mode = a.mode == "exact"    ? PropagationMode::exact
-                               : a.mode == "taylor" ? PropagationMode::taylor
-                               : a.mode == "mean"   ? PropagationMode::mean
-                                                    : throw Error(ErrorCode::bad_argument,
-                                                                  "--mode '" + a.mode + "': valid modes are exact, taylor, mean");
+  const auto parsed_mode = parse_propagation_mode(a.mode);
+  require(parsed_mode.has_value(), ErrorCode::bad_argument,
+          "--mode '" + a.mode + "': valid modes are exact, taylor, mean");
+  const PropagationMode mode = *parsed_mode;
   std::ofstream file(a.output);
   require(static_cast<bool>(file), ErrorCode::io_error, "cannot write '" + a.output + "'");
   std::string line;

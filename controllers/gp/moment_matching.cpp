@@ -341,4 +341,11 @@ InputAdjoint predict_gaussian_vjp(std::span<const GaussianProcess> gps, const Ve
   return {};
 }
 
+std::optional<PropagationMode> parse_propagation_mode(std::string_view text) noexcept {
+  if (text == "exact") return PropagationMode::exact;
+  if (text == "taylor") return PropagationMode::taylor;
+  if (text == "mean") return PropagationMode::mean;
+  return std::nullopt;
+}
+
 }  // namespace gpmpc::gp

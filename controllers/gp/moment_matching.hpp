@@ -9,13 +9,17 @@
 /// Sigma may be singular (deterministic controls among the inputs): no formula here
 /// inverts it.
 
+#include <optional>
 #include <span>
+#include <string_view>
 
 #include "controllers/gp/gaussian_process.hpp"
 
 namespace gpmpc::gp {
 
 enum class PropagationMode { exact, taylor, mean };
+/// "exact", "taylor" or "mean"; nullopt otherwise.
+std::optional<PropagationMode> parse_propagation_mode(std::string_view text) noexcept;
 
 struct GaussianPrediction {
   Vector mean;        ///< E[f], one entry per target

@@ -446,9 +446,10 @@ void MpcController::solve(double t) {
   fallback_ = 0;
   warm_ = result.controls;
   warm_time_ = t;
-  // Cost and covariance at the solution itself (the solver's last evaluation may have
-  // been elsewhere); not counted as an iteration.
-  cost_ = cost_function_->evaluate(warm_, {});
+  // Cost and covariance at the solution itself: evaluated again only when the solver's
+  // last evaluation was elsewhere (not counted as an iteration). The value is the same
+  // either way: a cost evaluation computes it alike with or without its gradient.
+  cost_ = result.trajectory_is_solution ? result.cost : cost_function_->evaluate(warm_, {});
   trace_sigma_ = cost_function_->trajectory().back().covariance.trace();
   publish(std::vector<double>(warm_.begin(), warm_.begin() + kControls));
 }

@@ -56,8 +56,9 @@ class ScaledProblem {
     for (std::size_t j = 0; j < z.size(); ++j) u_[j] = centre_[j] + half_[j] * z[j];
     const double J = cost_.evaluate(u_, grad_z.empty() ? std::span<double>() : std::span<double>(grad_u_));
     for (std::size_t j = 0; j < grad_z.size(); ++j) grad_z[j] = grad_u_[j] * half_[j];
-    if (evaluations_++ == 0) first_cost_ = J;
-    if (std::isfinite(J) && J < best_cost_) {
+    if (cost_.evaluations() == 1) first_cost_ = J;  // the count restarts with each solve
+    last_is_best_ = std::isfinite(J) && J < best_cost_;
+    if (last_is_best_) {
       best_cost_ = J;
       best_u_ = u_;
     }
@@ -73,6 +74,8 @@ class ScaledProblem {
   [[nodiscard]] double first_cost() const noexcept { return first_cost_; }
   [[nodiscard]] double best_cost() const noexcept { return best_cost_; }
   [[nodiscard]] const std::vector<double>& best_controls() const noexcept { return best_u_; }
+  /// Whether the last evaluation was at the best point (its trajectory is the solution's).
+  [[nodiscard]] bool last_is_best() const noexcept { return last_is_best_; }
 
   std::exception_ptr error;
   bool saw_non_finite = false;
@@ -82,7 +85,7 @@ class ScaledProblem {
   std::vector<double> centre_, half_, u_, grad_u_;
   double best_cost_ = std::numeric_limits<double>::infinity();
   double first_cost_ = std::numeric_limits<double>::quiet_NaN();
-  long evaluations_ = 0;
+  bool last_is_best_ = false;
   std::vector<double> best_u_;
 };
 
@@ -212,6 +215,7 @@ SolveResult solve(ExpectedCost& cost, std::span<const double> lower, std::span<c
   if (problem.found()) {
     result.controls = problem.best_controls();
     result.cost = problem.best_cost();
+    result.trajectory_is_solution = problem.last_is_best();
   }
   return result;
 }

@@ -52,6 +52,8 @@ struct SolveResult {
   /// NLopt ended in a generic failure (L-BFGS's line search, now and then) after it had
   /// lowered the cost: the best point found is the result, and `message` says so.
   bool stopped_early = false;
+  /// The cost's trajectory() is that of `controls` (the last evaluation was the best).
+  bool trajectory_is_solution = false;
   std::string message;
 };
 

@@ -157,6 +157,11 @@ class Component {
   /// the scenario loader's unknown-variable message.
   [[nodiscard]] virtual std::string missing_variable_hint(std::string_view /*name*/) const { return {}; }
 
+  /// The sample period [s] a discrete-time component is designed for, as its parameters
+  /// stand (the parameter `sample_period` by convention); the scenario loader requires
+  /// the component's period to equal it. nullopt: any period.
+  [[nodiscard]] virtual std::optional<double> sample_period() const { return std::nullopt; }
+
   /// The experiment the component suggests when run on its own.
   [[nodiscard]] virtual DefaultExperiment default_experiment() const { return {}; }
 

@@ -498,18 +498,13 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
                                 std::to_string(period_steps) + " steps");
     }
     std::map<std::string, int, std::less<>> lines;
-    std::optional<double> sample_period;  // of a component that declares one (see below)
-    if (const auto sp = component->find_variable("sample_period")) {
-      if (const auto* d = std::get_if<double>(&component->variable(*sp).start)) sample_period = *d;
-    }
     for (const auto& p : cs.parameters) {
       if (lines.count(p.name) != 0) {
         problems.add(p.line, "parameter '" + cs.name + "." + p.name + "' is already set at line " +
                                  std::to_string(lines[p.name]));
         continue;
       }
-      const auto v = apply_value(*component, p.name, p.value, [&](const std::string& m) { problems.add(p.line, m); });
-      if (p.name == "sample_period" && v && std::holds_alternative<double>(*v)) sample_period = std::get<double>(*v);
+      apply_value(*component, p.name, p.value, [&](const std::string& m) { problems.add(p.line, m); });
       lines[p.name] = p.line;
     }
     std::map<std::string, std::string, std::less<>> texts;
@@ -517,10 +512,9 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
       overridden_components.insert(cs.name);
       for (const auto& o : it->second) {
         const std::string variable = o.target.substr(o.target.find('.') + 1);
-        const auto v = apply_value(*component, variable, o.value, [&](const std::string& m) {
+        apply_value(*component, variable, o.value, [&](const std::string& m) {
           problems.add_raw("--set " + o.target + "=" + o.value + ": " + m);
         });
-        if (variable == "sample_period" && v && std::holds_alternative<double>(*v)) sample_period = std::get<double>(*v);
         texts[variable] = o.target + "=" + o.value;
       }
     }
@@ -530,9 +524,9 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
         lines.count("seed") == 0 && texts.count("seed") == 0) {
       component->set_integer(*seed_vr, derive_seed(run_seed, cs.name));
     }
-    // A discrete-time component that declares its sample period (a Real parameter
-    // `sample_period`, as the MPC controllers do) must be stepped at that period.
-    if (sample_period && std::isfinite(out.experiment.step_size)) {
+    // A discrete-time component that declares its sample period (its parameter
+    // `sample_period`, as the MPC controllers have) must be stepped at that period.
+    if (const auto sample_period = component->sample_period(); sample_period && std::isfinite(out.experiment.step_size)) {
       const double declared = *sample_period;
       const double actual = static_cast<double>(period_steps) * out.experiment.step_size;
       if (std::abs(declared - actual) > 1e-9 * actual) {

@@ -30,6 +30,7 @@
 
 #include <array>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -53,6 +54,7 @@ class MpcController final : public Component {
   [[nodiscard]] std::vector<Statistic> statistics() const override;
   [[nodiscard]] bool can_save_state() const override { return true; }
   [[nodiscard]] int horizon() const noexcept { return horizon_; }
+  [[nodiscard]] std::optional<double> sample_period() const override { return sample_period_s_; }
 
  private:
   static constexpr int kStates = 6;

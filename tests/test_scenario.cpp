@@ -73,6 +73,9 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"bad_model_missing.xml", 5, "no_such_model.xml': No such file or directory"},
         BadCase{"bad_model_mismatch.xml", 5, "rotation.xml: the model's inputs are (phi,phi_dot,theta,theta_dot,psi,psi_dot,U2,U3,U4) and its targets (d_phi,d_phi_dot,d_theta,d_theta_dot,d_psi,d_psi_dot); gpmpc_translation needs the inputs (x,x_dot,y,y_dot,z,z_dot,U1,ux,uy)"},
         BadCase{"bad_model_period.xml", 5, "the model was trained for a sample period of 0.01 s, but sample_period is 0.02 s"},
+        BadCase{"bad_preview_step.xml", 5, "'ref.preview_step': must be a positive time [s], got 0"},
+        BadCase{"bad_curve.xml", 5, "'ref.radius': must be positive [m], got 0"},
+        BadCase{"bad_mpc_parameters.xml", 6, "'tctrl.Q_x': must be >= 0, got -1"},
         BadCase{"bad_sample_period.xml", 4, "component 'actrl': it is stepped every 0.02 s, but its sample_period is 0.01 s; give it period=\"0.01\" or set sample_period to 0.02"}),
     [](const testing::TestParamInfo<BadCase>& param_info) {
       std::string name = param_info.param.file;
@@ -88,6 +91,15 @@ TEST(Scenario, EveryProblemIsReportedNotJustTheFirst) {
   EXPECT_NE(message.find("--set plant.nothing=1: component 'plant' (type quadrotor) has no parameter 'nothing'"),
             std::string::npos)
       << message;
+}
+
+TEST(Scenario, EveryBadParameterOfACurveOrAnMpcIsNamed) {
+  const auto curve = load_error("bad_curve.xml");
+  EXPECT_NE(curve.find(":6: 'ref.speed': must be >= 0 [m/s], got -1"), std::string::npos) << curve;
+  const auto mpc = load_error("bad_mpc_parameters.xml");
+  EXPECT_NE(mpc.find(":7: 'tctrl.propagation': 'cubic' is not a propagation mode; valid modes are: exact, taylor, mean"),
+            std::string::npos)
+      << mpc;
 }
 
 TEST(Scenario, ParsingNeverExpandsEntitiesOrReadsExternalFiles) {

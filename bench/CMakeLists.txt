@@ -13,6 +13,6 @@ target_compile_definitions(bench_gp PRIVATE GPMPC_SOURCE_DIR="${PROJECT_SOURCE_D
 gpmpc_set_warnings(bench_gp)
 
 add_executable(bench_mpc bench_mpc.cpp)
-target_link_libraries(bench_mpc PRIVATE gpmpc_mpc gpmpc_components benchmark::benchmark_main)
+target_link_libraries(bench_mpc PRIVATE gpmpc_mpc gpmpc_gp gpmpc_components benchmark::benchmark_main)
 target_compile_definitions(bench_mpc PRIVATE GPMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gpmpc_set_warnings(bench_mpc)

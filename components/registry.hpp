@@ -8,6 +8,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "components/component.hpp"
@@ -21,6 +22,15 @@ namespace gpmpc {
 /// whose check_parameters() refuses any later value other than the one it was made with.
 using StructuralValues = std::map<std::string, std::string, std::less<>>;
 
+/// What a type adds to an FMU when it is exported (ComponentType::export_additions):
+/// files for resources/ and parameter values that replace the ones set at export
+/// (for example a data file converted to the form the FMU binary reads, and the
+/// parameter naming it).
+struct ExportAdditions {
+  std::vector<std::pair<std::string, std::string>> resources;  ///< file name, content
+  std::vector<std::pair<std::string, std::string>> sets;       ///< parameter, value
+};
+
 struct ComponentType {
   std::string name;     ///< as written in scenario XML, e.g. "quadrotor"
   std::string summary;  ///< one line for `gpmpc describe`
@@ -29,6 +39,11 @@ struct ComponentType {
   std::vector<std::string> structural;
   /// Why `gpmpc export` cannot make an FMU of this type; empty when it can.
   std::string not_exportable{};
+  /// The FMU binary family that carries the type: build/fmu/<fmu_binary>_fmi2.so and
+  /// _fmi3.so, with the shared libraries listed in build/fmu/<fmu_binary>.libs beside it.
+  std::string fmu_binary = "gpmpc";
+  /// Called by `gpmpc export` once the parameters are set and checked; may be empty.
+  std::function<ExportAdditions(const Component& component)> export_additions{};
 
   /// Makes a component; throws bad_argument naming the parameter when a structural
   /// value is not acceptable.

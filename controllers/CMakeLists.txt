@@ -6,8 +6,9 @@ add_library(gpmpc_controllers STATIC
 target_link_libraries(gpmpc_controllers PUBLIC gpmpc_core gpmpc_plant)
 gpmpc_set_warnings(gpmpc_controllers)
 
-# gpmpc_mpc_controllers: the GP-MPC and nominal-MPC components over controllers/mpc.
-add_library(gpmpc_mpc_controllers STATIC mpc_controller.cpp)
+# gpmpc_mpc_controllers: the GP-MPC and nominal-MPC components over controllers/mpc
+# (no XML library: the model reader is supplied by whoever registers them).
+add_library(gpmpc_mpc_controllers STATIC mpc_controller.cpp mpc_components.cpp)
 target_link_libraries(gpmpc_mpc_controllers PUBLIC gpmpc_mpc gpmpc_core gpmpc_plant)
 gpmpc_set_warnings(gpmpc_mpc_controllers)
 
@@ -16,8 +17,8 @@ gpmpc_set_warnings(gpmpc_mpc_controllers)
 add_library(gpmpc_builtin_core STATIC builtin_components.cpp)
 target_link_libraries(gpmpc_builtin_core PUBLIC gpmpc_controllers gpmpc_plant gpmpc_core)
 gpmpc_set_warnings(gpmpc_builtin_core)
-add_library(gpmpc_builtin STATIC mpc_components.cpp)
-target_link_libraries(gpmpc_builtin PUBLIC gpmpc_builtin_core gpmpc_mpc_controllers)
+add_library(gpmpc_builtin STATIC all_components.cpp)
+target_link_libraries(gpmpc_builtin PUBLIC gpmpc_builtin_core gpmpc_mpc_controllers gpmpc_gp)
 gpmpc_set_warnings(gpmpc_builtin)
 
 # The FMU binaries of the exportable types, next to the gpmpc executable (build/fmu/).
@@ -25,6 +26,12 @@ add_library(gpmpc_fmu_types STATIC fmu_types.cpp)
 target_link_libraries(gpmpc_fmu_types PUBLIC gpmpc_builtin_core gpmpc_fmi_core)
 gpmpc_set_warnings(gpmpc_fmu_types)
 gpmpc_add_fmu_binaries(gpmpc gpmpc_fmu_types ${PROJECT_BINARY_DIR}/fmu)
+# ... and of the MPC controllers, which need NLopt: Debian has no static archive of it,
+# so these FMUs carry libnlopt.so.0 beside their binary (RUNPATH $ORIGIN).
+add_library(gpmpc_fmu_mpc_types STATIC fmu_mpc_types.cpp)
+target_link_libraries(gpmpc_fmu_mpc_types PUBLIC gpmpc_builtin_core gpmpc_mpc_controllers gpmpc_fmi_core)
+gpmpc_set_warnings(gpmpc_fmu_mpc_types)
+gpmpc_add_fmu_binaries(gpmpc_mpc gpmpc_fmu_mpc_types ${PROJECT_BINARY_DIR}/fmu SHIP NLopt::nlopt)
 
 # The GP hot kernels, compiled once per instruction set with Eigen renamed into a
 # namespace of each variant's own (so no instantiation is shared between variants),
@@ -51,15 +58,20 @@ target_link_libraries(gpmpc_gp_kernels PRIVATE Eigen3::Eigen)
 target_include_directories(gpmpc_gp_kernels PRIVATE ${PROJECT_SOURCE_DIR})
 gpmpc_set_warnings(gpmpc_gp_kernels)
 
-# gpmpc_gp: Gaussian-process models, training and uncertainty propagation (no FMI notions).
-add_library(gpmpc_gp STATIC
+# gpmpc_gp_core: Gaussian-process models, training and uncertainty propagation, and
+# the model file's text form (no FMI notions, no XML library: FMU binaries carry it).
+add_library(gpmpc_gp_core STATIC
   $<TARGET_OBJECTS:gpmpc_gp_kernels>
   gp/gaussian_process.cpp
   gp/training.cpp
   gp/moment_matching.cpp
   gp/gp_model.cpp
-  gp/model_file.cpp)
-target_link_libraries(gpmpc_gp PUBLIC gpmpc_components Eigen3::Eigen PRIVATE NLopt::nlopt LibXml2::LibXml2)
+  gp/model_text.cpp)
+target_link_libraries(gpmpc_gp_core PUBLIC gpmpc_core Eigen3::Eigen PRIVATE NLopt::nlopt)
+gpmpc_set_warnings(gpmpc_gp_core)
+# gpmpc_gp: the above plus the XML model file.
+add_library(gpmpc_gp STATIC gp/model_file.cpp)
+target_link_libraries(gpmpc_gp PUBLIC gpmpc_gp_core gpmpc_components PRIVATE LibXml2::LibXml2)
 gpmpc_set_warnings(gpmpc_gp)
 
 # gpmpc_mpc: the optimal-control core (horizon propagation, expected cost and its
@@ -69,7 +81,7 @@ add_library(gpmpc_mpc STATIC
   mpc/expected_cost.cpp
   mpc/solver.cpp
   mpc/nominal_model.cpp)
-target_link_libraries(gpmpc_mpc PUBLIC gpmpc_gp gpmpc_plant PRIVATE NLopt::nlopt)
+target_link_libraries(gpmpc_mpc PUBLIC gpmpc_gp_core gpmpc_plant PRIVATE NLopt::nlopt)
 gpmpc_set_warnings(gpmpc_mpc)
 
 # gpmpc_gp_cli: the train, predict and collect commands, a command-line adapter over

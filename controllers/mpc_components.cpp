@@ -1,14 +1,10 @@
 #include <tuple>
 
-#include "controllers/builtin_components.hpp"
 #include "controllers/mpc_controller.hpp"
 
-namespace gpmpc {
+namespace gpmpc::controllers {
 
-void register_builtin_components(Registry& registry) {
-  register_fmu_exportable_components(registry);
-  using controllers::MpcController;
-  using controllers::MpcModelKind;
+void register_mpc_components(Registry& registry, const ModelReader& reader) {
   using mpc::Subsystem;
   for (const auto& [subsystem, kind, name, summary] :
        {std::tuple{Subsystem::translation, MpcModelKind::gp, "gpmpc_translation",
@@ -19,15 +15,17 @@ void register_builtin_components(Registry& registry) {
                    "nominal-model MPC translation controller: U1 and desired roll/pitch"},
         std::tuple{Subsystem::rotation, MpcModelKind::nominal, "nmpc_rotation",
                    "nominal-model MPC rotation controller: U2, U3, U4"}}) {
-    registry.add({name, summary,
-                  [subsystem, kind](std::string instance, const StructuralValues& values) {
-                    return std::make_unique<MpcController>(subsystem, kind, std::move(instance), values);
-                  },
-                  {"horizon"},
-                  // The FMU binaries are linked with libc and libm only; these types need
-                  // NLopt and the model file's XML reader inside the FMU as well.
-                  "the FMU binaries do not carry NLopt and the GP model reader yet"});
+    ComponentType type{name, summary,
+                       [subsystem, kind, reader](std::string instance, const StructuralValues& values) {
+                         return std::make_unique<MpcController>(subsystem, kind, reader, std::move(instance), values);
+                       },
+                       {"horizon"}};
+    type.fmu_binary = "gpmpc_mpc";
+    type.export_additions = [](const Component& c) {
+      return dynamic_cast<const MpcController&>(c).export_additions();
+    };
+    registry.add(std::move(type));
   }
 }
 
-}  // namespace gpmpc
+}  // namespace gpmpc::controllers

@@ -9,7 +9,7 @@
 
 #include "components/error.hpp"
 #include "components/state_bytes.hpp"
-#include "controllers/gp/model_file.hpp"
+#include "controllers/gp/model_text.hpp"
 
 namespace gpmpc::controllers {
 
@@ -52,13 +52,14 @@ double percentile(std::vector<double> v, double p) {
 
 }  // namespace
 
-MpcController::MpcController(Subsystem subsystem, MpcModelKind kind, std::string instance_name,
+MpcController::MpcController(Subsystem subsystem, MpcModelKind kind, ModelReader reader, std::string instance_name,
                              const StructuralValues& structural)
     : Component(std::move(instance_name)),
       subsystem_(subsystem),
       kind_(kind),
       horizon_(structural_integer(structural, "horizon", 1, 1, kMaxHorizon)),
-      horizon_parameter_(horizon_) {
+      horizon_parameter_(horizon_),
+      reader_(std::move(reader)) {
   const plant::QuadrotorParameters plant_defaults;
   const double thrust_per_rotor = plant_defaults.b * plant_defaults.Omega_max * plant_defaults.Omega_max;
   if (subsystem_ == Subsystem::translation) {
@@ -215,14 +216,27 @@ void MpcController::declare_variables() {
 
 // --- parameters and the model ----------------------------------------------------------
 
+std::filesystem::path MpcController::model_path() const {
+  if (kind_ != MpcModelKind::gp) return {};
+  const std::filesystem::path file(model_file_);
+  return file.is_absolute() ? file : resource_directory() / file;
+}
+
+ExportAdditions MpcController::export_additions() const {
+  if (kind_ != MpcModelKind::gp) return {};
+  const auto why = load_model();
+  require(why.empty(), ErrorCode::bad_model_file, instance_name() + ".model: " + why);
+  const std::string name = model_path().stem().string() + ".gpmodel";
+  return {{{name, gp::model_text(*model_)}}, {{"model", name}}};
+}
+
 std::string MpcController::load_model() const {
-  const std::filesystem::path path =
-      std::filesystem::path(model_file_).is_absolute() ? std::filesystem::path(model_file_) : resource_directory() / model_file_;
+  const auto path = model_path();
   if (model_ && model_path_loaded_ == path.string()) return {};
   model_.reset();
   std::shared_ptr<const gp::GpModel> model;
   try {
-    model = std::make_shared<const gp::GpModel>(gp::read_model(path));
+    model = std::make_shared<const gp::GpModel>(reader_(path));
   } catch (const Error& e) {
     return e.what();
   }

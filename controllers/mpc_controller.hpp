@@ -29,6 +29,8 @@
 /// horizon's end) are deterministic; solve wall times are statistics only.
 
 #include <array>
+#include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -37,6 +39,7 @@
 
 #include "components/component.hpp"
 #include "components/registry.hpp"
+#include "controllers/gp/gp_model.hpp"
 #include "controllers/mpc/nominal_model.hpp"
 #include "controllers/mpc/solver.hpp"
 
@@ -44,9 +47,14 @@ namespace gpmpc::controllers {
 
 enum class MpcModelKind { gp, nominal };
 
+/// Reads a GP model file; throws Error(bad_model_file) naming the file. The gpmpc
+/// program reads the XML form and its text twin (gp::read_model_file); an FMU binary,
+/// which has no XML library, the text twin only (gp::read_model_text).
+using ModelReader = std::function<gp::GpModel(const std::filesystem::path&)>;
+
 class MpcController final : public Component {
  public:
-  MpcController(mpc::Subsystem subsystem, MpcModelKind kind, std::string instance_name,
+  MpcController(mpc::Subsystem subsystem, MpcModelKind kind, ModelReader reader, std::string instance_name,
                 const StructuralValues& structural = {});
   ~MpcController() override;
 
@@ -55,6 +63,13 @@ class MpcController final : public Component {
   [[nodiscard]] bool can_save_state() const override { return true; }
   [[nodiscard]] int horizon() const noexcept { return horizon_; }
   [[nodiscard]] std::optional<double> sample_period() const override { return sample_period_s_; }
+  /// The model file the `model` parameter names, resolved against the resource
+  /// directory (empty for nmpc_*).
+  [[nodiscard]] std::filesystem::path model_path() const;
+  /// What an FMU of this controller carries: the model in its text form, as
+  /// resources/<stem>.gpmodel, and `model` set to that name (nothing for nmpc_*).
+  /// Throws Error(bad_model_file) when the model cannot be read.
+  [[nodiscard]] ExportAdditions export_additions() const;
 
  private:
   static constexpr int kStates = 6;
@@ -85,6 +100,7 @@ class MpcController final : public Component {
   std::int32_t horizon_parameter_;
 
   // parameters
+  ModelReader reader_;
   std::string model_file_;
   std::string solver_ = "lbfgs";
   std::string propagation_ = "exact";
@@ -135,5 +151,10 @@ class MpcController final : public Component {
   long fallbacks_ = 0;
   long early_stops_ = 0;  ///< solves whose NLopt run ended in a generic failure after progress
 };
+
+/// Registers gpmpc_translation, gpmpc_rotation, nmpc_translation and nmpc_rotation,
+/// the GP types reading their model files with `reader`. They are exported into the
+/// gpmpc_mpc FMU binaries, which carry NLopt's shared library beside them.
+void register_mpc_components(Registry& registry, const ModelReader& reader);
 
 }  // namespace gpmpc::controllers

@@ -8,6 +8,7 @@
 
 #include "components/fmi/fmu_export.hpp"
 #include "components/registry.hpp"
+#include "controllers/builtin_components.hpp"
 #include "test_support.hpp"
 
 
@@ -20,6 +21,16 @@ inline const Registry& test_registry() {
   static const Registry registry = [] {
     Registry r;
     register_test_types(r);
+    return r;
+  }();
+  return registry;
+}
+
+/// Every shipped type (the MPC controllers included), as `gpmpc export` sees them.
+inline const Registry& shipped_registry() {
+  static const Registry registry = [] {
+    Registry r;
+    register_builtin_components(r);
     return r;
   }();
   return registry;
@@ -41,8 +52,15 @@ inline std::filesystem::path export_type(const std::string& type, const std::fil
   request.fmi_version = version;
   request.sets = std::move(sets);
   request.resources = std::move(resources);
-  request.binary = fmu_binary(version, test_types);
-  fmi::export_fmu(request, test_registry());
+  if (test_types) {
+    request.binary = fmu_binary(version, true);
+    fmi::export_fmu(request, test_registry());
+  } else {
+    auto files = fmi::fmu_binary_files(shipped_registry().get(type), GPMPC_FMU_DIR, version);
+    request.binary = std::move(files.binary);
+    request.companions = std::move(files.companions);
+    fmi::export_fmu(request, shipped_registry());
+  }
   return request.output;
 }
 
@@ -75,11 +93,6 @@ inline std::map<std::string, std::string> component_types(const std::string& xml
     out[name] = xml.substr(type_start, xml.find('"', type_start) - type_start);
   }
   return out;
-}
-
-inline void write_text(const std::filesystem::path& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
 }
 
 }  // namespace gpmpc::test

@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include "cli_runner.hpp"
+#include "components/error.hpp"
 #include "components/fmi/fmu_archive.hpp"
 #include "components/fmi/fmu_import.hpp"
 #include "fmu_test_support.hpp"
@@ -31,7 +32,13 @@ const std::filesystem::path& exported(const std::string& type, int version) {
   static std::map<std::pair<std::string, int>, std::filesystem::path> cache;
   static const fmi::TemporaryDirectory dir("gpmpc-test-fmu-exports-");
   auto& path = cache[{type, version}];
-  if (path.empty()) path = export_type(type, dir.path(), version, type + "_v" + std::to_string(version));
+  if (path.empty()) {
+    // The GP controllers need a model to export; the shipped ones.
+    std::vector<std::string> sets;
+    if (type == "gpmpc_translation") sets.push_back("model=" + (source_dir() / "scenarios/models/translation.xml").string());
+    if (type == "gpmpc_rotation") sets.push_back("model=" + (source_dir() / "scenarios/models/rotation.xml").string());
+    path = export_type(type, dir.path(), version, type + "_v" + std::to_string(version), sets);
+  }
   return path;
 }
 
@@ -73,6 +80,81 @@ INSTANTIATE_TEST_SUITE_P(Shipped, RoundTrip,
                          [](const auto& test_info) {
                            return std::get<0>(test_info.param) + "_fmi" + std::to_string(std::get<1>(test_info.param));
                          });
+
+// The MPC controllers of the shipped GP-MPC, PMPC and NMPC scenarios as FMUs: the GP
+// models travel in the FMU (converted to their text form at export), the binaries
+// carry NLopt beside them, and the CSV is byte-identical to the native run's. The
+// flights are cut to 10 s (1000 solves per controller) to keep the test short.
+class MpcRoundTrip : public testing::TestWithParam<std::tuple<std::string, int>> {};
+
+TEST_P(MpcRoundTrip, ControllersAsFmusGiveTheNativeCsv) {
+  const auto& [scenario, version] = GetParam();
+  const auto dir = scratch_dir("mpc_roundtrip_" + scenario + "_" + std::to_string(version));
+  std::filesystem::copy(source_dir() / "scenarios" / "models", dir / "models");
+  std::string xml = read_text(source_dir() / "scenarios" / (scenario + ".xml"));
+  const std::string stop = "stop=\"100\"";
+  ASSERT_NE(xml.find(stop), std::string::npos);
+  xml.replace(xml.find(stop), stop.size(), "stop=\"10\"");
+  write_text(dir / "native.xml", xml);
+  const std::string native = run_csv(dir / "native.xml", dir / "native.csv");
+  ASSERT_FALSE(native.empty());
+
+  std::map<std::string, std::filesystem::path> controllers;
+  for (const auto& [name, type] : component_types(xml)) {
+    if (name != "tctrl" && name != "actrl") continue;
+    std::vector<std::string> sets;
+    if (type.rfind("gpmpc_", 0) == 0) {
+      sets.push_back("model=" + (dir / "models" / (type == "gpmpc_translation" ? "translation.xml" : "rotation.xml")).string());
+    }
+    controllers[name] = export_type(type, dir, version, name + "_fmu", sets);
+    const auto one = dir / ("with_" + name + ".xml");
+    write_text(one, with_fmus(xml, {{name, controllers[name]}}));
+    EXPECT_EQ(run_csv(one, dir / ("with_" + name + ".csv")), native) << name << " as an FMU changes the results";
+  }
+  ASSERT_EQ(controllers.size(), 2u);
+  const auto both = dir / "both.xml";
+  write_text(both, with_fmus(xml, controllers));
+  EXPECT_EQ(run_csv(both, dir / "both.csv"), native) << "both controllers as FMUs change the results";
+}
+
+INSTANTIATE_TEST_SUITE_P(Shipped, MpcRoundTrip,
+                         testing::Combine(testing::Values("lorenz_gpmpc", "lorenz_pmpc", "lorenz_nmpc"),
+                                          testing::Values(2, 3)),
+                         [](const auto& test_info) {
+                           return std::get<0>(test_info.param) + "_fmi" + std::to_string(std::get<1>(test_info.param));
+                         });
+
+// An exported GP controller carries its model as resources/<stem>.gpmodel and names it
+// in its start values; without a readable model the export fails naming it; an FMU
+// pointed at an XML model at run time says what it reads instead.
+TEST(FmuExport, GpControllerCarriesItsModelAndRefusesXmlAtRunTime) {
+  const auto dir = scratch_dir("fmu_export_gpmpc");
+  const auto model = source_dir() / "scenarios" / "models" / "rotation.xml";
+  const auto fmu = export_type("gpmpc_rotation", dir, 2, "rot", {"model=" + model.string()});
+  const fmi::TemporaryDirectory unpacked("gpmpc-test-gpmpc-fmu-");
+  fmi::unpack_archive(fmu, unpacked.path());
+  EXPECT_EQ(read_text(unpacked.path() / "resources" / "rotation.gpmodel").rfind("gpmpc-gp-text/1\n", 0), 0u);
+  EXPECT_NE(read_text(unpacked.path() / "modelDescription.xml").find("start=\"rotation.gpmodel\""), std::string::npos);
+  EXPECT_TRUE(std::filesystem::is_regular_file(unpacked.path() / "binaries" / "linux64" / "libnlopt.so.0"));
+
+  const auto r = cli({"export", "gpmpc_rotation", "-o", (dir / "none.fmu").string(), "--set", "model=nowhere.xml"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("gpmpc_rotation.model: cannot read model file 'nowhere.xml'"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "none.fmu"));
+
+  auto component = fmi::load_fmu(fmu, "actrl");
+  component->set_string(component->value_reference("model"), model.string());
+  try {
+    component->setup_experiment(0.0, 1.0, std::nullopt);
+    component->enter_initialization_mode();
+    component->exit_initialization_mode();
+    ADD_FAILURE() << "the FMU accepted an XML model";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("an FMU reads GP models in the text form (gpmpc-gp-text/1)"),
+              std::string::npos)
+        << e.what();
+  }
+}
 
 // Every registered type, also those no shipped scenario uses: the FMU and the native
 // component, driven in lockstep with the same inputs, give bit-identical outputs.
@@ -398,9 +480,7 @@ TEST_P(ModelDescriptionRules, FollowTheStandard) {
   EXPECT_TRUE(is_c_identifier(attr(cs, "modelIdentifier"))) << attr(cs, "modelIdentifier");
   // Honest flags: FMU state exactly when the type can copy its state; no derivatives,
   // no asynchrony, no event mode.
-  Registry registry;
-  register_fmu_exportable_components(registry);
-  const std::string copies = registry.get(type).create("c")->can_save_state() ? "true" : "false";
+  const std::string copies = shipped_registry().get(type).create("c")->can_save_state() ? "true" : "false";
   EXPECT_EQ(attr(cs, version == 2 ? "canGetAndSetFMUstate" : "canGetAndSetFMUState"), copies);
   EXPECT_EQ(attr(cs, version == 2 ? "canSerializeFMUstate" : "canSerializeFMUState"), copies);
   EXPECT_EQ(attr(cs, "maxOutputDerivativeOrder", "0"), "0");
@@ -504,11 +584,7 @@ std::string token_of(const std::filesystem::path& fmu, int version) {
   return md.root != nullptr ? attr(md.root, version == 2 ? "guid" : "instantiationToken") : "";
 }
 
-std::vector<std::string> registered_types() {
-  Registry registry;
-  register_fmu_exportable_components(registry);
-  return registry.names();
-}
+std::vector<std::string> registered_types() { return shipped_registry().names(); }
 
 INSTANTIATE_TEST_SUITE_P(EveryType, ModelDescriptionRules,
                          testing::Combine(testing::ValuesIn(registered_types()), testing::Values(2, 3)),
@@ -607,6 +683,32 @@ TEST(FmuBinary, NeedsOnlyTheCLibrary) {
       EXPECT_EQ(line.find("not found"), std::string::npos) << line;
     }
     EXPECT_GE(count, 2) << ldd;
+  }
+}
+
+// The MPC controllers' binary needs NLopt, which Debian has only as a shared library:
+// the FMU carries it beside the binary, and ldd resolves it there, inside the FMU.
+TEST(FmuBinary, MpcBinaryFindsNloptInsideTheFmu) {
+  std::vector<std::string> allowed = {"linux-vdso", "libc.so.6", "libm.so.6", "ld-linux-x86-64.so.2"};
+  if (GPMPC_SANITIZED) {
+    allowed.insert(allowed.end(), {"libasan.so", "libubsan.so", "libstdc++.so", "libgcc_s.so"});
+  }
+  for (const int version : {2, 3}) {
+    const fmi::TemporaryDirectory dir("gpmpc-test-ldd-mpc-");
+    fmi::unpack_archive(exported("nmpc_rotation", version), dir.path());
+    const auto folder = dir.path() / "binaries" / (version == 2 ? "linux64" : "x86_64-linux");
+    const auto so = folder / ("nmpc_rotation_v" + std::to_string(version) + ".so");
+    ASSERT_TRUE(std::filesystem::exists(so));
+    const std::string ldd = shell("ldd '" + so.string() + "'");
+    EXPECT_NE(ldd.find("libnlopt.so.0 => " + (folder / "libnlopt.so.0").string()), std::string::npos) << ldd;
+    std::istringstream lines(ldd);
+    for (std::string line; std::getline(lines, line);) {
+      if (line.find("libnlopt.so.0") != std::string::npos) continue;
+      const bool ok = std::any_of(allowed.begin(), allowed.end(),
+                                  [&](const std::string& a) { return line.find(a) != std::string::npos; });
+      EXPECT_TRUE(ok) << "unexpected dependency: " << line;
+      EXPECT_EQ(line.find("not found"), std::string::npos) << line;
+    }
   }
 }
 

@@ -10,6 +10,7 @@
 #include "controllers/builtin_components.hpp"
 #include "controllers/cli/gp_commands.hpp"
 #include "controllers/gp/model_file.hpp"
+#include "controllers/gp/model_text.hpp"
 #include "test_support.hpp"
 
 namespace gpmpc {
@@ -46,6 +47,81 @@ TEST(GpCommands, ModelFileRoundTripIsBitExact) {
   EXPECT_EQ(model.predict(x, true).variance, again.predict(x, true).variance);
   for (std::size_t a = 0; a < 2; ++a) {
     EXPECT_EQ(model.gps()[a].hyperparameters().pack(), again.gps()[a].hyperparameters().pack());
+  }
+}
+
+// The text twin an FMU carries: XML -> text -> model reproduces every number to the
+// bit, so an exported controller predicts exactly what the native one does.
+TEST(GpModelText, TwinOfTheShippedModelsIsBitExact) {
+  const auto dir = test::scratch_dir("gp_model_text");
+  for (const char* name : {"translation", "rotation"}) {
+    SCOPED_TRACE(name);
+    const auto xml = test::source_dir() / "scenarios" / "models" / (std::string(name) + ".xml");
+    const auto model = gp::read_model(xml);
+    const std::string text = gp::model_text(model);
+    ASSERT_TRUE(gp::is_model_text(text));
+    test::write_text(dir / (std::string(name) + ".gpmodel"), text);
+    const auto twin = gp::read_model_file(dir / (std::string(name) + ".gpmodel"));
+    EXPECT_EQ(gp::model_text(twin), text);
+    EXPECT_EQ(twin.input_names(), model.input_names());
+    EXPECT_EQ(twin.target_names(), model.target_names());
+    EXPECT_EQ(twin.scaling(), model.scaling());
+    EXPECT_EQ(twin.sample_period(), model.sample_period());
+    EXPECT_EQ(twin.training_inputs(), model.training_inputs());
+    EXPECT_EQ(twin.training_targets(), model.training_targets());
+    // A point off the data, with gradients and under input covariance.
+    gp::Vector x = model.training_inputs().colwise().mean().transpose();
+    x(0) += 0.05;
+    const auto a = model.predict(x, true, true);
+    const auto b = twin.predict(x, true, true);
+    EXPECT_EQ(a.mean, b.mean);
+    EXPECT_EQ(a.variance, b.variance);
+    EXPECT_EQ(a.mean_jacobian, b.mean_jacobian);
+    EXPECT_EQ(a.variance_jacobian, b.variance_jacobian);
+    const gp::Matrix S = 1e-4 * gp::Matrix::Identity(x.size(), x.size());
+    EXPECT_EQ(model.predict(x, S, gp::PropagationMode::exact, false).mean,
+              twin.predict(x, S, gp::PropagationMode::exact, false).mean);
+  }
+}
+
+TEST(GpModelText, BadTextNamesTheFileAndTheLine) {
+  const auto model = gp::read_model(trained_model());
+  const std::string good = gp::model_text(model);
+  auto replaced = [&](const std::string& from, const std::string& to) {
+    std::string t = good;
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return at == std::string::npos ? t : t.replace(at, from.size(), to);
+  };
+  auto line_replaced = [&](const std::string& head, const std::string& line) {
+    std::string t = good;
+    const auto at = t.find("\n" + head) + 1;
+    return t.replace(at, t.find('\n', at) - at, line);
+  };
+  const std::string last_row = good.substr(good.rfind('\n', good.size() - 2) + 1);
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"gpmpc-gp/2" + good.substr(good.find('\n')), "m.gpmodel:1: expected the header line 'gpmpc-gp-text/1'"},
+      {replaced("\nscaling ", "\nscaling cubic"), "m.gpmodel:2: "},
+      {replaced("\ninput b ", "\ninput b nan "), "m.gpmodel:4: expected 'input NAME OFFSET SCALE'"},
+      {line_replaced("input b ", "input b nan 1"), "m.gpmodel:4: input b offset: 'nan' is not a finite number"},
+      {line_replaced("input b ", "input b 0 -1"), "m.gpmodel:4: input b scale: -1 must be positive"},
+      {replaced("rows 40", "rows 41"), "training row 41 of 41: expected 4 values, found 0"},
+      {replaced("rows 40", "rows 0"), "rows: '0' is not a whole number in [1, 100000000]"},
+      {replaced("rows 40", "rows 99999999999999999999"), "is not a whole number"},
+      {good + last_row, "unexpected content after the 40 training rows"},
+      {replaced("target g ", "target g 1 "), "log lengthscales (9 fields)"},
+  };
+  const auto dir = test::scratch_dir("gp_model_text_bad");
+  for (const auto& [text, expected] : cases) {
+    test::write_text(dir / "m.gpmodel", text);
+    try {
+      (void)gp::read_model_text(dir / "m.gpmodel");
+      ADD_FAILURE() << "accepted: " << expected;
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ErrorCode::bad_model_file);
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("m.gpmodel:"), std::string::npos) << e.what();
+    }
   }
 }
 

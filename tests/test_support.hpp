@@ -50,6 +50,11 @@ inline std::string read_text(const std::filesystem::path& path) {
   return s.str();
 }
 
+inline void write_text(const std::filesystem::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
 /// Sets a Real variable by name.
 inline void set(Component& c, const std::string& name, double value) {
   c.set_real(c.value_reference(name), value);

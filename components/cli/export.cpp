@@ -28,7 +28,11 @@ int run_export(const ExportOptions& options, const Registry& registry, std::ostr
   request.fmi_version = options.fmi_version;
   request.sets = options.sets;
   request.resources = options.resources;
-  request.binary = fmu_binary_directory() / ("gpmpc_fmi" + std::to_string(options.fmi_version) + ".so");
+  require(options.fmi_version == 2 || options.fmi_version == 3, ErrorCode::bad_argument,
+          "--fmi " + std::to_string(options.fmi_version) + ": expected 2 or 3");
+  auto files = fmi::fmu_binary_files(registry.get(options.type), fmu_binary_directory(), options.fmi_version);
+  request.binary = std::move(files.binary);
+  request.companions = std::move(files.companions);
   request.generation_tool = std::string("gpmpc ") + GPMPC_VERSION;
   const auto result = fmi::export_fmu(request, registry);
   out << "wrote " << options.output << " (FMI " << options.fmi_version << ".0 co-simulation, " << options.type

@@ -63,6 +63,27 @@ std::string documentation(const Component& component, const ModelDescriptionOpti
 
 }  // namespace
 
+FmuBinaryFiles fmu_binary_files(const ComponentType& type, const std::filesystem::path& directory, int fmi_version) {
+  FmuBinaryFiles files;
+  files.binary = directory / (type.fmu_binary + "_fmi" + std::to_string(fmi_version) + ".so");
+  std::error_code ec;
+  require(std::filesystem::is_regular_file(files.binary, ec), ErrorCode::io_error,
+          "type '" + type.name + "': its FMU binary '" + files.binary.string() + "' does not exist");
+  const auto manifest = directory / (type.fmu_binary + ".libs");
+  if (std::filesystem::exists(manifest, ec)) {
+    std::istringstream lines(read_binary(manifest, "FMU binary manifest"));
+    for (std::string line; std::getline(lines, line);) {
+      if (line.empty()) continue;
+      const auto library = directory / line;
+      require(line.find('/') == std::string::npos && std::filesystem::is_regular_file(library, ec),
+              ErrorCode::io_error,
+              manifest.string() + ": the library '" + line + "' is not a file in " + directory.string());
+      files.companions.push_back(library);
+    }
+  }
+  return files;
+}
+
 ExportResult export_fmu(const ExportRequest& request, const Registry& registry) {
   const auto& type = registry.get(request.type);
   require(type.not_exportable.empty(), ErrorCode::bad_argument,
@@ -114,6 +135,24 @@ ExportResult export_fmu(const ExportRequest& request, const Registry& registry) 
 
   std::set<std::string> resource_names{kConfigFileName};
   std::vector<ArchiveEntry> resources;
+  // What the type adds (e.g. a model converted to the form the binary reads), with
+  // the parameter values that name it, replacing any set above.
+  if (type.export_additions) {
+    auto additions = type.export_additions(*component);
+    for (auto& [name, content] : additions.resources) {
+      require(resource_names.insert(name).second, ErrorCode::bad_argument,
+              "type '" + request.type + "' adds the resource '" + name + "', which the FMU already has");
+      resources.push_back({"resources/" + name, std::move(content)});
+    }
+    for (const auto& [name, value] : additions.sets) {
+      const auto v = apply_value(*component, name, value, [&](const std::string& m) {
+        throw Error(ErrorCode::bad_argument, request.type + "." + name + "=" + value + ": " + m);
+      });
+      md.starts[component->value_reference(name)] = *v;
+      std::erase_if(config.parameters, [&](const auto& p) { return p.first == name; });
+      config.parameters.emplace_back(name, value);
+    }
+  }
   for (const auto& file : request.resources) {
     const std::filesystem::path path(file);
     const std::string name = path.filename().string();
@@ -136,6 +175,12 @@ ExportResult export_fmu(const ExportRequest& request, const Registry& registry) 
   std::vector<ArchiveEntry> entries;
   entries.push_back({"modelDescription.xml", model_description_xml(*component, md)});
   entries.push_back({"binaries/" + platform + "/" + identifier + ".so", read_binary(request.binary, "FMU binary")});
+  for (const auto& library : request.companions) {
+    const std::string name = library.filename().string();
+    require(name != identifier + ".so", ErrorCode::bad_argument,
+            "-o " + output.string() + ": the binary's name collides with the library it needs, " + name);
+    entries.push_back({"binaries/" + platform + "/" + name, read_binary(library, "FMU binary's library")});
+  }
   entries.push_back({"resources/" + std::string(kConfigFileName), format_config(config)});
   entries.push_back({"documentation/index.html", documentation(*component, md)});
   for (auto& r : resources) entries.push_back(std::move(r));

@@ -24,6 +24,9 @@ struct ExportRequest {
   std::vector<std::string> sets;       ///< "parameter=value": the FMU's start values
   std::vector<std::string> resources;  ///< files copied into resources/
   std::filesystem::path binary;        ///< the gpmpc_fmi2.so / gpmpc_fmi3.so to ship
+  /// Shared libraries the binary needs beside it (its RUNPATH is $ORIGIN), shipped
+  /// under their file names in the same binaries/<platform>/ folder.
+  std::vector<std::filesystem::path> companions;
   std::string generation_tool = "gpmpc";
 };
 
@@ -31,6 +34,15 @@ struct ExportResult {
   std::string model_identifier;
   std::string token;
 };
+
+/// The binary that carries `type` in `directory` (<fmu_binary>_fmi<version>.so) and
+/// the libraries listed beside it in <fmu_binary>.libs. Throws Error(io_error) when
+/// the binary or a listed library is missing.
+struct FmuBinaryFiles {
+  std::filesystem::path binary;
+  std::vector<std::filesystem::path> companions;
+};
+FmuBinaryFiles fmu_binary_files(const ComponentType& type, const std::filesystem::path& directory, int fmi_version);
 
 /// Throws Error(bad_argument) for a bad type, name, version or parameter (every
 /// parameter problem in one message), Error(io_error) for unreadable or unwritable files.

@@ -170,7 +170,7 @@ struct PredictArgs {
 };
 
 int predict(const PredictArgs& a, std::ostream& out) {
-  const auto model = read_model(a.model);
+  const auto model = read_model_file(a.model);
   const auto table = read_csv(a.points);
   const auto& inputs = model.input_names();
   const auto& targets = model.target_names();

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "components/error.hpp"
+#include "controllers/gp/model_text.hpp"
 
 namespace gpmpc::gp {
 
@@ -110,13 +111,19 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
   }
 }
 
-GpModel read_model(const std::filesystem::path& path) {
-  const std::string file = path.string();
+namespace {
+
+std::string read_file(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(ErrorCode::bad_model_file, "cannot read model file '" + file + "': " + std::strerror(errno));
+  if (!in) {
+    throw Error(ErrorCode::bad_model_file, "cannot read model file '" + path.string() + "': " + std::strerror(errno));
+  }
   std::ostringstream content;
   content << in.rdbuf();
-  const std::string text = content.str();
+  return content.str();
+}
+
+GpModel parse_model_xml(const std::string& text, const std::string& file) {
   xmlSetStructuredErrorFunc(nullptr, [](void*, xmlErrorPtr) {});  // errors reported below
   Doc doc(xmlReadMemory(text.data(), static_cast<int>(text.size()), file.c_str(), nullptr, XML_PARSE_NONET));
   xmlSetStructuredErrorFunc(nullptr, nullptr);
@@ -198,6 +205,15 @@ GpModel read_model(const std::filesystem::path& path) {
                 {vec(out_off), vec(out_scale)}, std::move(Xm), std::move(Ym), std::move(hyper));
   model.set_sample_period(period);
   return model;
+}
+
+}  // namespace
+
+GpModel read_model(const std::filesystem::path& path) { return parse_model_xml(read_file(path), path.string()); }
+
+GpModel read_model_file(const std::filesystem::path& path) {
+  const std::string text = read_file(path);
+  return is_model_text(text) ? parse_model_text(text, path.string()) : parse_model_xml(text, path.string());
 }
 
 }  // namespace gpmpc::gp

@@ -27,5 +27,8 @@ namespace gpmpc::gp {
 void write_model(const GpModel& model, const std::filesystem::path& path);
 /// Throws Error(bad_model_file) naming the file and line of a problem.
 GpModel read_model(const std::filesystem::path& path);
+/// Either form: the XML above or its text twin (model_text.hpp), told apart by the
+/// text's header line.
+GpModel read_model_file(const std::filesystem::path& path);
 
 }  // namespace gpmpc::gp

@@ -132,15 +132,21 @@ int command_describe(const std::string& type, const Registry& registry, std::ost
     component = t.create(type);
     out << type << ": " << t.summary << "\n";
   }
-  out << std::left << std::setw(16) << "name" << std::setw(5) << "vr" << std::setw(11) << "causality"
-      << std::setw(12) << "variability" << std::setw(9) << "type" << std::setw(14) << "start"
+  // Columns at least as wide as their longest entry plus a space.
+  int name_width = 16, start_width = 14;
+  for (const auto& d : component->variables()) {
+    name_width = std::max(name_width, static_cast<int>(d.name.size()) + 1);
+    start_width = std::max(start_width, static_cast<int>(format_value(d.start).size()) + 1);
+  }
+  out << std::left << std::setw(name_width) << "name" << std::setw(5) << "vr" << std::setw(11) << "causality"
+      << std::setw(12) << "variability" << std::setw(9) << "type" << std::setw(start_width) << "start"
       << std::setw(9) << "unit" << "description\n";
   for (const auto& d : component->variables()) {
     std::string description = d.description;
     if (!d.dependencies.empty()) description += " [depends directly on inputs]";
-    out << std::left << std::setw(16) << d.name << std::setw(5) << d.value_reference << std::setw(11)
+    out << std::left << std::setw(name_width) << d.name << std::setw(5) << d.value_reference << std::setw(11)
         << to_string(d.causality) << std::setw(12) << to_string(d.variability) << std::setw(9)
-        << to_string(d.type) << std::setw(14) << format_value(d.start) << std::setw(9)
+        << to_string(d.type) << std::setw(start_width) << format_value(d.start) << std::setw(9)
         << (d.unit.empty() ? "-" : d.unit) << description << "\n";
   }
   return kExitSuccess;

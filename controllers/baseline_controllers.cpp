@@ -54,10 +54,18 @@ BaselineTranslation::BaselineTranslation(std::string instance_name)
   declare("theta_d", &theta_d_, C::output, V::discrete, "rad", "desired pitch");
   declare("ux", &ux_, C::output, V::discrete, "", "intermediate control cos(phi)sin(theta)cos(psi)+sin(phi)sin(psi)");
   declare("uy", &uy_, C::output, V::discrete, "", "intermediate control cos(phi)sin(theta)sin(psi)-sin(phi)cos(psi)");
+  // Declared after the outputs, so that the value references of the variables above
+  // stay what they were before these inputs existed.
+  for (int i = 0; i < 3; ++i) {
+    const std::string a(1, "xyz"[i]);
+    declare("a" + a + "_excitation", &a_excitation_[i], C::input, V::continuous, "m/s2",
+            "excitation added to the commanded " + a + " acceleration (system identification; 0 in flight)");
+  }
   for (const char* out : {"U1", "phi_d", "theta_d", "ux", "uy"}) {
     declare_dependencies(out, {"x", "x_dot", "y", "y_dot", "z", "z_dot", "x_ref", "x_dot_ref",
                                "x_ddot_ref", "y_ref", "y_dot_ref", "y_ddot_ref", "z_ref",
-                               "z_dot_ref", "z_ddot_ref", "psi_d"});
+                               "z_dot_ref", "z_ddot_ref", "psi_d", "ax_excitation", "ay_excitation",
+                               "az_excitation"});
   }
 }
 
@@ -79,7 +87,8 @@ void BaselineTranslation::compute() {
   for (int i = 0; i < 3; ++i) {
     const double kp = i < 2 ? kp_xy_ : kp_z_;
     const double kd = i < 2 ? kd_xy_ : kd_z_;
-    a[i] = a_ref_[i] + kp * (p_ref_[i] - p_[i]) + kd * (v_ref_[i] - v_[i]) + Kt_[i] * v_[i] / m_;
+    a[i] = a_ref_[i] + kp * (p_ref_[i] - p_[i]) + kd * (v_ref_[i] - v_[i]) + Kt_[i] * v_[i] / m_ +
+           a_excitation_[i];
   }
   // Thrust vector; keep it pointing up (at least 10 % of hover thrust) and inside the
   // tilt cone |T_h| <= T_z tan(max_tilt).
@@ -126,9 +135,15 @@ BaselineAttitude::BaselineAttitude(std::string instance_name) : Component(std::m
   declare("U2", &U2_, C::output, V::discrete, "N", "roll force command");
   declare("U3", &U3_, C::output, V::discrete, "N", "pitch force command");
   declare("U4", &U4_, C::output, V::discrete, "N.m", "yaw torque command");
+  for (int i = 0; i < 3; ++i) {
+    const std::string a = i == 0 ? "phi" : i == 1 ? "theta" : "psi";
+    declare(a + "_ddot_excitation", &alpha_excitation_[i], C::input, V::continuous, "rad/s2",
+            "excitation added to the commanded " + a + " acceleration (system identification; 0 in flight)");
+  }
   for (const char* out : {"U2", "U3", "U4"}) {
     declare_dependencies(out, {"phi", "phi_dot", "theta", "theta_dot", "psi", "psi_dot", "phi_d",
-                               "theta_d", "psi_d"});
+                               "theta_d", "psi_d", "phi_ddot_excitation", "theta_ddot_excitation",
+                               "psi_ddot_excitation"});
   }
 }
 
@@ -145,11 +160,11 @@ void BaselineAttitude::compute() {
   const double e_theta = desired_[1] - angle_[1];
   // Wrap the yaw error so that a reference across +-pi turns the short way.
   const double e_psi = std::remainder(desired_[2] - angle_[2], 2 * M_PI);
-  U2_ = (Ixx_ * (kp_att_ * e_phi - kd_att_ * phi_dot) - theta_dot * psi_dot * (Iyy_ - Izz_) +
+  U2_ = (Ixx_ * (kp_att_ * e_phi - kd_att_ * phi_dot + alpha_excitation_[0]) - theta_dot * psi_dot * (Iyy_ - Izz_) +
          Kr_[0] * phi_dot) / l_;
-  U3_ = (Iyy_ * (kp_att_ * e_theta - kd_att_ * theta_dot) - phi_dot * psi_dot * (Izz_ - Ixx_) +
-         Kr_[1] * theta_dot) / l_;
-  U4_ = Izz_ * (kp_yaw_ * e_psi - kd_yaw_ * psi_dot) - phi_dot * theta_dot * (Ixx_ - Iyy_) +
+  U3_ = (Iyy_ * (kp_att_ * e_theta - kd_att_ * theta_dot + alpha_excitation_[1]) -
+         phi_dot * psi_dot * (Izz_ - Ixx_) + Kr_[1] * theta_dot) / l_;
+  U4_ = Izz_ * (kp_yaw_ * e_psi - kd_yaw_ * psi_dot + alpha_excitation_[2]) - phi_dot * theta_dot * (Ixx_ - Iyy_) +
         Kr_[2] * psi_dot;
 }
 

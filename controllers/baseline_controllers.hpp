@@ -42,6 +42,7 @@ class BaselineTranslation final : public Component {
   // inputs
   std::array<double, 3> p_{}, v_{};       // measured position [m], velocity [m/s]
   std::array<double, 3> p_ref_{}, v_ref_{}, a_ref_{};
+  std::array<double, 3> a_excitation_{};  // added to the commanded acceleration [m/s^2]
   double psi_d_ = 0;                      // [rad]
   // outputs
   double U1_ = 0, phi_d_ = 0, theta_d_ = 0, ux_ = 0, uy_ = 0;
@@ -68,6 +69,7 @@ class BaselineAttitude final : public Component {
   double kp_yaw_ = 64.0, kd_yaw_ = 16.0;               // yaw [1/s^2], [1/s]
   // inputs: angles [rad] and rates [rad/s], desired angles [rad]
   std::array<double, 3> angle_{}, rate_{}, desired_{};
+  std::array<double, 3> alpha_excitation_{};  // added to the commanded angular acceleration [rad/s^2]
   // outputs
   double U2_ = 0, U3_ = 0, U4_ = 0;
 };

@@ -80,6 +80,11 @@ QuadrotorComponent::QuadrotorComponent(std::string instance_name)
   declare("Omega_R", &Omega_R_, C::output, V::discrete, "rad/s", "-Omega1+Omega2-Omega3+Omega4");
   declare("saturated", &saturated_, C::output, V::discrete,
           "true when a rotor speed was clamped to [0, Omega_max] in this step");
+  // Declared last, so that the value references above stay what they were before.
+  declare("ux", &ux_, C::output, V::continuous, "",
+          "horizontal thrust direction of the attitude, cos(phi)sin(theta)cos(psi)+sin(phi)sin(psi) (eq. 6)");
+  declare("uy", &uy_, C::output, V::continuous, "",
+          "horizontal thrust direction of the attitude, cos(phi)sin(theta)sin(psi)-sin(phi)cos(psi) (eq. 6)");
   for (const char* out : {"U1_applied", "U2_applied", "U3_applied", "U4_applied", "Omega1",
                           "Omega2", "Omega3", "Omega4", "Omega_R", "saturated"}) {
     declare_dependencies(out, {"U1", "U2", "U3", "U4"});
@@ -145,8 +150,17 @@ void QuadrotorComponent::apply_inputs() {
   saturated_ = rotors_.saturated;
 }
 
+void QuadrotorComponent::publish_thrust_direction() {
+  const double cphi = std::cos(x_[kPhi]), sphi = std::sin(x_[kPhi]);
+  const double stheta = std::sin(x_[kTheta]);
+  const double cpsi = std::cos(x_[kPsi]), spsi = std::sin(x_[kPsi]);
+  ux_ = cphi * stheta * cpsi + sphi * spsi;
+  uy_ = cphi * stheta * spsi - sphi * cpsi;
+}
+
 void QuadrotorComponent::on_enter_initialization() {
   x_ = x_start_;
+  publish_thrust_direction();
   integrator_.emplace(static_cast<OdeSystem&>(*this), std::size_t{kStateSize}, integrator_settings(),
                       instance_name());
   solver_started_ = false;
@@ -165,6 +179,7 @@ void QuadrotorComponent::on_do_step(double t, double h) {
     solver_started_ = true;
   }
   integrator_->advance(t + h, x_);
+  publish_thrust_direction();
 }
 
 void QuadrotorComponent::rhs(double /*t*/, const double* x, double* x_dot) {

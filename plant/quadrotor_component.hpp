@@ -47,6 +47,8 @@ class QuadrotorComponent final : public Component, private OdeSystem {
 
   IntegratorSettings integrator_settings() const;
   void apply_inputs();
+  /// ux_, uy_ from the attitude in x_.
+  void publish_thrust_direction();
 
   QuadrotorParameters p_;
   State x_start_{};
@@ -67,6 +69,7 @@ class QuadrotorComponent final : public Component, private OdeSystem {
   std::array<double, 4> Omega_{};
   double Omega_R_ = 0;
   bool saturated_ = false;
+  double ux_ = 0, uy_ = 0;  // outputs: the thrust direction of the attitude x_ (eq. 6)
 
   Controls held_applied_{};
   Disturbance held_eps_{};

@@ -6,8 +6,10 @@
   transition datasets are sampled at the controllers' period (10 ms):
     translation: [x, x_dot, y, y_dot, z, z_dot] with the controls [U1, ux, uy]
     rotation:    [phi, phi_dot, theta, theta_dot, psi, psi_dot] with [U2, U3, U4]
-  U1..U4 are what the rotors applied; ux, uy are the translation controller's
-  intermediate controls. `gpmpc collect scenarios/collect_lorenz.xml -o DIR` writes
+  U1..U4 are what the rotors applied; ux, uy are the thrust direction of the vehicle's
+  attitude at the sample (plant.ux, plant.uy), the intermediate controls of eq. (6) as
+  they acted, not as commanded: over one 10 ms sample the attitude, not the command,
+  moves the vehicle, and the command reaches it only through the attitude loop. `gpmpc collect scenarios/collect_lorenz.xml -o DIR` writes
   DIR/translation.csv and DIR/rotation.csv.
 -->
 <scenario name="collect_lorenz">
@@ -30,6 +32,19 @@
     <parameter name="sigma5" value="2"/>
     <parameter name="sigma6" value="2"/>
   </component>
+  <!-- Excitation for identification: white angular accelerations of 40 rad/s^2
+       standard deviation added to the attitude controller's commands. Without it the
+       torques follow the state and the rotation GP learns their effect biased low
+       (measured: the U2 -> phi_dot gain 0.22 against the true 0.31). The translation
+       controls need none: ux, uy are the attitude's thrust direction (plant.ux,
+       plant.uy), which this excitation already moves; exciting the translation
+       commands too (2 m/s^2) measured worse, a 2.5 to 4.6 mm/s per sample bias of the
+       170-point GP's d_z_dot at hover. -->
+  <component name="dither" type="gaussian_noise">
+    <parameter name="sigma1" value="40"/>
+    <parameter name="sigma2" value="40"/>
+    <parameter name="sigma3" value="40"/>
+  </component>
   <component name="tctrl" type="baseline_translation" period="0.01"/>
   <component name="actrl" type="baseline_attitude" period="0.01"/>
 
@@ -41,6 +56,9 @@
   <connection from="ref.psi_ref" to="actrl.psi_d"/>
   <bus from="tctrl" to="plant" variables="U1"/>
   <bus from="actrl" to="plant" variables="U2 U3 U4"/>
+  <connection from="dither.w1" to="actrl.phi_ddot_excitation"/>
+  <connection from="dither.w2" to="actrl.theta_ddot_excitation"/>
+  <connection from="dither.w3" to="actrl.psi_ddot_excitation"/>
   <connection from="noise.w1" to="plant.eps_x"/>
   <connection from="noise.w2" to="plant.eps_y"/>
   <connection from="noise.w3" to="plant.eps_z"/>
@@ -61,8 +79,8 @@
     <state variable="plant.z"/>
     <state variable="plant.z_dot"/>
     <control variable="plant.U1_applied" name="U1"/>
-    <control variable="tctrl.ux"/>
-    <control variable="tctrl.uy"/>
+    <control variable="plant.ux"/>
+    <control variable="plant.uy"/>
   </dataset>
   <dataset name="rotation" period="0.01">
     <state variable="plant.phi"/>

@@ -231,7 +231,8 @@ TEST(FmiCApi3, EveryOutOfOrderCallReturnsAnErrorAndTheInstanceSurvives) {
   fmi3Instance c = instantiate("t1", u.token.c_str(), resources.c_str(), false, false, false, false, nullptr, 0, &log,
                                &logger3, nullptr);
   ASSERT_NE(c, nullptr) << log.all();
-  const fmi3ValueReference vr_kp = 0, vr_x = 11, vr_u1 = 27, vr_time = 32, vr_bad = 777;
+  // time is the value reference after the last variable (35 variables).
+  const fmi3ValueReference vr_kp = 0, vr_x = 11, vr_u1 = 27, vr_time = 35, vr_bad = 777;
   double value = 0;
   fmi3Int32 integer = 0;
   fmi3Boolean event = false, terminate = false, early = false;

@@ -9,7 +9,7 @@
   Measured (seed 1), with the defaults tuned on the nominal vehicle: this flight is
   LOST (errors of tens of metres), and so is the GP translation controller with
   baseline_attitude in place of gpmpc_rotation. With the stiffer translation weights
-  Q_p = 5000 (--set tctrl.Q_x=5000 --set tctrl.Q_y=5000 --set tctrl.Q_z=5000) and
+  Q_p = 5000 (tctrl.Q_x, Q_y and Q_z set to 5000) and
   baseline_attitude, the GP translation controller flew it at 6.2 / 3.2 / 3.7 cm RMS in
   x / y / z, against nmpc.xml's 1.3 / 1.3 / 13.6 cm (its thrust deficit) and
   cascade.xml's 2.0 / 2.2 / 32 cm. See README "Reproducing the paper".

@@ -8,7 +8,7 @@
 
 #include "components/fmi/fmu_export.hpp"
 #include "components/registry.hpp"
-#include "controllers/builtin_components.hpp"
+#include "builtin_registry.hpp"
 #include "test_support.hpp"
 
 
@@ -21,16 +21,6 @@ inline const Registry& test_registry() {
   static const Registry registry = [] {
     Registry r;
     register_test_types(r);
-    return r;
-  }();
-  return registry;
-}
-
-/// Every shipped type (the MPC controllers included), as `gpmpc export` sees them.
-inline const Registry& shipped_registry() {
-  static const Registry registry = [] {
-    Registry r;
-    register_builtin_components(r);
     return r;
   }();
   return registry;
@@ -56,10 +46,10 @@ inline std::filesystem::path export_type(const std::string& type, const std::fil
     request.binary = fmu_binary(version, true);
     fmi::export_fmu(request, test_registry());
   } else {
-    auto files = fmi::fmu_binary_files(shipped_registry().get(type), GPMPC_FMU_DIR, version);
+    auto files = fmi::fmu_binary_files(builtin_registry().get(type), GPMPC_FMU_DIR, version);
     request.binary = std::move(files.binary);
     request.companions = std::move(files.companions);
-    fmi::export_fmu(request, shipped_registry());
+    fmi::export_fmu(request, builtin_registry());
   }
   return request.output;
 }

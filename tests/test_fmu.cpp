@@ -480,7 +480,7 @@ TEST_P(ModelDescriptionRules, FollowTheStandard) {
   EXPECT_TRUE(is_c_identifier(attr(cs, "modelIdentifier"))) << attr(cs, "modelIdentifier");
   // Honest flags: FMU state exactly when the type can copy its state; no derivatives,
   // no asynchrony, no event mode.
-  const std::string copies = shipped_registry().get(type).create("c")->can_save_state() ? "true" : "false";
+  const std::string copies = builtin_registry().get(type).create("c")->can_save_state() ? "true" : "false";
   EXPECT_EQ(attr(cs, version == 2 ? "canGetAndSetFMUstate" : "canGetAndSetFMUState"), copies);
   EXPECT_EQ(attr(cs, version == 2 ? "canSerializeFMUstate" : "canSerializeFMUState"), copies);
   EXPECT_EQ(attr(cs, "maxOutputDerivativeOrder", "0"), "0");
@@ -584,7 +584,7 @@ std::string token_of(const std::filesystem::path& fmu, int version) {
   return md.root != nullptr ? attr(md.root, version == 2 ? "guid" : "instantiationToken") : "";
 }
 
-std::vector<std::string> registered_types() { return shipped_registry().names(); }
+std::vector<std::string> registered_types() { return builtin_registry().names(); }
 
 INSTANTIATE_TEST_SUITE_P(EveryType, ModelDescriptionRules,
                          testing::Combine(testing::ValuesIn(registered_types()), testing::Values(2, 3)),

@@ -111,6 +111,36 @@ TEST(Integrator, FreeFallWithDragMatchesClosedForm) {
   EXPECT_NEAR(get(rig.plant(), "z_dot"), v, 1e-8);
 }
 
+// The outputs ux, uy are the thrust direction of eq. (6) for the current attitude: at
+// a fixed tilt (no torque, no rates, so the attitude holds) the horizontal velocities
+// follow m v' = U1 u - Kt v, the closed form v(t) = (U1 u / Kt)(1 - exp(-Kt t / m)).
+TEST(Integrator, ThrustDirectionOutputsDriveTheHorizontalMotion) {
+  const double phi = 0.1, theta = -0.2, psi = 0.7, U1 = 7.0, Kt = 0.1;
+  PlantRig rig([&](Component& c) {
+    tight(c);
+    set(c, "z_start", 100.0);
+    set(c, "phi_start", phi);
+    set(c, "theta_start", theta);
+    set(c, "psi_start", psi);
+    set(c, "U1", U1);
+  });
+  rig.start();
+  const double ux = std::cos(phi) * std::sin(theta) * std::cos(psi) + std::sin(phi) * std::sin(psi);
+  const double uy = std::cos(phi) * std::sin(theta) * std::sin(psi) - std::sin(phi) * std::cos(psi);
+  // The same formula, evaluated in another order: equal to a few roundings.
+  EXPECT_NEAR(get(rig.plant(), "ux"), ux, 1e-15);
+  EXPECT_NEAR(get(rig.plant(), "uy"), uy, 1e-15);
+  rig.run(200, 0.01);
+  EXPECT_NEAR(get(rig.plant(), "phi"), phi, 1e-14);  // no torque, no rate: the attitude holds
+  EXPECT_NEAR(get(rig.plant(), "ux"), ux, 1e-14);
+  EXPECT_NEAR(get(rig.plant(), "uy"), uy, 1e-14);
+  const double decay = 1 - std::exp(-Kt * 2.0 / kMass);
+  // rtol = atol = 1e-11 over 2 s: the velocity's global error is ~1e-9 m/s; an ux of
+  // another convention (a sign, sin/cos swapped) is off by 0.1 m/s or more.
+  EXPECT_NEAR(get(rig.plant(), "x_dot"), U1 * ux / Kt * decay, 1e-8);
+  EXPECT_NEAR(get(rig.plant(), "y_dot"), U1 * uy / Kt * decay, 1e-8);
+}
+
 TEST(Integrator, ConstantYawTorqueWithoutDragMatchesClosedForm) {
   const double U4 = 2e-3;
   PlantRig rig([&](Component& c) {

@@ -31,6 +31,35 @@ const Registry& registry() { return test::builtin_registry(); }
 
 // --- the nominal model ------------------------------------------------------------------
 
+// The excitation inputs of the baseline controllers (for identification runs) add to
+// the commanded accelerations: at hover, az_excitation = a raises U1 by m a, ax = a
+// tilts the thrust to ux = a / sqrt(a^2 + g^2), and phi_ddot_excitation = alpha adds
+// Ixx alpha / l to U2. Closed forms at one rounding or so.
+TEST(BaselineExcitation, AddsToTheCommandedAccelerations) {
+  auto t = test::builtin_registry().get("baseline_translation").create("t");
+  auto a = test::builtin_registry().get("baseline_attitude").create("a");
+  for (auto* c : {t.get(), a.get()}) {
+    c->setup_experiment(0, std::nullopt, std::nullopt);
+    c->enter_initialization_mode();
+  }
+  test::set(*t, "z", 2.0);
+  test::set(*t, "z_ref", 2.0);
+  test::set(*t, "az_excitation", 1.5);
+  test::set(*t, "ax_excitation", 0.5);
+  test::set(*a, "phi_ddot_excitation", 10.0);
+  for (auto* c : {t.get(), a.get()}) {
+    c->exit_initialization_mode();
+    c->do_step(0, 0.01);
+  }
+  const double m = test::get(*t, "m"), g = test::get(*t, "g");
+  const double T = m * std::hypot(0.5, g + 1.5);
+  EXPECT_NEAR(test::get(*t, "U1"), T, 1e-14 * T);
+  EXPECT_NEAR(test::get(*t, "ux"), 0.5 / std::hypot(0.5, g + 1.5), 1e-15);
+  EXPECT_EQ(test::get(*t, "uy"), 0.0);
+  EXPECT_NEAR(test::get(*a, "U2"), test::get(*a, "Ixx") * 10.0 / test::get(*a, "l"), 1e-15);
+  EXPECT_EQ(test::get(*a, "U3"), 0.0);
+}
+
 TEST(NominalModel, TranslationIsThePlantsRightHandSideAtTheInvertedAttitude) {
   plant::QuadrotorParameters p;
   const mpc::NominalStepModel model(Subsystem::translation, p, 0.01, 4);

@@ -50,6 +50,31 @@ TEST(GpCommands, ModelFileRoundTripIsBitExact) {
   }
 }
 
+// The shipped data-collection flights stay on their references: excitation that
+// saturates the rotors can lift the vehicle away while the data still look plausible
+// (seen: a 1 km climb under a 40 rad/s^2 yaw excitation). Bound: 0.5 m max |e| per
+// axis; the mismatched vehicle's cascade sags 0.36 m in z (its nominal thrust), a
+// vehicle that flew off is metres away.
+TEST(GpCommands, ShippedCollectionFlightsStayOnTheirReferences) {
+  const auto dir = test::scratch_dir("gp_collect_flights");
+  for (const char* scenario : {"collect_lorenz.xml", "mismatch/collect.xml", "speed/collect.xml"}) {
+    SCOPED_TRACE(scenario);
+    const auto r = cli({"collect", (test::source_dir() / "scenarios" / scenario).string(), "-o", (dir / "d").string()});
+    ASSERT_EQ(r.code, 0) << r.err;
+    int axes = 0;
+    std::istringstream lines(r.out);
+    for (std::string line; std::getline(lines, line);) {
+      std::istringstream fields(line);
+      std::string name;
+      double mse = 0, rms = 0, max_error = 0;
+      if (!(fields >> name >> mse >> rms >> max_error) || (name != "x" && name != "y" && name != "z")) continue;
+      ++axes;
+      EXPECT_LT(max_error, 0.5) << name;
+    }
+    EXPECT_EQ(axes, 3) << r.out;
+  }
+}
+
 // The text twin an FMU carries: XML -> text -> model reproduces every number to the
 // bit, so an exported controller predicts exactly what the native one does.
 TEST(GpModelText, TwinOfTheShippedModelsIsBitExact) {

@@ -37,18 +37,20 @@
     <parameter name="sigma5" value="2"/>
     <parameter name="sigma6" value="2"/>
   </component>
-  <!-- Excitation for identification: white angular accelerations of 40 rad/s^2
-       standard deviation added to the attitude controller's commands. Without it the
-       torques follow the state and the rotation GP learns their effect biased low
-       (measured: the U2 -> phi_dot gain 0.22 against the true 0.31). The translation
-       controls need none: ux, uy are the attitude's thrust direction (plant.ux,
-       plant.uy), which this excitation already moves; exciting the translation
-       commands too (2 m/s^2) measured worse, a 2.5 to 4.6 mm/s per sample bias of the
-       170-point GP's d_z_dot at hover. -->
+  <!-- Excitation for identification: white angular accelerations added to the
+       attitude controller's commands, 30 rad/s^2 in roll and pitch and 3 in yaw
+       (standard deviations). Without it the torques follow the state and the rotation
+       GP learns their effect biased low (measured: the U2 -> phi_dot gain 0.22 against
+       the true 0.31). Yaw gets a tenth: 40 rad/s^2 there asks 0.5 N m of U4, beyond
+       the rotors, which then saturate and lift the vehicle away (measured: the
+       cascade climbed 1 km). The translation controls need no excitation of their
+       own: ux, uy are the attitude's thrust direction (plant.ux, plant.uy), which this
+       already moves; exciting the translation commands as well (2 m/s^2) gave the
+       170-point GP a bias of 2.5 to 4.6 mm/s per sample in d_z_dot at hover. -->
   <component name="dither" type="gaussian_noise">
-    <parameter name="sigma1" value="40"/>
-    <parameter name="sigma2" value="40"/>
-    <parameter name="sigma3" value="40"/>
+    <parameter name="sigma1" value="30"/>
+    <parameter name="sigma2" value="30"/>
+    <parameter name="sigma3" value="3"/>
   </component>
   <component name="tctrl" type="baseline_translation" period="0.01"/>
   <component name="actrl" type="baseline_attitude" period="0.01"/>

@@ -250,10 +250,24 @@ std::string MpcController::load_model() const {
     for (const auto& x : v) s += (s.empty() ? "" : ",") + x;
     return s;
   };
-  if (model->input_names() != inputs || model->target_names() != targets) {
+  // Inputs: some of the states, in their order, then every control in order (a model
+  // may leave out states the dynamics do not depend on, e.g. the position).
+  std::vector<Eigen::Index> state_inputs;
+  const auto& names = model->input_names();
+  bool inputs_ok = names.size() >= n.controls.size();
+  std::size_t next = 0;
+  for (std::size_t j = 0; inputs_ok && j + n.controls.size() < names.size(); ++j) {
+    while (next < n.states.size() && names[j] != n.states[next]) ++next;
+    inputs_ok = next < n.states.size();
+    if (inputs_ok) state_inputs.push_back(static_cast<Eigen::Index>(next++));
+  }
+  for (std::size_t i = 0; inputs_ok && i < n.controls.size(); ++i) {
+    inputs_ok = names[names.size() - n.controls.size() + i] == n.controls[i];
+  }
+  if (!inputs_ok || model->target_names() != targets) {
     return path.string() + ": the model's inputs are (" + joined(model->input_names()) + ") and its targets (" +
            joined(model->target_names()) + "); " + std::string(type_name()) + " needs the inputs (" + joined(inputs) +
-           ") and the targets (" + joined(targets) + ")";
+           "; states it does not depend on may be left out) and the targets (" + joined(targets) + ")";
   }
   if (!model->sample_period()) {
     return path.string() + ": the model records no sample period; retrain it with gpmpc train --period " +
@@ -264,6 +278,7 @@ std::string MpcController::load_model() const {
            " s, but sample_period is " + format_real(sample_period_s_) + " s";
   }
   model_ = std::move(model);
+  model_state_inputs_ = std::move(state_inputs);
   model_path_loaded_ = path.string();
   return {};
 }
@@ -345,7 +360,7 @@ std::pair<std::vector<double>, std::vector<double>> MpcController::control_bound
     // prior and the optimiser would chase a flat cost.
     const auto& X = model_->training_inputs();
     for (int i = 0; i < kControls; ++i) {
-      const auto col = X.col(kStates + i);
+      const auto col = X.col(X.cols() - kControls + i);
       const double a = col.minCoeff(), b = col.maxCoeff(), w = data_margin_ * (b - a);
       lo[i] = std::max(lo[i], a - w);
       hi[i] = std::min(hi[i], b + w);
@@ -382,7 +397,8 @@ void MpcController::prepare() {
   if (kind_ == MpcModelKind::gp) {
     const auto why = load_model();
     require(why.empty(), ErrorCode::bad_model_file, instance_name() + ".model: " + why);
-    step_model_ = std::make_unique<mpc::GpStepModel>(*model_, *gp::parse_propagation_mode(propagation_), propagate_noise_);
+    step_model_ = std::make_unique<mpc::GpStepModel>(*model_, *gp::parse_propagation_mode(propagation_), propagate_noise_,
+                                                     model_state_inputs_);
   } else {
     step_model_ = std::make_unique<mpc::NominalStepModel>(subsystem_, nominal_, sample_period_s_, substeps_);
   }

@@ -137,6 +137,7 @@ class MpcController final : public Component {
 
   // run state
   mutable std::shared_ptr<const gp::GpModel> model_;
+  mutable std::vector<Eigen::Index> model_state_inputs_;  ///< the states the model reads
   mutable std::string model_path_loaded_;
   std::unique_ptr<mpc::StepModel> step_model_;
   std::unique_ptr<mpc::ExpectedCost> cost_function_;

@@ -182,6 +182,157 @@ TEST(ReverseMode, TaylorAndMeanModesMatchCentralDifferences) {
   }
 }
 
+// --- a model that reads part of the state ---------------------------------------------
+
+/// Three states, one control; the state differences depend on s2 and u only (as drag
+/// depends on velocity and not on position), and the model reads just (s2, u).
+const GpModel& partial_model() {
+  static const GpModel model = [] {
+    const Matrix X = uniform_inputs(60, 2, 91, -1, 1);
+    Matrix Y(60, 3);
+    Random noise(92);
+    for (Eigen::Index i = 0; i < 60; ++i) {
+      Y(i, 0) = 0.1 * X(i, 0) + 0.005 * noise.normal();
+      Y(i, 1) = 0.1 * std::sin(2 * X(i, 0)) + 0.08 * X(i, 1) + 0.005 * noise.normal();
+      Y(i, 2) = 0.1 * X(i, 0) * X(i, 1) - 0.05 * X(i, 1) * X(i, 1) + 0.005 * noise.normal();
+    }
+    return GpModel::train({"s2", "u"}, {"d1", "d2", "d3"}, X, Y, gp::Scaling::standard, gp::TrainingOptions{});
+  }();
+  return model;
+}
+
+StateDistribution uncertain_partial_state() {
+  StateDistribution x{(Vector(3) << 0.4, 0.1, -0.2).finished(), Matrix(3, 3)};
+  x.covariance << 0.03, 0.01, -0.004, 0.01, 0.02, 0.003, -0.004, 0.003, 0.015;
+  return x;
+}
+
+// The next state's covariance, with the cross-covariance of the states the model does
+// not read (from Stein's lemma), against Monte Carlo: x ~ N(mu, Sigma), the step's mean
+// m(x_s) and predictive variance v(x_s) at each sample; Cov[x'] = Cov[x + m] + E[v].
+TEST(PartialStateModel, ExactStepMatchesMonteCarlo) {
+  const GpStepModel step(partial_model(), PropagationMode::exact, true, {1});
+  const auto x = uncertain_partial_state();
+  const Vector u = (Vector(1) << 0.3).finished();
+  const auto next = step.step(x, u);
+  const Eigen::LLT<Matrix> L(x.covariance);
+  Random r(93);
+  const int n = 200000;
+  Vector sum = Vector::Zero(3);
+  Matrix outer = Matrix::Zero(3, 3);
+  Vector variance = Vector::Zero(3);
+  for (int i = 0; i < n; ++i) {
+    Vector z(3);
+    for (int d = 0; d < 3; ++d) z(d) = r.normal();
+    const Vector xi = x.mean + L.matrixL() * z;
+    const auto p = partial_model().predict((Vector(2) << xi(1), u(0)).finished(), true);
+    const Vector xn = xi + p.mean;
+    sum += xn;
+    outer += xn * xn.transpose();
+    variance += p.variance;
+  }
+  const Vector mean = sum / n;
+  const Matrix cov = outer / n - mean * mean.transpose() + Matrix(Vector(variance / n).asDiagonal());
+  // Monte Carlo with 2e5 samples: the standard error of a covariance entry is about
+  // sqrt(2 / n) sigma_i sigma_j ~ 3e-3 relative; 5 standard errors of the largest, 5e-4.
+  for (Eigen::Index a = 0; a < 3; ++a) {
+    EXPECT_NEAR(next.mean(a), mean(a), 2e-3) << a;  // sigma / sqrt(n) ~ 4e-4, 5 standard errors
+    for (Eigen::Index b = 0; b < 3; ++b) EXPECT_NEAR(next.covariance(a, b), cov(a, b), 5e-4) << a << "," << b;
+  }
+  // The unread state s1 is correlated with s2, so it moves with the step: its
+  // cross-covariance with the next s2 differs from Sigma's.
+  EXPECT_GT(std::abs(next.covariance(0, 1) - x.covariance(0, 1)), 2e-3);
+}
+
+// Its reverse mode against central differences in every mode: d/d mu, d/d Sigma
+// (symmetric perturbations) and d/d u of a linear functional of (mu', Sigma').
+TEST(PartialStateModel, ReverseModeMatchesCentralDifferences) {
+  const auto x = uncertain_partial_state();
+  const Vector u = (Vector(1) << 0.3).finished();
+  const Vector mu_bar = (Vector(3) << 1.2, -0.8, 0.5).finished();
+  Matrix cov_bar(3, 3);
+  cov_bar << 2.0, 0.3, -0.5, 0.3, 1.0, 0.2, -0.5, 0.2, 1.5;
+  for (auto mode : {PropagationMode::exact, PropagationMode::taylor, PropagationMode::mean}) {
+    const GpStepModel step(partial_model(), mode, true, {1});
+    auto loss = [&](const StateDistribution& s, const Vector& v) {
+      const auto n = step.step(s, v);
+      return mu_bar.dot(n.mean) + cov_bar.cwiseProduct(n.covariance).sum();
+    };
+    const auto g = step.step_vjp(x, u, mu_bar, cov_bar);
+    // Richardson (~e^4) plus round-off: exact moment matching's cancellations leave
+    // ~1e-12 of noise in the loss, 1e-9 over e = 1e-3 (measured: the error grows as e
+    // shrinks below 1e-3). So 1e-7 relative, 1e-9 absolute.
+    auto tol = [](double fd) { return 1e-7 * std::abs(fd) + 1e-9; };
+    for (Eigen::Index d = 0; d < 3; ++d) {
+      const double fd = richardson([&](double e) {
+        auto s = x;
+        s.mean(d) += e;
+        return loss(s, u);
+      }, 1e-3);
+      EXPECT_NEAR(g.mean(d), fd, tol(fd)) << name(mode) << " mu " << d;
+      for (Eigen::Index c = 0; c <= d; ++c) {
+        const double fds = richardson([&](double e) {
+          auto s = x;
+          s.covariance(d, c) += e;
+          if (c != d) s.covariance(c, d) += e;
+          return loss(s, u);
+        }, 1e-3);
+        EXPECT_NEAR(c == d ? g.covariance(d, d) : 2 * g.covariance(d, c), fds, tol(fds))
+            << name(mode) << " Sigma " << d << c;
+      }
+    }
+    const double fdu = richardson([&](double e) { return loss(x, u + Vector::Constant(1, e)); }, 1e-3);
+    EXPECT_NEAR(g.control(0), fdu, tol(fdu)) << name(mode) << " u";
+  }
+}
+
+// Over a horizon: the expected cost's adjoint gradient for H = 1, 3 and 10 from a
+// measured and an uncertain start, against central differences.
+TEST(PartialStateModel, CostGradientMatchesCentralDifferences) {
+  CostWeights w{(Vector(3) << 1.0, 3.0, 1.5).finished(), (Vector(1) << 0.2).finished(), (Vector(1) << 0.1).finished()};
+  for (auto mode : {PropagationMode::exact, PropagationMode::taylor, PropagationMode::mean}) {
+    const GpStepModel step(partial_model(), mode, true, {1});
+    for (int H : {1, 3, 10}) {
+      for (bool uncertain : {false, true}) {
+        ExpectedCost cost(step, w, H);
+        Matrix r(H, 3);
+        for (int i = 0; i < H; ++i) r.row(i) << 0.1 * i, 0.3 * std::sin(0.4 * i), -0.2 + 0.05 * i;
+        cost.set_reference(r);
+        auto x0 = uncertain_partial_state();
+        if (!uncertain) x0.covariance.setZero();
+        cost.set_initial_state(x0);
+        std::vector<double> uu(static_cast<std::size_t>(H));
+        for (int i = 0; i < H; ++i) uu[static_cast<std::size_t>(i)] = 0.4 * std::cos(1.3 * i) - 0.1;
+        std::vector<double> g(uu.size());
+        const double J = cost.evaluate(uu, g);
+        ASSERT_TRUE(std::isfinite(J));
+        for (std::size_t j = 0; j < uu.size(); ++j) {
+          const double fd = richardson([&](double e) {
+            auto v = uu;
+            v[j] += e;
+            return cost.evaluate(v, {});
+          }, 3e-3);
+          // As for the full-state model above: 1e-6 relative plus 1e-7 |J|.
+          EXPECT_NEAR(g[j], fd, 1e-6 * std::abs(fd) + 1e-7 * std::abs(J))
+              << name(mode) << " H=" << H << " uncertain=" << uncertain << " u" << j;
+        }
+      }
+    }
+  }
+}
+
+// Reading the whole state in order is the plain model, to the bit.
+TEST(PartialStateModel, TheWholeStateInOrderIsThePlainModel) {
+  const GpStepModel plain(nonlinear_model(), PropagationMode::exact, true);
+  const GpStepModel listed(nonlinear_model(), PropagationMode::exact, true, {0, 1});
+  StateDistribution x{(Vector(2) << 0.1, -0.3).finished(), Matrix(2, 2)};
+  x.covariance << 0.01, 0.002, 0.002, 0.005;
+  const Vector u = (Vector(1) << 0.2).finished();
+  EXPECT_EQ(plain.step(x, u).covariance, listed.step(x, u).covariance);
+  EXPECT_THROW(GpStepModel(nonlinear_model(), PropagationMode::exact, true, {0, 0}), Error);
+  EXPECT_THROW(GpStepModel(nonlinear_model(), PropagationMode::exact, true, {2}), Error);
+}
+
 /// J(u) for the nonlinear model with weights on both states and the control.
 ExpectedCost make_cost(const StepModel& model, int H) {
   CostWeights w{(Vector(2) << 3.0, 1.5).finished(), (Vector(1) << 0.2).finished(), (Vector(1) << 0.1).finished()};

@@ -306,6 +306,32 @@ TEST(ClosedLoop, GpAndNominalMpcHoldHoverAndTrackAStep) {
   }
 }
 
+// A translation model that reads no position (generalisation/lemniscate.xml) flies the
+// figure-8 alike wherever it is centred, and as well as the shipped model does where
+// the data were taken; the shipped model, which reads the position, loses accuracy 3 m
+// away. 15 s of each flight, seed 1.
+TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
+  const auto scenario = shipped("generalisation/lemniscate.xml");
+  auto at = [&](const char* cx, const char* model) {
+    return fly(scenario, {{"ref.cx", cx}, {"plant.x_start", cx}, {"tctrl.model", model}}, 15.0);
+  };
+  const auto home = at("0", "../models/translation_velocity.xml");
+  const auto away = at("3", "../models/translation_velocity.xml");
+  const auto shipped_home = at("0", "../models/translation.xml");
+  const auto shipped_away = at("3", "../models/translation.xml");
+  for (const auto* f : {&home, &away, &shipped_home, &shipped_away}) ASSERT_TRUE(f->report.completed) << f->report.failure;
+  for (const char* axis : {"x", "y", "z"}) {
+    SCOPED_TRACE(axis);
+    // The same flight shifted by 3 m: equal but for the rounding of the shifted
+    // positions, which the closed loop carries along (measured: 4 digits); 1 %.
+    EXPECT_NEAR(away.rms.at(axis), home.rms.at(axis), 0.01 * home.rms.at(axis));
+    // As good as the position model at home, within 50 % (measured 0.70-1.01 of it).
+    EXPECT_LT(home.rms.at(axis), 1.5 * shipped_home.rms.at(axis));
+  }
+  // The position model 3 m from its data: measured 19 / 28 / 65 % worse in x / y / z.
+  EXPECT_GT(shipped_away.rms.at("z"), 1.3 * shipped_home.rms.at("z"));
+}
+
 TEST(ClosedLoop, OnTheLorenzReferenceGpMpcStaysWithinAFewTimesTheBaselinesError) {
   // 20 s of the paper's task under its unit-variance noise. The cascade baseline (PD with
   // feed-forward) tracks to about 1.3 cm RMS; G-PMPC and PMPC at H = 1 on the 170-point

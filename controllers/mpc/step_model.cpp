@@ -1,5 +1,8 @@
 #include "controllers/mpc/step_model.hpp"
 
+#include <Eigen/Cholesky>
+#include <Eigen/QR>
+
 #include "components/error.hpp"
 
 namespace gpmpc::mpc {
@@ -14,29 +17,169 @@ GpStepModel::GpStepModel(const gp::GpModel& model, gp::PropagationMode mode, boo
           "a dynamics model needs more inputs (state and control) than targets (the state)");
 }
 
+GpStepModel::GpStepModel(const gp::GpModel& model, gp::PropagationMode mode, bool with_noise,
+                         std::vector<Eigen::Index> state_inputs)
+    : model_(model),
+      mode_(mode),
+      with_noise_(with_noise),
+      state_size_(static_cast<Eigen::Index>(model.target_names().size())),
+      control_size_(static_cast<Eigen::Index>(model.input_names().size()) -
+                    static_cast<Eigen::Index>(state_inputs.size())) {
+  require(control_size_ > 0, ErrorCode::bad_model_file,
+          "a dynamics model needs inputs for the control after those for the state");
+  std::vector<bool> seen(static_cast<std::size_t>(state_size_), false);
+  for (const auto i : state_inputs) {
+    require(i >= 0 && i < state_size_ && !seen[static_cast<std::size_t>(i)], ErrorCode::bad_argument,
+            "GpStepModel: state input index " + std::to_string(i) + " is out of range or repeated");
+    seen[static_cast<std::size_t>(i)] = true;
+  }
+  bool identity = static_cast<Eigen::Index>(state_inputs.size()) == state_size_;
+  for (std::size_t j = 0; identity && j < state_inputs.size(); ++j) identity = state_inputs[j] == static_cast<Eigen::Index>(j);
+  if (!identity) state_inputs_ = std::move(state_inputs);
+}
+
 namespace {
+
 Vector stacked(const Vector& x, const Vector& u) {
   Vector v(x.size() + u.size());
   v << x, u;
   return v;
 }
+
+/// The inverse of the covariance block of the states a model reads; its
+/// pseudo-inverse when singular (a state known exactly while others are not).
+Matrix inverse_of_block(const Matrix& block) {
+  const Eigen::LLT<Matrix> llt(block);
+  if (llt.info() == Eigen::Success) return llt.solve(Matrix::Identity(block.rows(), block.cols()));
+  return block.completeOrthogonalDecomposition().pseudoInverse();
+}
+
 }  // namespace
+
+Vector GpStepModel::model_input(const Vector& x, const Vector& u) const {
+  if (state_inputs_.empty()) return stacked(x, u);
+  const auto k = static_cast<Eigen::Index>(state_inputs_.size());
+  Vector v(k + u.size());
+  for (Eigen::Index j = 0; j < k; ++j) v(j) = x(state_inputs_[static_cast<std::size_t>(j)]);
+  v.tail(u.size()) = u;
+  return v;
+}
+
+gp::GpModel::PointPrediction GpStepModel::scattered(gp::GpModel::PointPrediction p) const {
+  if (state_inputs_.empty() || p.mean_jacobian.size() == 0) return p;
+  const auto k = static_cast<Eigen::Index>(state_inputs_.size());
+  const auto E = state_size_, U = control_size_;
+  auto scatter = [&](const Matrix& J) {
+    Matrix full = Matrix::Zero(J.rows(), E + U);
+    for (Eigen::Index j = 0; j < k; ++j) full.col(state_inputs_[static_cast<std::size_t>(j)]) = J.col(j);
+    full.rightCols(U) = J.rightCols(U);
+    return full;
+  };
+  p.mean_jacobian = scatter(p.mean_jacobian);
+  p.variance_jacobian = scatter(p.variance_jacobian);
+  return p;
+}
 
 StateDistribution GpStepModel::step(const StateDistribution& state, const Vector& control,
                                     bool will_differentiate) const {
-  if (!will_differentiate || !gp::is_measured(state)) return gp::propagate(model_, state, control, mode_, with_noise_);
-  // gp::propagate's deterministic path, with the Jacobians made in the same pass.
+  if (state_inputs_.empty() && (!will_differentiate || !gp::is_measured(state))) {
+    return gp::propagate(model_, state, control, mode_, with_noise_);
+  }
+  if (!gp::is_measured(state)) return partial_step(state, control);
+  if (!will_differentiate) return gp::measured_step(state, model_.predict(model_input(state.mean, control), with_noise_));
+  // The deterministic path, with the Jacobians made in the same pass.
   kept_.input = stacked(state.mean, control);
-  kept_.prediction = model_.predict(kept_.input, with_noise_, true);
+  kept_.prediction = scattered(model_.predict(model_input(state.mean, control), with_noise_, true));
   return gp::measured_step(state, kept_.prediction);
 }
 
 StepAdjoint GpStepModel::step_vjp(const StateDistribution& state, const Vector& control,
                                   const Vector& next_mean_adjoint, const Matrix& next_covariance_adjoint) const {
-  if (kept_.input.size() == 0 || !gp::is_measured(state) || kept_.input != stacked(state.mean, control)) {
+  const bool measured = gp::is_measured(state);
+  if (measured && kept_.input.size() != 0 && kept_.input == stacked(state.mean, control)) {
+    return gp::measured_step_vjp(kept_.prediction, next_mean_adjoint, next_covariance_adjoint);
+  }
+  if (state_inputs_.empty()) {
     return gp::propagate_vjp(model_, state, control, next_mean_adjoint, next_covariance_adjoint, mode_);
   }
-  return gp::measured_step_vjp(kept_.prediction, next_mean_adjoint, next_covariance_adjoint);
+  if (measured) {
+    return gp::measured_step_vjp(scattered(model_.predict(model_input(state.mean, control), false, true)),
+                                 next_mean_adjoint, next_covariance_adjoint);
+  }
+  return partial_step_vjp(state, control, next_mean_adjoint, next_covariance_adjoint);
+}
+
+// --- a model that reads part of the state ------------------------------------------------
+//
+// x_s = the states the model reads (indices s), u the control, delta = f(x_s, u):
+//   mu' = mu + E[delta],  Sigma' = Sigma + Cov[delta] + C + C^T,
+//   C = Cov[x, delta] = A Cov[x_s, delta],  A = Sigma_{:,s} W,  W = Sigma_{s,s}^-1.
+
+StateDistribution GpStepModel::partial_step(const StateDistribution& state, const Vector& control) const {
+  const auto k = static_cast<Eigen::Index>(state_inputs_.size());
+  const auto E = state_size_, Dm = k + control_size_;
+  const Vector mu = model_input(state.mean, control);
+  Matrix S = Matrix::Zero(Dm, Dm);  // the control is deterministic
+  for (Eigen::Index a = 0; a < k; ++a) {
+    for (Eigen::Index b = 0; b < k; ++b) {
+      S(a, b) = state.covariance(state_inputs_[static_cast<std::size_t>(a)], state_inputs_[static_cast<std::size_t>(b)]);
+    }
+  }
+  const auto delta = model_.predict(mu, S, mode_, with_noise_);
+  StateDistribution next;
+  next.mean = state.mean + delta.mean;
+  next.covariance = state.covariance + delta.covariance;
+  if (k > 0) {
+    Matrix Sfs(E, k);
+    for (Eigen::Index a = 0; a < k; ++a) Sfs.col(a) = state.covariance.col(state_inputs_[static_cast<std::size_t>(a)]);
+    const Matrix C = Sfs * inverse_of_block(S.topLeftCorner(k, k)) * delta.input_output_covariance.topRows(k);
+    next.covariance += C + C.transpose();
+  }
+  return next;
+}
+
+StepAdjoint GpStepModel::partial_step_vjp(const StateDistribution& state, const Vector& control,
+                                          const Vector& next_mean_adjoint, const Matrix& next_covariance_adjoint) const {
+  const auto k = static_cast<Eigen::Index>(state_inputs_.size());
+  const auto E = state_size_, Dm = k + control_size_;
+  require(next_mean_adjoint.size() == E && next_covariance_adjoint.rows() == E && next_covariance_adjoint.cols() == E,
+          ErrorCode::bad_argument, "GpStepModel::step_vjp: sizes do not match the model");
+  auto at = [&](Eigen::Index a) { return state_inputs_[static_cast<std::size_t>(a)]; };
+  const Vector mu = model_input(state.mean, control);
+  Matrix S = Matrix::Zero(Dm, Dm);
+  for (Eigen::Index a = 0; a < k; ++a) {
+    for (Eigen::Index b = 0; b < k; ++b) S(a, b) = state.covariance(at(a), at(b));
+  }
+  const auto delta = model_.predict(mu, S, mode_, with_noise_);
+  const Matrix cov_bar = 0.5 * (next_covariance_adjoint + next_covariance_adjoint.transpose());
+  Matrix Sigma_bar = cov_bar;  // Sigma' = Sigma + ...
+  gp::PredictionAdjoint adjoint{next_mean_adjoint, cov_bar, Matrix::Zero(Dm, E)};
+  if (k > 0) {
+    Matrix Sfs(E, k);
+    for (Eigen::Index a = 0; a < k; ++a) Sfs.col(a) = state.covariance.col(at(a));
+    const Matrix W = inverse_of_block(S.topLeftCorner(k, k));
+    const Matrix A = Sfs * W;
+    const Matrix Cs = delta.input_output_covariance.topRows(k);
+    const Matrix C_bar = 2 * cov_bar;  // C + C^T with a symmetric adjoint
+    adjoint.input_output_covariance.topRows(k) = A.transpose() * C_bar;
+    const Matrix A_bar = C_bar * Cs.transpose();
+    const Matrix Sfs_bar = A_bar * W;
+    const Matrix Sss_bar = -W * (Sfs.transpose() * A_bar) * W;
+    for (Eigen::Index a = 0; a < k; ++a) {
+      Sigma_bar.col(at(a)) += Sfs_bar.col(a);
+      for (Eigen::Index b = 0; b < k; ++b) Sigma_bar(at(a), at(b)) += Sss_bar(a, b);
+    }
+  }
+  const auto g = model_.predict_vjp(mu, S, adjoint, mode_);
+  StepAdjoint out;
+  out.mean = next_mean_adjoint;
+  for (Eigen::Index a = 0; a < k; ++a) {
+    out.mean(at(a)) += g.mu(a);
+    for (Eigen::Index b = 0; b < k; ++b) Sigma_bar(at(a), at(b)) += g.Sigma(a, b);
+  }
+  out.control = g.mu.tail(control_size_);
+  out.covariance = 0.5 * (Sigma_bar + Sigma_bar.transpose());
+  return out;
 }
 
 }  // namespace gpmpc::mpc

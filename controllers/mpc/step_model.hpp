@@ -5,6 +5,8 @@
 /// Sigma_{k+1}), with its reverse-mode product for the gradient of the expected cost.
 /// Plain C++ and Eigen: no component or FMI notions.
 
+#include <vector>
+
 #include "controllers/gp/gp_model.hpp"
 
 namespace gpmpc::mpc {
@@ -29,13 +31,24 @@ class StepModel {
                                              const Matrix& next_covariance_adjoint) const = 0;
 };
 
-/// A GP dynamics model whose first inputs are the state, in the order of its targets
-/// (the state differences over one sample), and whose remaining inputs are the control;
-/// propagated in the chosen mode (gp::propagate, with its deterministic path at
-/// Sigma = 0). The model must outlive this object.
+/// A GP dynamics model whose targets are the state differences over one sample and
+/// whose inputs are the state and then the control; propagated in the chosen mode
+/// (gp::propagate, with its deterministic path at Sigma = 0). The model must outlive
+/// this object.
+///
+/// The model may read only some of the state (`state_inputs`: for each of its leading
+/// inputs, which state it is), e.g. a translation model on velocities and controls,
+/// since drag does not depend on where the vehicle is. The state it leaves out still
+/// moves its mean and covariance. Its cross-covariance with the step follows from
+/// Gaussianity (Stein's lemma): Cov[x, delta] = Sigma_{x,s} Sigma_{s,s}^-1 Cov[x_s, delta],
+/// with s the states the model reads.
 class GpStepModel final : public StepModel {
  public:
   GpStepModel(const gp::GpModel& model, gp::PropagationMode mode, bool with_noise);
+  /// `state_inputs[j]`: the state index of the model's input j; the model's remaining
+  /// inputs are the control. Throws bad_argument for an index out of range or repeated.
+  GpStepModel(const gp::GpModel& model, gp::PropagationMode mode, bool with_noise,
+              std::vector<Eigen::Index> state_inputs);
   [[nodiscard]] Eigen::Index state_size() const override { return state_size_; }
   [[nodiscard]] Eigen::Index control_size() const override { return control_size_; }
   /// At Sigma = 0 with `will_differentiate`, the deterministic prediction is made with
@@ -52,8 +65,18 @@ class GpStepModel final : public StepModel {
     Vector input;  ///< [x; u] of the kept prediction (empty: none)
     gp::GpModel::PointPrediction prediction;
   };
+  /// The model's input at [x; u].
+  [[nodiscard]] Vector model_input(const Vector& x, const Vector& u) const;
+  /// A prediction's Jacobians, w.r.t. the model's inputs, as w.r.t. [x; u].
+  [[nodiscard]] gp::GpModel::PointPrediction scattered(gp::GpModel::PointPrediction p) const;
+  [[nodiscard]] StateDistribution partial_step(const StateDistribution& state, const Vector& control) const;
+  [[nodiscard]] StepAdjoint partial_step_vjp(const StateDistribution& state, const Vector& control,
+                                             const Vector& next_mean_adjoint,
+                                             const Matrix& next_covariance_adjoint) const;
+
   mutable Kept kept_;
   const gp::GpModel& model_;
+  std::vector<Eigen::Index> state_inputs_;  ///< empty: the model reads the whole state
   gp::PropagationMode mode_;
   bool with_noise_;
   Eigen::Index state_size_;

@@ -6,13 +6,11 @@
   nmpc.xml (the nominal model's MPC) and cascade.xml (the baseline). The GP
   controller's thrust trim is the data's hover thrust (m g of the real vehicle: a
   data-driven controller measures it); everything else is as lorenz_gpmpc.xml.
-  Measured (seed 1), with the defaults tuned on the nominal vehicle: this flight is
-  LOST (errors of tens of metres), and so is the GP translation controller with
-  baseline_attitude in place of gpmpc_rotation. With the stiffer translation weights
-  Q_p = 5000 (tctrl.Q_x, Q_y and Q_z set to 5000) and
-  baseline_attitude, the GP translation controller flew it at 6.2 / 3.2 / 3.7 cm RMS in
-  x / y / z, against nmpc.xml's 1.3 / 1.3 / 13.6 cm (its thrust deficit) and
-  cascade.xml's 2.0 / 2.2 / 32 cm. See README "Reproducing the paper".
+  Measured over 20 seeds (gpmpc run with 20 runs), position RMS x / y / z, mean over
+  the seeds: this flight 2.59 / 1.97 / 6.20 cm, against nmpc.xml's 1.13 / 1.29 / 28.1 cm
+  (the nominal model's thrust deficit: a steady sag) and cascade.xml's
+  2.14 / 2.24 / 32.6 cm; the 3-axis position RMSE 7.1 cm against 28.2 and 32.7 cm.
+  See README "Reproducing the paper".
 -->
 <scenario name="mismatch_gpmpc">
   <description>G-PMPC on GP models of the mismatched vehicle, Lorenz task, unit-variance noise.</description>

@@ -153,7 +153,7 @@ void BM_RotationSolve(benchmark::State& state) {
 }
 void solve_cases(benchmark::internal::Benchmark* b) {
   for (int algorithm : {0, 1}) {
-    for (int H : {1, 5, 10}) b->Args({H, 0, algorithm});  // exact
+    for (int H : {1, 5, 10, 20}) b->Args({H, 0, algorithm});  // exact
     for (int H : {1, 5, 10, 20}) b->Args({H, 1, algorithm});  // taylor
   }
   b->Unit(benchmark::kMillisecond);

@@ -4,6 +4,7 @@
 
 #include <cstdlib>
 #include <iomanip>
+#include <sstream>
 
 #include "cli_runner.hpp"
 #include "components/csv.hpp"
@@ -48,6 +49,87 @@ TEST(Study, EachRunIsTheSingleRunOfItsSeed) {
   const double logged = std::strtod(summary.c_str() + summary.find("x_mse,") + 6, nullptr);
   const double mean = runs.rows[0][2] / 3 + runs.rows[1][2] / 3 + runs.rows[2][2] / 3;
   EXPECT_NEAR(logged, mean, 1e-15 * std::abs(mean));  // the same three terms summed in the same order
+}
+
+/// The lines of a file, each with its first field (the run index) dropped and, when
+/// `drop` >= 0, the field at that index too.
+std::vector<std::string> rows_without(const std::filesystem::path& file, int drop) {
+  std::vector<std::string> out;
+  std::istringstream lines(test::read_text(file));
+  std::string line;
+  std::getline(lines, line);  // the header
+  while (std::getline(lines, line)) {
+    std::vector<std::string> fields;
+    std::istringstream in(line);
+    for (std::string f; std::getline(in, f, ',');) fields.push_back(f);
+    std::string kept;
+    for (int i = 1; i < static_cast<int>(fields.size()); ++i) {
+      if (i != drop) kept += fields[static_cast<std::size_t>(i)] + ",";
+    }
+    out.push_back(kept);
+  }
+  return out;
+}
+
+// A sweep flies the same seeds at every point: its rows are, value for value, those of
+// a plain study with that value --set; its files do not depend on the number of jobs.
+TEST(Study, SweepPointsAreThePlainStudiesOfTheirValues) {
+  const auto dir = test::scratch_dir("study_sweep");
+  for (const char* jobs : {"1", "3"}) {
+    const auto r = test::cli({"run", scenario(), "--runs", "2", "--sweep", "noise.sigma1=0.1,0.7", "--sweep",
+                              "tctrl.kp_xy=2,4", "--jobs", jobs, "-o", (dir / jobs).string()});
+    ASSERT_EQ(r.code, kExitSuccess) << r.err;
+    EXPECT_NE(r.out.find("8 of 8 runs completed (seeds 3..4 at each of 4 sweep points"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("noise.sigma1=0.7 tctrl.kp_xy=2: 2 of 2 runs"), std::string::npos) << r.out;
+  }
+  for (const char* file : {"runs.csv", "summary.csv"}) {
+    EXPECT_EQ(test::read_text(dir / "1" / file), test::read_text(dir / "3" / file)) << file;
+  }
+  const std::string header = test::read_text(dir / "1" / "runs.csv").substr(0, 40);
+  EXPECT_EQ(header.rfind("run,seed,noise.sigma1,tctrl.kp_xy,x_mse,", 0), 0u) << header;
+  EXPECT_EQ(test::read_text(dir / "1" / "summary.csv").rfind("noise.sigma1,tctrl.kp_xy,column,mean,", 0), 0u);
+
+  // Points in order, the first sweep slowest: (0.1, 2), (0.1, 4), (0.7, 2), (0.7, 4).
+  const auto swept = rows_without(dir / "1" / "runs.csv", -1);
+  ASSERT_EQ(swept.size(), 8u);
+  int point = 0;
+  for (const char* sigma : {"0.1", "0.7"}) {
+    for (const char* kp : {"2", "4"}) {
+      const auto plain_dir = dir / ("plain_" + std::to_string(point));
+      const auto r = test::cli({"run", scenario(), "--runs", "2", "--set", std::string("noise.sigma1=") + sigma, "--set",
+                                std::string("tctrl.kp_xy=") + kp, "-o", plain_dir.string()});
+      ASSERT_EQ(r.code, kExitSuccess) << r.err;
+      const auto plain = rows_without(plain_dir / "runs.csv", -1);
+      ASSERT_EQ(plain.size(), 2u);
+      for (std::size_t k = 0; k < 2; ++k) {
+        // seed, then the swept values, then the same numbers
+        const std::string& row = swept[static_cast<std::size_t>(point) * 2 + k];
+        const std::string lead = plain[k].substr(0, plain[k].find(',') + 1) + sigma + "," + kp + ",";
+        EXPECT_EQ(row, lead + plain[k].substr(plain[k].find(',') + 1)) << sigma << " " << kp << " run " << k;
+      }
+      ++point;
+    }
+  }
+}
+
+TEST(Study, BadSweepsAreRefusedBeforeAnyRun) {
+  const auto dir = test::scratch_dir("study_sweep_bad");
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"--sweep", "tctrl.kp_xy"}, "--sweep tctrl.kp_xy: expected component.variable=value1,value2,..."},
+      {{"--sweep", "kp_xy=1,2"}, "--sweep kp_xy=1,2: expected component.variable=value1,value2,..."},
+      {{"--sweep", "tctrl.kp_xy=1,,2"}, "--sweep tctrl.kp_xy=1,,2: an empty value"},
+      {{"--sweep", "tctrl.kp_xy=1", "--sweep", "tctrl.kp_xy=2"}, "tctrl.kp_xy is already swept"},
+      {{"--sweep", "tctrl.kp_xy=2,-1"}, "sweep point tctrl.kp_xy=-1: "},
+      {{"--sweep", "tctrl.nothing=1"}, "sweep point tctrl.nothing=1: "},
+  };
+  for (const auto& [args, message] : cases) {
+    std::vector<std::string> argv = {"run", scenario(), "-o", (dir / "out").string()};
+    argv.insert(argv.end(), args.begin(), args.end());
+    const auto r = test::cli(argv);
+    EXPECT_EQ(r.code, kExitBadInput) << message;
+    EXPECT_NE(r.err.find(message), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "out" / "runs.csv")) << message;
+  }
 }
 
 TEST(Study, BadArgumentsAreRefused) {

@@ -226,6 +226,10 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   long jobs = std::max(1u, std::thread::hardware_concurrency());
   run->add_option("--runs", runs, "a study: N runs with seeds S, S+1, ...; -o names its results directory");
   run->add_option("--jobs", jobs, "threads for a study (default: the number of cores)");
+  std::vector<std::string> sweeps;
+  run->add_option("--sweep", sweeps,
+                  "a study over component.variable=v1,v2,... (repeatable: the Cartesian product), each point "
+                  "flown with the --runs seeds");
 
   auto* validate = app.add_subcommand("validate", "check a scenario without running it");
   validate->add_option("scenario", scenario, "scenario XML file")->required();
@@ -284,8 +288,8 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   }
 
   try {
-    if (run->parsed() && runs) {
-      return run_study({scenario, sets, seed, *runs, jobs, output}, registry, out, err);
+    if (run->parsed() && (runs || !sweeps.empty())) {
+      return run_study({scenario, sets, sweeps, seed, runs.value_or(1), jobs, output}, registry, out, err);
     }
     if (run->parsed()) return command_run(scenario, output, sets, seed, quiet, registry, out, err);
     if (validate->parsed()) return command_validate(scenario, sets, registry, out);

@@ -21,6 +21,7 @@ namespace {
 
 /// One run's numbers: deterministic columns and timing columns, by name, in order.
 struct RunRow {
+  std::size_t point = 0;  ///< index of its sweep point
   std::uint64_t seed = 0;
   bool completed = false;
   std::string failure;
@@ -66,18 +67,82 @@ RunRow run_once(const ScenarioSpec& spec, const Registry& registry, const std::v
   return row;
 }
 
-std::string csv_row(const std::vector<std::pair<std::string, double>>& values, std::size_t run, std::uint64_t seed) {
+/// A sweep point: the swept variables' values, as --set texts and as values.
+struct SweepPoint {
+  std::vector<std::string> sets;    ///< "component.variable=value"
+  std::vector<std::string> values;  ///< the values alone, in the order of the sweeps
+};
+
+/// The Cartesian product of the sweeps (the first varies slowest); one empty point
+/// without sweeps. Returns the swept variables' names through `names`.
+std::vector<SweepPoint> sweep_points(const std::vector<std::string>& sweeps, std::vector<std::string>& names) {
+  std::vector<SweepPoint> points(1);
+  for (const auto& text : sweeps) {
+    const auto eq = text.find('=');
+    const std::string target = eq == std::string::npos ? "" : text.substr(0, eq);
+    require(eq != std::string::npos && target.find('.') != std::string::npos && target.front() != '.' &&
+                target.back() != '.',
+            ErrorCode::bad_argument, "--sweep " + text + ": expected component.variable=value1,value2,...");
+    require(std::find(names.begin(), names.end(), target) == names.end(), ErrorCode::bad_argument,
+            "--sweep " + text + ": " + target + " is already swept");
+    std::vector<std::string> values;
+    std::string rest = text.substr(eq + 1);
+    for (std::size_t at = 0;;) {
+      const auto comma = rest.find(',', at);
+      values.push_back(rest.substr(at, comma == std::string::npos ? std::string::npos : comma - at));
+      require(!values.back().empty(), ErrorCode::bad_argument,
+              "--sweep " + text + ": an empty value; expected component.variable=value1,value2,...");
+      if (comma == std::string::npos) break;
+      at = comma + 1;
+    }
+    names.push_back(target);
+    std::vector<SweepPoint> product;
+    for (const auto& p : points) {
+      for (const auto& v : values) {
+        auto q = p;
+        q.sets.push_back(target + "=" + v);
+        q.values.push_back(v);
+        product.push_back(std::move(q));
+      }
+    }
+    points = std::move(product);
+  }
+  return points;
+}
+
+std::vector<std::string> joined(std::vector<std::string> a, const std::vector<std::string>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
+}
+
+/// The columns of every completed row, in the order they first appear.
+std::vector<std::string> column_names(const std::vector<RunRow>& rows, bool timing) {
+  std::vector<std::string> names;
+  for (const auto& r : rows) {
+    if (!r.completed) continue;
+    for (const auto& [name, v] : timing ? r.timing : r.values) {
+      if (std::find(names.begin(), names.end(), name) == names.end()) names.push_back(name);
+    }
+  }
+  return names;
+}
+
+std::string csv_row(const std::vector<std::string>& columns, const std::vector<std::pair<std::string, double>>& values,
+                    std::size_t run, std::uint64_t seed, const std::vector<std::string>& swept) {
   std::string line = std::to_string(run) + "," + std::to_string(seed);
-  for (const auto& [name, v] : values) {
+  for (const auto& v : swept) line += "," + v;
+  for (const auto& name : columns) {
     line += ',';
-    append_real(line, v);
+    const auto it = std::find_if(values.begin(), values.end(), [&](const auto& p) { return p.first == name; });
+    if (it != values.end()) append_real(line, it->second);  // empty: this run has no such statistic
   }
   return line + "\n";
 }
 
-std::string header(const std::vector<std::pair<std::string, double>>& values) {
+std::string header(const std::vector<std::string>& columns, const std::vector<std::string>& swept) {
   std::string line = "run,seed";
-  for (const auto& [name, v] : values) line += "," + name;
+  for (const auto& name : swept) line += "," + name;
+  for (const auto& name : columns) line += "," + name;
   return line + "\n";
 }
 
@@ -104,18 +169,32 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
   require(o.runs >= 1, ErrorCode::bad_argument, "--runs " + std::to_string(o.runs) + ": expected at least 1 run");
   require(o.jobs >= 1, ErrorCode::bad_argument, "--jobs " + std::to_string(o.jobs) + ": expected at least 1 job");
   require(!o.directory.empty(), ErrorCode::bad_argument, "--runs needs -o DIRECTORY for its results");
+  std::vector<std::string> swept;
+  const auto points = sweep_points(o.sweeps, swept);
   // Parsed once on this thread (which also initialises libxml2 before any worker
   // reads a model file); each run builds its own components from the spec.
   const ScenarioSpec spec = parse_scenario(o.scenario);
   const std::uint64_t first_seed = o.seed.value_or(spec.seed);
-  (void)make_load_options(o.sets, first_seed);  // a malformed --set is bad input before any run
+  // Every point is checked before any run: a bad value is bad input, not N failed runs.
+  for (const auto& p : points) {
+    try {
+      (void)build_scenario(spec, registry, make_load_options(joined(o.sets, p.sets), first_seed));
+    } catch (const Error& e) {
+      if (p.sets.empty()) throw;
+      std::string where;
+      for (const auto& set : p.sets) where += (where.empty() ? "" : " ") + set;
+      throw Error(e.code(), "sweep point " + where + ": " + e.what());
+    }
+  }
   std::filesystem::create_directories(o.directory);
 
-  std::vector<RunRow> rows(static_cast<std::size_t>(o.runs));
+  const auto n = static_cast<std::size_t>(o.runs);
+  std::vector<RunRow> rows(points.size() * n);
   std::atomic<std::size_t> next{0};
   auto worker = [&] {
     for (std::size_t r = next++; r < rows.size(); r = next++) {
-      rows[r] = run_once(spec, registry, o.sets, first_seed + r);
+      rows[r] = run_once(spec, registry, joined(o.sets, points[r / n].sets), first_seed + r % n);
+      rows[r].point = r / n;
     }
   };
   const auto threads = std::min<std::size_t>(static_cast<std::size_t>(o.jobs), rows.size());
@@ -124,59 +203,81 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
   worker();
   for (auto& t : pool) t.join();
 
-  // The columns are those of the first completed run; every completed run of one
-  // scenario has the same.
-  const auto first = std::find_if(rows.begin(), rows.end(), [](const RunRow& r) { return r.completed; });
+  auto point_text = [&](std::size_t p) {
+    std::string t;
+    for (const auto& set : points[p].sets) t += (t.empty() ? "" : " ") + set;
+    return t;
+  };
   std::size_t failed = 0;
   for (std::size_t r = 0; r < rows.size(); ++r) {
     if (!rows[r].completed) {
       ++failed;
-      err << "gpmpc run: run " << r << " (seed " << rows[r].seed << ") failed: " << rows[r].failure << "\n";
+      err << "gpmpc run: run " << r << " (seed " << rows[r].seed << (swept.empty() ? "" : ", " + point_text(rows[r].point))
+          << ") failed: " << rows[r].failure << "\n";
     }
   }
-  if (first == rows.end()) {
+  if (failed == rows.size()) {
     err << "gpmpc run: no run completed\n";
     return kExitRunFailed;
   }
+  const auto values = column_names(rows, false), timings = column_names(rows, true);
   const auto dir = std::filesystem::path(o.directory);
   PartialFile runs_csv(dir / "runs.csv", "study results"), timing_csv(dir / "timing.csv", "study timings"),
       summary_csv(dir / "summary.csv", "study summary");
-  runs_csv.write(header(first->values));
-  timing_csv.write(header(first->timing));
-  std::map<std::string, std::vector<double>> columns;
+  runs_csv.write(header(values, swept));
+  timing_csv.write(header(timings, swept));
+  // columns[point][name]: the completed runs' values.
+  std::vector<std::map<std::string, std::vector<double>>> columns(points.size());
   for (std::size_t r = 0; r < rows.size(); ++r) {
     if (!rows[r].completed) continue;
-    runs_csv.write(csv_row(rows[r].values, r, rows[r].seed));
-    timing_csv.write(csv_row(rows[r].timing, r, rows[r].seed));
-    for (const auto& [name, v] : rows[r].values) columns[name].push_back(v);
+    const auto& swept_values = points[rows[r].point].values;
+    runs_csv.write(csv_row(values, rows[r].values, r, rows[r].seed, swept_values));
+    timing_csv.write(csv_row(timings, rows[r].timing, r, rows[r].seed, swept_values));
+    for (const auto& [name, v] : rows[r].values) columns[rows[r].point][name].push_back(v);
   }
-  summary_csv.write("column,mean,std,min,median,max\n");
-  for (const auto& [name, v0] : first->values) {
-    const auto s = stats_of(columns[name]);
-    std::string line = name;
-    for (double x : {s.mean, s.std, s.min, s.median, s.max}) {
-      line += ',';
-      append_real(line, x);
+  std::string summary_header;
+  for (const auto& name : swept) summary_header += name + ",";
+  summary_csv.write(summary_header + "column,mean,std,min,median,max\n");
+  for (std::size_t p = 0; p < points.size(); ++p) {
+    std::string lead;
+    for (const auto& v : points[p].values) lead += v + ",";
+    for (const auto& name : values) {
+      const auto it = columns[p].find(name);
+      if (it == columns[p].end()) continue;  // no completed run of this point has it
+      const auto s = stats_of(it->second);
+      std::string line = lead + name;
+      for (double x : {s.mean, s.std, s.min, s.median, s.max}) {
+        line += ',';
+        append_real(line, x);
+      }
+      summary_csv.write(line + "\n");
     }
-    summary_csv.write(line + "\n");
   }
   runs_csv.finish(true);
   timing_csv.finish(true);
   summary_csv.finish(true);
 
-  // The Table-I block: each metric's MSE, mean +- std over the completed runs.
+  // The Table-I block, per point: each metric's MSE, mean +- std over the completed runs.
   out << "study of " << spec.name << ": " << rows.size() - failed << " of " << rows.size() << " runs completed (seeds "
-      << first_seed << ".." << first_seed + rows.size() - 1 << ", " << threads << " jobs)\n";
-  out << "  metric          MSE mean +- std          RMS mean\n";
-  for (const auto& [name, v0] : first->values) {
-    if (name.size() < 4 || name.substr(name.size() - 4) != "_mse") continue;
-    const auto mse = stats_of(columns[name]);
-    const auto rms = stats_of(columns[name.substr(0, name.size() - 4) + "_rms"]);
-    std::ostringstream line;
-    line << "  " << std::left << std::setw(10) << name.substr(0, name.size() - 4) << std::right << std::scientific
-         << std::setprecision(4) << std::setw(12) << mse.mean << " +- " << std::setw(10) << mse.std << std::setw(14)
-         << rms.mean;
-    out << line.str() << "\n";
+      << first_seed << ".." << first_seed + n - 1;
+  if (points.size() > 1) out << " at each of " << points.size() << " sweep points";
+  out << ", " << threads << " jobs)\n";
+  for (std::size_t p = 0; p < points.size(); ++p) {
+    std::size_t done = 0;
+    for (std::size_t k = 0; k < n; ++k) done += rows[p * n + k].completed ? 1 : 0;
+    if (!swept.empty()) out << point_text(p) << ": " << done << " of " << n << " runs\n";
+    if (done == 0) continue;
+    out << "  metric          MSE mean +- std          RMS mean\n";
+    for (const auto& name : values) {
+      if (name.size() < 4 || name.substr(name.size() - 4) != "_mse" || columns[p].count(name) == 0) continue;
+      const auto mse = stats_of(columns[p][name]);
+      const auto rms = stats_of(columns[p][name.substr(0, name.size() - 4) + "_rms"]);
+      std::ostringstream line;
+      line << "  " << std::left << std::setw(10) << name.substr(0, name.size() - 4) << std::right << std::scientific
+           << std::setprecision(4) << std::setw(12) << mse.mean << " +- " << std::setw(10) << mse.std << std::setw(14)
+           << rms.mean;
+      out << line.str() << "\n";
+    }
   }
   out << "wrote " << (dir / "runs.csv").string() << ", " << (dir / "summary.csv").string() << " and "
       << (dir / "timing.csv").string() << "\n";

@@ -1,9 +1,16 @@
 #pragma once
 /// @file
-/// `gpmpc run SCENARIO --runs N [--jobs J] [--seed S] -o DIR`: N runs of one scenario,
-/// run r with seed S + r (S: the scenario's seed), on J threads in this process, each
-/// run with its own components. Run r is bit for bit the run `gpmpc run SCENARIO --seed
-/// S+r` gives.
+/// `gpmpc run SCENARIO --runs N [--sweep c.v=a,b,...]... [--jobs J] [--seed S] -o DIR`:
+/// N runs of one scenario, run k with seed S + k (S: the scenario's seed), on J threads
+/// in this process, each run with its own components. Run k is bit for bit the run
+/// `gpmpc run SCENARIO --seed S+k` gives.
+///
+/// With sweeps, the N seeds are flown at every point of the Cartesian product of the
+/// swept values (the first --sweep varies slowest), each point as if its values were
+/// given with --set after the others. The same seeds at every point, so points can be
+/// compared run by run. runs.csv gets a column per swept variable; summary.csv one row
+/// per point and column, led by the swept values; the printed block one table per
+/// point.
 ///
 /// Writes DIR/runs.csv (run, seed, per metric MSE/RMS/max, every component's
 /// deterministic statistics), DIR/timing.csv (wall-time statistics, which differ from
@@ -25,6 +32,7 @@ namespace gpmpc {
 struct StudyOptions {
   std::string scenario;
   std::vector<std::string> sets;
+  std::vector<std::string> sweeps;  ///< "component.variable=v1,v2,..."
   std::optional<std::uint64_t> seed;
   long runs = 1;
   long jobs = 1;

@@ -7,6 +7,8 @@
 #include <sstream>
 
 #include "cli_runner.hpp"
+#include "builtin_registry.hpp"
+#include "components/cli/study.hpp"
 #include "components/csv.hpp"
 #include "test_support.hpp"
 
@@ -129,6 +131,29 @@ TEST(Study, BadSweepsAreRefusedBeforeAnyRun) {
     EXPECT_EQ(r.code, kExitBadInput) << message;
     EXPECT_NE(r.err.find(message), std::string::npos) << r.err;
     EXPECT_FALSE(std::filesystem::exists(dir / "out" / "runs.csv")) << message;
+  }
+}
+
+// Progress (on a terminal, unless --quiet): one line per finished run, rewritten in
+// place, the last ending the line; nothing when off.
+TEST(Study, ProgressCountsTheRuns) {
+  const auto dir = test::scratch_dir("study_progress");
+  for (const bool progress : {true, false}) {
+    StudyOptions o;
+    o.scenario = scenario();
+    o.runs = 3;
+    o.jobs = 2;
+    o.directory = (dir / (progress ? "on" : "off")).string();
+    o.progress = progress;
+    std::ostringstream out, err;
+    ASSERT_EQ(run_study(o, test::builtin_registry(), out, err), kExitSuccess) << err.str();
+    if (progress) {
+      EXPECT_NE(err.str().find("\r1 of 3 runs done, about "), std::string::npos) << err.str();
+      EXPECT_NE(err.str().find("\r3 of 3 runs done, about 0 s left"), std::string::npos) << err.str();
+      EXPECT_EQ(err.str().back(), '\n');
+    } else {
+      EXPECT_EQ(err.str(), "");
+    }
   }
 }
 

@@ -289,7 +289,9 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
 
   try {
     if (run->parsed() && (runs || !sweeps.empty())) {
-      return run_study({scenario, sets, sweeps, seed, runs.value_or(1), jobs, output}, registry, out, err);
+      return run_study({scenario, sets, sweeps, seed, runs.value_or(1), jobs, output,
+                        !quiet && isatty(STDERR_FILENO) != 0},
+                       registry, out, err);
     }
     if (run->parsed()) return command_run(scenario, output, sets, seed, quiet, registry, out, err);
     if (validate->parsed()) return command_validate(scenario, sets, registry, out);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
@@ -191,10 +192,26 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
   const auto n = static_cast<std::size_t>(o.runs);
   std::vector<RunRow> rows(points.size() * n);
   std::atomic<std::size_t> next{0};
+  std::mutex progress_mutex;
+  std::size_t finished = 0, failures = 0;
+  const auto started = std::chrono::steady_clock::now();
+  auto report_progress = [&](bool completed) {
+    const std::lock_guard<std::mutex> lock(progress_mutex);
+    ++finished;
+    failures += completed ? 0 : 1;
+    if (!o.progress) return;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    const double left = elapsed / static_cast<double>(finished) * static_cast<double>(rows.size() - finished);
+    err << "\r" << finished << " of " << rows.size() << " runs done";
+    if (failures > 0) err << ", " << failures << " failed";
+    err << ", about " << static_cast<long>(std::ceil(left)) << " s left   " << (finished == rows.size() ? "\n" : "")
+        << std::flush;
+  };
   auto worker = [&] {
     for (std::size_t r = next++; r < rows.size(); r = next++) {
       rows[r] = run_once(spec, registry, joined(o.sets, points[r / n].sets), first_seed + r % n);
       rows[r].point = r / n;
+      report_progress(rows[r].completed);
     }
   };
   const auto threads = std::min<std::size_t>(static_cast<std::size_t>(o.jobs), rows.size());

@@ -37,6 +37,9 @@ struct StudyOptions {
   long runs = 1;
   long jobs = 1;
   std::string directory;
+  /// Progress on `err` after each run (runs done of all, failures, the time left);
+  /// the command line sets it when stderr is a terminal and --quiet is not given.
+  bool progress = false;
 };
 
 int run_study(const StudyOptions& options, const Registry& registry, std::ostream& out, std::ostream& err);

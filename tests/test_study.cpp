@@ -157,6 +157,58 @@ TEST(Study, ProgressCountsTheRuns) {
   }
 }
 
+// Shards (run --shard K/M) merged give the files of the whole study, byte for byte; a
+// missing shard's runs are reported as failed; mixed or repeated shards are refused.
+TEST(Study, MergedShardsAreTheWholeStudy) {
+  const auto dir = test::scratch_dir("study_shards");
+  const std::vector<std::string> base = {"run", scenario(), "--runs", "3", "--sweep", "tctrl.kp_xy=2,4", "--quiet"};
+  auto with = [&](std::vector<std::string> extra) {
+    auto v = base;
+    v.insert(v.end(), extra.begin(), extra.end());
+    return test::cli(v);
+  };
+  ASSERT_EQ(with({"-o", (dir / "whole").string()}).code, kExitSuccess);
+  for (const char* k : {"0", "1", "2"}) {
+    const auto r = with({"--shard", std::string(k) + "/3", "-o", (dir / ("shard" + std::string(k))).string()});
+    ASSERT_EQ(r.code, kExitSuccess) << r.err;
+    EXPECT_NE(r.out.find("2 of 2 runs completed"), std::string::npos) << r.out;
+  }
+  // More shards than runs: the extra one has nothing to do.
+  const auto idle = with({"--shard", "7/8", "-o", (dir / "idle").string()});
+  EXPECT_EQ(idle.code, kExitSuccess) << idle.err;
+  EXPECT_NE(idle.out.find("shard 7 of 8 has no runs"), std::string::npos) << idle.out;
+
+  const auto s = [&](const char* k) { return (dir / ("shard" + std::string(k))).string(); };
+  const auto merged = test::cli({"merge", s("2"), s("0"), s("1"), "-o", (dir / "merged").string()});
+  ASSERT_EQ(merged.code, kExitSuccess) << merged.err;
+  for (const char* file : {"runs.csv", "summary.csv", "study.txt"}) {
+    EXPECT_EQ(test::read_text(dir / "merged" / file), test::read_text(dir / "whole" / file)) << file;
+  }
+  EXPECT_EQ(rows_without(dir / "merged" / "timing.csv", -1).size(), 6u);
+
+  const auto missing = test::cli({"merge", s("0"), s("2"), "-o", (dir / "partial").string()});
+  EXPECT_EQ(missing.code, kExitRunFailed);
+  EXPECT_NE(missing.err.find("run 1 (seed 4, tctrl.kp_xy=2) failed: not in any of the directories"), std::string::npos)
+      << missing.err;
+  EXPECT_NE(missing.out.find("4 of 6 runs completed"), std::string::npos) << missing.out;
+
+  const auto twice = test::cli({"merge", s("0"), s("0"), "-o", (dir / "x").string()});
+  EXPECT_EQ(twice.code, kExitBadInput);
+  EXPECT_NE(twice.err.find("shard 0 is given twice"), std::string::npos) << twice.err;
+  const auto other = test::cli({"merge", s("0"), (dir / "whole").string(), "-o", (dir / "x").string()});
+  EXPECT_EQ(other.code, kExitBadInput);
+  EXPECT_NE(other.err.find("another study than"), std::string::npos) << other.err;
+  const auto none = test::cli({"merge", (dir / "nothing").string(), "-o", (dir / "x").string()});
+  EXPECT_EQ(none.code, kExitBadInput);
+  EXPECT_NE(none.err.find("study.txt' (is this a directory written by gpmpc run --runs?)"), std::string::npos)
+      << none.err;
+  for (const char* bad : {"3/3", "x", "1/0", "1", "-1/2"}) {
+    const auto r = with({"--shard", bad, "-o", (dir / "x").string()});
+    EXPECT_EQ(r.code, kExitBadInput) << bad;
+    EXPECT_NE(r.err.find("--shard " + std::string(bad) + ": expected K/M with 0 <= K < M"), std::string::npos) << r.err;
+  }
+}
+
 TEST(Study, BadArgumentsAreRefused) {
   const auto dir = test::scratch_dir("study_bad");
   const auto zero = test::cli({"run", scenario(), "--runs", "0", "-o", dir.string()});

@@ -230,6 +230,15 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   run->add_option("--sweep", sweeps,
                   "a study over component.variable=v1,v2,... (repeatable: the Cartesian product), each point "
                   "flown with the --runs seeds");
+  std::string shard;
+  run->add_option("--shard", shard, "K/M: run only the study's runs K, K+M, K+2M, ... (combine with gpmpc merge)");
+
+  std::vector<std::string> merge_directories;
+  std::string merge_output;
+  auto* merge = app.add_subcommand("merge", "combine the shards of a study (run --shard K/M) into one study's files");
+  merge->add_option("directories", merge_directories, "the shards' result directories")->required();
+  merge->add_option("-o,--output", merge_output, "directory for the merged runs.csv, summary.csv and timing.csv")
+      ->required();
 
   auto* validate = app.add_subcommand("validate", "check a scenario without running it");
   validate->add_option("scenario", scenario, "scenario XML file")->required();
@@ -288,11 +297,12 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   }
 
   try {
-    if (run->parsed() && (runs || !sweeps.empty())) {
+    if (run->parsed() && (runs || !sweeps.empty() || !shard.empty())) {
       return run_study({scenario, sets, sweeps, seed, runs.value_or(1), jobs, output,
-                        !quiet && isatty(STDERR_FILENO) != 0},
+                        !quiet && isatty(STDERR_FILENO) != 0, shard},
                        registry, out, err);
     }
+    if (merge->parsed()) return merge_studies(merge_directories, merge_output, out, err);
     if (run->parsed()) return command_run(scenario, output, sets, seed, quiet, registry, out, err);
     if (validate->parsed()) return command_validate(scenario, sets, registry, out);
     if (describe->parsed()) return command_describe(type, registry, out);

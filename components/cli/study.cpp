@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <charconv>
+#include <fstream>
+#include <optional>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -22,6 +25,7 @@ namespace {
 
 /// One run's numbers: deterministic columns and timing columns, by name, in order.
 struct RunRow {
+  std::size_t run = 0;    ///< index in the whole study (points x seeds)
   std::size_t point = 0;  ///< index of its sweep point
   std::uint64_t seed = 0;
   bool completed = false;
@@ -164,100 +168,136 @@ ColumnStats stats_of(std::vector<double> v) {
   return s;
 }
 
-}  // namespace
-
-int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out, std::ostream& err) {
-  require(o.runs >= 1, ErrorCode::bad_argument, "--runs " + std::to_string(o.runs) + ": expected at least 1 run");
-  require(o.jobs >= 1, ErrorCode::bad_argument, "--jobs " + std::to_string(o.jobs) + ": expected at least 1 job");
-  require(!o.directory.empty(), ErrorCode::bad_argument, "--runs needs -o DIRECTORY for its results");
+/// What a study (or one shard of it) is: everything merge needs to put shards together.
+struct StudyLayout {
+  std::string name;
+  std::uint64_t first_seed = 0;
+  std::size_t runs_per_point = 1;
   std::vector<std::string> swept;
-  const auto points = sweep_points(o.sweeps, swept);
-  // Parsed once on this thread (which also initialises libxml2 before any worker
-  // reads a model file); each run builds its own components from the spec.
-  const ScenarioSpec spec = parse_scenario(o.scenario);
-  const std::uint64_t first_seed = o.seed.value_or(spec.seed);
-  // Every point is checked before any run: a bad value is bad input, not N failed runs.
-  for (const auto& p : points) {
-    try {
-      (void)build_scenario(spec, registry, make_load_options(joined(o.sets, p.sets), first_seed));
-    } catch (const Error& e) {
-      if (p.sets.empty()) throw;
-      std::string where;
-      for (const auto& set : p.sets) where += (where.empty() ? "" : " ") + set;
-      throw Error(e.code(), "sweep point " + where + ": " + e.what());
+  std::vector<std::vector<std::string>> points;  ///< the swept values of each point
+  std::size_t shard = 0, shards = 1;
+  [[nodiscard]] std::size_t total() const { return points.size() * runs_per_point; }
+  [[nodiscard]] std::string point_text(std::size_t p) const {
+    std::string t;
+    for (std::size_t i = 0; i < swept.size(); ++i) t += (t.empty() ? "" : " ") + swept[i] + "=" + points[p][i];
+    return t;
+  }
+};
+
+constexpr const char* kLayoutFile = "study.txt";
+
+std::string layout_text(const StudyLayout& l) {
+  std::string t = "gpmpc-study 1\nscenario\t" + l.name + "\nfirst_seed\t" + std::to_string(l.first_seed) +
+                  "\nruns_per_point\t" + std::to_string(l.runs_per_point) + "\nswept";
+  for (const auto& s : l.swept) t += "\t" + s;
+  t += "\n";
+  for (const auto& p : l.points) {
+    t += "point";
+    for (const auto& v : p) t += "\t" + v;
+    t += "\n";
+  }
+  return t + "shard\t" + std::to_string(l.shard) + "/" + std::to_string(l.shards) + "\n";
+}
+
+/// Strict whole-token unsigned integer, or nullopt.
+std::optional<std::uint64_t> parse_count(std::string_view text) {
+  std::uint64_t v = 0;
+  const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (text.empty() || r.ec != std::errc{} || r.ptr != text.data() + text.size()) return std::nullopt;
+  return v;
+}
+
+StudyLayout parse_layout(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  require(static_cast<bool>(in), ErrorCode::io_error,
+          "cannot read '" + file.string() + "' (is this a directory written by gpmpc run --runs?)");
+  StudyLayout l;
+  l.runs_per_point = 0;
+  int line_number = 0;
+  bool header = false, shard = false;
+  auto fail = [&](const std::string& m) {
+    throw Error(ErrorCode::bad_argument, file.string() + ":" + std::to_string(line_number) + ": " + m);
+  };
+  for (std::string line; std::getline(in, line);) {
+    ++line_number;
+    std::vector<std::string> f;
+    std::istringstream fields(line);
+    for (std::string x; std::getline(fields, x, '\t');) f.push_back(x);
+    if (f.empty()) continue;
+    if (!header) {
+      if (line != "gpmpc-study 1") fail("expected the header 'gpmpc-study 1'");
+      header = true;
+    } else if (f[0] == "scenario" && f.size() == 2) {
+      l.name = f[1];
+    } else if (f[0] == "first_seed" && f.size() == 2 && parse_count(f[1])) {
+      l.first_seed = *parse_count(f[1]);
+    } else if (f[0] == "runs_per_point" && f.size() == 2 && parse_count(f[1]).value_or(0) > 0) {
+      l.runs_per_point = *parse_count(f[1]);
+    } else if (f[0] == "swept") {
+      l.swept.assign(f.begin() + 1, f.end());
+    } else if (f[0] == "point" && f.size() == l.swept.size() + 1) {
+      l.points.emplace_back(f.begin() + 1, f.end());
+    } else if (f[0] == "shard" && f.size() == 2 && f[1].find('/') != std::string::npos) {
+      const auto k = parse_count(f[1].substr(0, f[1].find('/'))), m = parse_count(f[1].substr(f[1].find('/') + 1));
+      if (!k || !m || *m == 0 || *k >= *m) fail("bad shard '" + f[1] + "'");
+      l.shard = *k;
+      l.shards = *m;
+      shard = true;
+    } else {
+      fail("unexpected line '" + line + "'");
     }
   }
-  std::filesystem::create_directories(o.directory);
+  if (!header || !shard || l.points.empty() || l.runs_per_point == 0) fail("incomplete study description");
+  return l;
+}
 
-  const auto n = static_cast<std::size_t>(o.runs);
-  std::vector<RunRow> rows(points.size() * n);
-  std::atomic<std::size_t> next{0};
-  std::mutex progress_mutex;
-  std::size_t finished = 0, failures = 0;
-  const auto started = std::chrono::steady_clock::now();
-  auto report_progress = [&](bool completed) {
-    const std::lock_guard<std::mutex> lock(progress_mutex);
-    ++finished;
-    failures += completed ? 0 : 1;
-    if (!o.progress) return;
-    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-    const double left = elapsed / static_cast<double>(finished) * static_cast<double>(rows.size() - finished);
-    err << "\r" << finished << " of " << rows.size() << " runs done";
-    if (failures > 0) err << ", " << failures << " failed";
-    err << ", about " << static_cast<long>(std::ceil(left)) << " s left   " << (finished == rows.size() ? "\n" : "")
-        << std::flush;
-  };
-  auto worker = [&] {
-    for (std::size_t r = next++; r < rows.size(); r = next++) {
-      rows[r] = run_once(spec, registry, joined(o.sets, points[r / n].sets), first_seed + r % n);
-      rows[r].point = r / n;
-      report_progress(rows[r].completed);
-    }
-  };
-  const auto threads = std::min<std::size_t>(static_cast<std::size_t>(o.jobs), rows.size());
-  std::vector<std::thread> pool;
-  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
-
-  auto point_text = [&](std::size_t p) {
-    std::string t;
-    for (const auto& set : points[p].sets) t += (t.empty() ? "" : " ") + set;
-    return t;
-  };
+/// Writes runs.csv, timing.csv, summary.csv and study.txt for `rows` (this study's or
+/// shard's runs, in run order; failed ones reported) and prints the Table-I block.
+int write_results(const StudyLayout& layout, const std::vector<RunRow>& rows, const std::filesystem::path& dir,
+                  std::size_t threads, std::ostream& out, std::ostream& err) {
   std::size_t failed = 0;
-  for (std::size_t r = 0; r < rows.size(); ++r) {
-    if (!rows[r].completed) {
+  for (const auto& row : rows) {
+    if (!row.completed) {
       ++failed;
-      err << "gpmpc run: run " << r << " (seed " << rows[r].seed << (swept.empty() ? "" : ", " + point_text(rows[r].point))
-          << ") failed: " << rows[r].failure << "\n";
+      err << "gpmpc run: run " << row.run << " (seed " << row.seed
+          << (layout.swept.empty() ? "" : ", " + layout.point_text(row.point)) << ") failed: " << row.failure << "\n";
     }
+  }
+  std::filesystem::create_directories(dir);
+  PartialFile layout_file(dir / kLayoutFile, "study description");
+  layout_file.write(layout_text(layout));
+  layout_file.finish(true);
+  if (rows.empty()) {  // a shard beyond the study's runs
+    out << "study of " << layout.name << ": shard " << layout.shard << " of " << layout.shards << " has no runs\n";
+    return kExitSuccess;
   }
   if (failed == rows.size()) {
     err << "gpmpc run: no run completed\n";
     return kExitRunFailed;
   }
   const auto values = column_names(rows, false), timings = column_names(rows, true);
-  const auto dir = std::filesystem::path(o.directory);
   PartialFile runs_csv(dir / "runs.csv", "study results"), timing_csv(dir / "timing.csv", "study timings"),
       summary_csv(dir / "summary.csv", "study summary");
-  runs_csv.write(header(values, swept));
-  timing_csv.write(header(timings, swept));
+  runs_csv.write(header(values, layout.swept));
+  timing_csv.write(header(timings, layout.swept));
   // columns[point][name]: the completed runs' values.
-  std::vector<std::map<std::string, std::vector<double>>> columns(points.size());
-  for (std::size_t r = 0; r < rows.size(); ++r) {
-    if (!rows[r].completed) continue;
-    const auto& swept_values = points[rows[r].point].values;
-    runs_csv.write(csv_row(values, rows[r].values, r, rows[r].seed, swept_values));
-    timing_csv.write(csv_row(timings, rows[r].timing, r, rows[r].seed, swept_values));
-    for (const auto& [name, v] : rows[r].values) columns[rows[r].point][name].push_back(v);
+  std::vector<std::map<std::string, std::vector<double>>> columns(layout.points.size());
+  std::vector<std::size_t> expected(layout.points.size(), 0), done(layout.points.size(), 0);
+  for (const auto& row : rows) {
+    ++expected[row.point];
+    if (!row.completed) continue;
+    ++done[row.point];
+    const auto& swept_values = layout.points[row.point];
+    runs_csv.write(csv_row(values, row.values, row.run, row.seed, swept_values));
+    timing_csv.write(csv_row(timings, row.timing, row.run, row.seed, swept_values));
+    for (const auto& [name, v] : row.values) columns[row.point][name].push_back(v);
   }
   std::string summary_header;
-  for (const auto& name : swept) summary_header += name + ",";
+  for (const auto& name : layout.swept) summary_header += name + ",";
   summary_csv.write(summary_header + "column,mean,std,min,median,max\n");
-  for (std::size_t p = 0; p < points.size(); ++p) {
+  for (std::size_t p = 0; p < layout.points.size(); ++p) {
     std::string lead;
-    for (const auto& v : points[p].values) lead += v + ",";
+    for (const auto& v : layout.points[p]) lead += v + ",";
     for (const auto& name : values) {
       const auto it = columns[p].find(name);
       if (it == columns[p].end()) continue;  // no completed run of this point has it
@@ -275,15 +315,16 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
   summary_csv.finish(true);
 
   // The Table-I block, per point: each metric's MSE, mean +- std over the completed runs.
-  out << "study of " << spec.name << ": " << rows.size() - failed << " of " << rows.size() << " runs completed (seeds "
-      << first_seed << ".." << first_seed + n - 1;
-  if (points.size() > 1) out << " at each of " << points.size() << " sweep points";
-  out << ", " << threads << " jobs)\n";
-  for (std::size_t p = 0; p < points.size(); ++p) {
-    std::size_t done = 0;
-    for (std::size_t k = 0; k < n; ++k) done += rows[p * n + k].completed ? 1 : 0;
-    if (!swept.empty()) out << point_text(p) << ": " << done << " of " << n << " runs\n";
-    if (done == 0) continue;
+  out << "study of " << layout.name << ": " << rows.size() - failed << " of " << rows.size() << " runs completed (seeds "
+      << layout.first_seed << ".." << layout.first_seed + layout.runs_per_point - 1;
+  if (layout.points.size() > 1) out << " at each of " << layout.points.size() << " sweep points";
+  if (layout.shards > 1) out << ", shard " << layout.shard << " of " << layout.shards;
+  if (threads > 0) out << ", " << threads << " jobs";
+  out << ")\n";
+  for (std::size_t p = 0; p < layout.points.size(); ++p) {
+    if (expected[p] == 0) continue;
+    if (!layout.swept.empty()) out << layout.point_text(p) << ": " << done[p] << " of " << expected[p] << " runs\n";
+    if (done[p] == 0) continue;
     out << "  metric          MSE mean +- std          RMS mean\n";
     for (const auto& name : values) {
       if (name.size() < 4 || name.substr(name.size() - 4) != "_mse" || columns[p].count(name) == 0) continue;
@@ -299,6 +340,182 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
   out << "wrote " << (dir / "runs.csv").string() << ", " << (dir / "summary.csv").string() << " and "
       << (dir / "timing.csv").string() << "\n";
   return failed == 0 ? kExitSuccess : kExitRunFailed;
+}
+
+/// The rows of one study directory's runs.csv and timing.csv (completed runs).
+std::vector<RunRow> read_rows(const std::filesystem::path& dir, const StudyLayout& layout) {
+  std::vector<RunRow> rows;
+  if (!std::filesystem::exists(dir / "runs.csv")) return rows;  // a shard whose every run failed
+  auto read_file = [&](const char* name, bool timing) {
+    std::ifstream in(dir / name, std::ios::binary);
+    require(static_cast<bool>(in), ErrorCode::io_error, "cannot read '" + (dir / name).string() + "'");
+    std::string line;
+    std::getline(in, line);
+    std::vector<std::string> head;
+    {
+      std::istringstream f(line);
+      for (std::string x; std::getline(f, x, ',');) head.push_back(x);
+    }
+    const std::size_t lead = 2 + layout.swept.size();
+    require(head.size() >= lead && head[0] == "run" && head[1] == "seed", ErrorCode::bad_argument,
+            (dir / name).string() + ":1: expected the header of a study's " + name);
+    std::size_t k = 0;
+    for (int line_number = 2; std::getline(in, line); ++line_number) {
+      std::vector<std::string> f;
+      std::istringstream fields(line);
+      for (std::string x; std::getline(fields, x, ',');) f.push_back(x);
+      if (line.back() == ',') f.emplace_back();
+      auto fail = [&](const std::string& m) {
+        throw Error(ErrorCode::bad_argument, (dir / name).string() + ":" + std::to_string(line_number) + ": " + m);
+      };
+      if (f.size() != head.size()) fail("expected " + std::to_string(head.size()) + " fields");
+      const auto run = parse_count(f[0]), seed = parse_count(f[1]);
+      if (!run || *run >= layout.total() || !seed) fail("bad run or seed");
+      if (!timing) {
+        rows.push_back({});
+        rows.back().run = *run;
+        rows.back().point = *run / layout.runs_per_point;
+        rows.back().seed = *seed;
+        rows.back().completed = true;
+      } else if (k >= rows.size() || rows[k].run != *run) {
+        fail("timing.csv and runs.csv list different runs");
+      }
+      RunRow& row = timing ? rows[k++] : rows.back();
+      for (std::size_t c = lead; c < f.size(); ++c) {
+        if (f[c].empty()) continue;
+        double v = 0;
+        const auto r = std::from_chars(f[c].data(), f[c].data() + f[c].size(), v);
+        if (r.ec != std::errc{} || r.ptr != f[c].data() + f[c].size()) fail("'" + f[c] + "' is not a number");
+        (timing ? row.timing : row.values).emplace_back(head[c], v);
+      }
+    }
+  };
+  read_file("runs.csv", false);
+  read_file("timing.csv", true);
+  return rows;
+}
+
+}  // namespace
+
+int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out, std::ostream& err) {
+  require(o.runs >= 1, ErrorCode::bad_argument, "--runs " + std::to_string(o.runs) + ": expected at least 1 run");
+  require(o.jobs >= 1, ErrorCode::bad_argument, "--jobs " + std::to_string(o.jobs) + ": expected at least 1 job");
+  require(!o.directory.empty(), ErrorCode::bad_argument, "--runs needs -o DIRECTORY for its results");
+  StudyLayout layout;
+  if (!o.shard.empty()) {
+    const auto slash = o.shard.find('/');
+    const auto k = parse_count(o.shard.substr(0, slash));
+    const auto m = parse_count(slash == std::string::npos ? std::string() : o.shard.substr(slash + 1));
+    require(k && m && *m > 0 && *k < *m, ErrorCode::bad_argument,
+            "--shard " + o.shard + ": expected K/M with 0 <= K < M (this process runs runs K, K+M, K+2M, ...)");
+    layout.shard = *k;
+    layout.shards = *m;
+  }
+  const auto points = sweep_points(o.sweeps, layout.swept);
+  // Parsed once on this thread (which also initialises libxml2 before any worker
+  // reads a model file); each run builds its own components from the spec.
+  const ScenarioSpec spec = parse_scenario(o.scenario);
+  layout.name = spec.name;
+  layout.first_seed = o.seed.value_or(spec.seed);
+  layout.runs_per_point = static_cast<std::size_t>(o.runs);
+  for (const auto& p : points) layout.points.push_back(p.values);
+  // Every point is checked before any run: a bad value is bad input, not N failed runs.
+  for (const auto& p : points) {
+    try {
+      (void)build_scenario(spec, registry, make_load_options(joined(o.sets, p.sets), layout.first_seed));
+    } catch (const Error& e) {
+      if (p.sets.empty()) throw;
+      std::string where;
+      for (const auto& set : p.sets) where += (where.empty() ? "" : " ") + set;
+      throw Error(e.code(), "sweep point " + where + ": " + e.what());
+    }
+  }
+  std::filesystem::create_directories(o.directory);
+
+  // This process's runs: all, or every M-th from K.
+  const auto n = layout.runs_per_point;
+  std::vector<RunRow> rows;
+  for (std::size_t r = layout.shard; r < layout.total(); r += layout.shards) {
+    rows.emplace_back();
+    rows.back().run = r;
+  }
+  std::atomic<std::size_t> next{0};
+  std::mutex progress_mutex;
+  std::size_t finished = 0, failures = 0;
+  const auto started = std::chrono::steady_clock::now();
+  auto report_progress = [&](bool completed) {
+    const std::lock_guard<std::mutex> lock(progress_mutex);
+    ++finished;
+    failures += completed ? 0 : 1;
+    if (!o.progress) return;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    const double left = elapsed / static_cast<double>(finished) * static_cast<double>(rows.size() - finished);
+    err << "\r" << finished << " of " << rows.size() << " runs done";
+    if (failures > 0) err << ", " << failures << " failed";
+    err << ", about " << static_cast<long>(std::ceil(left)) << " s left   " << (finished == rows.size() ? "\n" : "")
+        << std::flush;
+  };
+  auto worker = [&] {
+    for (std::size_t i = next++; i < rows.size(); i = next++) {
+      const auto r = rows[i].run;
+      rows[i] = run_once(spec, registry, joined(o.sets, points[r / n].sets), layout.first_seed + r % n);
+      rows[i].run = r;
+      rows[i].point = r / n;
+      report_progress(rows[i].completed);
+    }
+  };
+  const auto threads = std::min<std::size_t>(static_cast<std::size_t>(o.jobs), std::max<std::size_t>(rows.size(), 1));
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  return write_results(layout, rows, o.directory, threads, out, err);
+}
+
+int merge_studies(const std::vector<std::string>& directories, const std::string& output, std::ostream& out,
+                  std::ostream& err) {
+  require(!directories.empty(), ErrorCode::bad_argument, "merge: expected the study directories to merge");
+  require(!output.empty(), ErrorCode::bad_argument, "merge needs -o DIRECTORY for the merged results");
+  std::optional<StudyLayout> layout;
+  std::vector<bool> shard_seen;
+  std::vector<RunRow> rows;
+  for (const auto& d : directories) {
+    const auto l = parse_layout(std::filesystem::path(d) / kLayoutFile);
+    if (!layout) {
+      layout = l;
+      shard_seen.assign(l.shards, false);
+    }
+    auto same = layout->name == l.name && layout->first_seed == l.first_seed &&
+                layout->runs_per_point == l.runs_per_point && layout->swept == l.swept && layout->points == l.points &&
+                layout->shards == l.shards;
+    require(same, ErrorCode::bad_argument,
+            d + ": another study than " + directories.front() + " (scenario, seeds, runs, sweeps or shard count differ)");
+    require(!shard_seen[l.shard], ErrorCode::bad_argument, d + ": shard " + std::to_string(l.shard) + " is given twice");
+    shard_seen[l.shard] = true;
+    auto part = read_rows(d, l);
+    for (const auto& row : part) {
+      require(row.run % l.shards == l.shard, ErrorCode::bad_argument,
+              d + ": run " + std::to_string(row.run) + " does not belong to shard " + std::to_string(l.shard));
+    }
+    rows.insert(rows.end(), std::make_move_iterator(part.begin()), std::make_move_iterator(part.end()));
+  }
+  std::sort(rows.begin(), rows.end(), [](const RunRow& a, const RunRow& b) { return a.run < b.run; });
+  // Every run of the study, in order; one no shard has is reported as failed.
+  std::vector<RunRow> all(layout->total());
+  for (std::size_t r = 0; r < all.size(); ++r) {
+    all[r].run = r;
+    all[r].point = r / layout->runs_per_point;
+    all[r].seed = layout->first_seed + r % layout->runs_per_point;
+    all[r].failure = "not in any of the directories (it failed there, or its shard is missing)";
+  }
+  for (auto& row : rows) {
+    require(!all[row.run].completed, ErrorCode::bad_argument, "run " + std::to_string(row.run) + " appears twice");
+    all[row.run] = std::move(row);
+  }
+  StudyLayout merged = *layout;
+  merged.shard = 0;
+  merged.shards = 1;
+  return write_results(merged, all, output, 0, out, err);
 }
 
 }  // namespace gpmpc

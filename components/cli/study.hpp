@@ -12,6 +12,10 @@
 /// per point and column, led by the swept values; the printed block one table per
 /// point.
 ///
+/// `--shard K/M` runs only the runs K, K+M, ... (any scheduler can spread a study over
+/// processes or machines this way); `merge_studies` puts the shards' directories
+/// together. Every study directory has a study.txt describing it.
+///
 /// Writes DIR/runs.csv (run, seed, per metric MSE/RMS/max, every component's
 /// deterministic statistics), DIR/timing.csv (wall-time statistics, which differ from
 /// run to run) and DIR/summary.csv (mean, std, min, median, max of each runs.csv
@@ -40,8 +44,17 @@ struct StudyOptions {
   /// Progress on `err` after each run (runs done of all, failures, the time left);
   /// the command line sets it when stderr is a terminal and --quiet is not given.
   bool progress = false;
+  /// "K/M": run only the runs K, K+M, K+2M, ... of the study (empty: all of them).
+  std::string shard;
 };
 
 int run_study(const StudyOptions& options, const Registry& registry, std::ostream& out, std::ostream& err);
+
+/// `gpmpc merge DIR... -o OUT`: the shards of one study (each directory written by
+/// `run --shard K/M`, with its study.txt) into the files the whole study writes in one
+/// process, byte for byte (runs.csv, summary.csv; timing.csv row for row). A run that no
+/// directory has is reported as failed (exit code 2).
+int merge_studies(const std::vector<std::string>& directories, const std::string& output, std::ostream& out,
+                  std::ostream& err);
 
 }  // namespace gpmpc

@@ -198,6 +198,12 @@ TEST(Study, MergedShardsAreTheWholeStudy) {
   const auto other = test::cli({"merge", s("0"), (dir / "whole").string(), "-o", (dir / "x").string()});
   EXPECT_EQ(other.code, kExitBadInput);
   EXPECT_NE(other.err.find("another study than"), std::string::npos) << other.err;
+  // The same scenario with another --set is another study.
+  const auto changed = with({"--shard", "1/3", "--set", "noise.sigma1=0.2", "-o", (dir / "changed").string()});
+  ASSERT_EQ(changed.code, kExitSuccess) << changed.err;
+  const auto mixed = test::cli({"merge", s("0"), (dir / "changed").string(), s("2"), "-o", (dir / "x").string()});
+  EXPECT_EQ(mixed.code, kExitBadInput);
+  EXPECT_NE(mixed.err.find("another study than"), std::string::npos) << mixed.err;
   const auto none = test::cli({"merge", (dir / "nothing").string(), "-o", (dir / "x").string()});
   EXPECT_EQ(none.code, kExitBadInput);
   EXPECT_NE(none.err.find("study.txt' (is this a directory written by gpmpc run --runs?)"), std::string::npos)

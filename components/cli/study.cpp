@@ -171,6 +171,7 @@ ColumnStats stats_of(std::vector<double> v) {
 /// What a study (or one shard of it) is: everything merge needs to put shards together.
 struct StudyLayout {
   std::string name;
+  std::string fingerprint;  ///< a hash of the scenario file's bytes and the --set overrides
   std::uint64_t first_seed = 0;
   std::size_t runs_per_point = 1;
   std::vector<std::string> swept;
@@ -186,8 +187,26 @@ struct StudyLayout {
 
 constexpr const char* kLayoutFile = "study.txt";
 
+/// FNV-1a (64 bit) of the scenario file's bytes and the overrides, in hex: shards of
+/// one study share it; another scenario, or the same with another --set, does not.
+std::string fingerprint(const std::string& scenario, const std::vector<std::string>& sets) {
+  std::ifstream in(scenario, std::ios::binary);
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  std::string text = bytes.str();
+  for (const auto& set : sets) text += "\n--set " + set;
+  std::uint64_t h = 14695981039346656037ull;
+  for (const unsigned char c : text) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  std::ostringstream hex;
+  hex << std::hex << std::setw(16) << std::setfill('0') << h;
+  return hex.str();
+}
+
 std::string layout_text(const StudyLayout& l) {
-  std::string t = "gpmpc-study 1\nscenario\t" + l.name + "\nfirst_seed\t" + std::to_string(l.first_seed) +
+  std::string t = "gpmpc-study 1\nscenario\t" + l.name + "\nfingerprint\t" + l.fingerprint + "\nfirst_seed\t" + std::to_string(l.first_seed) +
                   "\nruns_per_point\t" + std::to_string(l.runs_per_point) + "\nswept";
   for (const auto& s : l.swept) t += "\t" + s;
   t += "\n";
@@ -229,6 +248,8 @@ StudyLayout parse_layout(const std::filesystem::path& file) {
       header = true;
     } else if (f[0] == "scenario" && f.size() == 2) {
       l.name = f[1];
+    } else if (f[0] == "fingerprint" && f.size() == 2) {
+      l.fingerprint = f[1];
     } else if (f[0] == "first_seed" && f.size() == 2 && parse_count(f[1])) {
       l.first_seed = *parse_count(f[1]);
     } else if (f[0] == "runs_per_point" && f.size() == 2 && parse_count(f[1]).value_or(0) > 0) {
@@ -416,6 +437,7 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
   // reads a model file); each run builds its own components from the spec.
   const ScenarioSpec spec = parse_scenario(o.scenario);
   layout.name = spec.name;
+  layout.fingerprint = fingerprint(o.scenario, o.sets);
   layout.first_seed = o.seed.value_or(spec.seed);
   layout.runs_per_point = static_cast<std::size_t>(o.runs);
   for (const auto& p : points) layout.points.push_back(p.values);
@@ -485,11 +507,12 @@ int merge_studies(const std::vector<std::string>& directories, const std::string
       layout = l;
       shard_seen.assign(l.shards, false);
     }
-    auto same = layout->name == l.name && layout->first_seed == l.first_seed &&
+    auto same = layout->name == l.name && layout->fingerprint == l.fingerprint && layout->first_seed == l.first_seed &&
                 layout->runs_per_point == l.runs_per_point && layout->swept == l.swept && layout->points == l.points &&
                 layout->shards == l.shards;
     require(same, ErrorCode::bad_argument,
-            d + ": another study than " + directories.front() + " (scenario, seeds, runs, sweeps or shard count differ)");
+            d + ": another study than " + directories.front() +
+                " (scenario file, --set values, seeds, runs, sweeps or shard count differ)");
     require(!shard_seen[l.shard], ErrorCode::bad_argument, d + ": shard " + std::to_string(l.shard) + " is given twice");
     shard_seen[l.shard] = true;
     auto part = read_rows(d, l);

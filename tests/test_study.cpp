@@ -10,6 +10,8 @@
 #include "builtin_registry.hpp"
 #include "components/cli/study.hpp"
 #include "components/csv.hpp"
+#include "components/error.hpp"
+#include "components/random.hpp"
 #include "test_support.hpp"
 
 namespace gpmpc {
@@ -213,6 +215,97 @@ TEST(Study, MergedShardsAreTheWholeStudy) {
     EXPECT_EQ(r.code, kExitBadInput) << bad;
     EXPECT_NE(r.err.find("--shard " + std::string(bad) + ": expected K/M with 0 <= K < M"), std::string::npos) << r.err;
   }
+}
+
+// The signed-rank p-value against closed forms and against a plain enumeration of the
+// 2^n sign patterns written here (with ties and zero differences).
+TEST(Wilcoxon, ExactPValuesMatchClosedFormsAndEnumeration) {
+  const std::vector<double> zero(5, 0.0);
+  // All five differences positive: P = 2 / 2^5.
+  EXPECT_DOUBLE_EQ(wilcoxon_signed_rank_p(zero, {1, 2, 3, 4, 5}), 2.0 / 32);
+  // Ranks 1, 3, 4, 5 positive, 2 negative: W- = 2; P(W- <= 2) = 3 / 32 ({}, {1}, {2}).
+  EXPECT_DOUBLE_EQ(wilcoxon_signed_rank_p(zero, {1, -2, 3, 4, 5}), 6.0 / 32);
+  EXPECT_DOUBLE_EQ(wilcoxon_signed_rank_p(zero, zero), 1.0);
+  EXPECT_DOUBLE_EQ(wilcoxon_signed_rank_p({1, 2}, {2, 1}), 1.0);
+  EXPECT_THROW((void)wilcoxon_signed_rank_p({1}, {1, 2}), Error);
+
+  auto enumerate = [](const std::vector<double>& a, const std::vector<double>& b) {
+    std::vector<double> d;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      if (b[i] != a[i]) d.push_back(b[i] - a[i]);
+    }
+    // mean ranks of |d| by counting: rank = #smaller + (#equal + 1) / 2
+    std::vector<double> rank(d.size());
+    for (std::size_t i = 0; i < d.size(); ++i) {
+      double smaller = 0, equal = 0;
+      for (double x : d) {
+        smaller += std::abs(x) < std::abs(d[i]) ? 1 : 0;
+        equal += std::abs(x) == std::abs(d[i]) ? 1 : 0;
+      }
+      rank[i] = smaller + (equal + 1) / 2;
+    }
+    double observed = 0;
+    for (std::size_t i = 0; i < d.size(); ++i) observed += d[i] > 0 ? rank[i] : 0;
+    double below = 0, above = 0;
+    const std::size_t patterns = std::size_t{1} << d.size();
+    for (std::size_t m = 0; m < patterns; ++m) {
+      double w = 0;
+      for (std::size_t i = 0; i < d.size(); ++i) w += (m >> i & 1) != 0 ? rank[i] : 0;
+      below += w <= observed + 1e-9 ? 1 : 0;
+      above += w >= observed - 1e-9 ? 1 : 0;
+    }
+    return std::min(1.0, 2 * std::min(below, above) / static_cast<double>(patterns));
+  };
+  Random r(5);
+  for (int trial = 0; trial < 20; ++trial) {
+    std::vector<double> a(12), b(12);
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      a[i] = std::round(4 * r.normal());  // integers: ties and zero differences happen
+      b[i] = std::round(4 * r.normal() + 0.5 * trial / 10.0);
+    }
+    // Sums of powers of two halves, summed in another order: equal to a few roundings.
+    EXPECT_NEAR(wilcoxon_signed_rank_p(a, b), enumerate(a, b), 1e-12) << trial;
+  }
+}
+
+// compare: each scenario flown under the same seeds; a scenario against itself has
+// ratio 1 and p = 1, a noisier one has a larger x MSE at every seed (p = 2 / 2^N).
+TEST(Compare, SideBySideWithRatiosAndPairedTests) {
+  const auto dir = test::scratch_dir("compare");
+  std::string noisier = test::read_text(scenario());
+  const std::string from = "name=\"sigma1\" value=\"0.5\"";
+  ASSERT_NE(noisier.find(from), std::string::npos);
+  noisier.replace(noisier.find(from), from.size(), "name=\"sigma1\" value=\"0.8\"");
+  const std::string name = "name=\"good_study\"";
+  noisier.replace(noisier.find(name), name.size(), "name=\"noisier\"");
+  test::write_text(dir / "noisier.xml", noisier);
+  const auto r = test::cli({"compare", scenario(), (dir / "noisier.xml").string(), scenario(), "--runs", "6"});
+  ASSERT_EQ(r.code, kExitSuccess) << r.err;
+  EXPECT_NE(r.out.find("compare over seeds 3..8 (6 runs each"), std::string::npos) << r.out;
+  std::istringstream lines(r.out);
+  std::string line;
+  bool seen = false;
+  while (std::getline(lines, line)) {
+    if (line.rfind("x MSE", 0) != 0) continue;
+    seen = true;
+    std::istringstream f(line.substr(5));
+    std::string a_mean, pm1, a_std, b_mean, pm2, b_std, b_ratio, b_p, c_mean, pm3, c_std, c_ratio, c_p;
+    f >> a_mean >> pm1 >> a_std >> b_mean >> pm2 >> b_std >> b_ratio >> b_p >> c_mean >> pm3 >> c_std >> c_ratio >> c_p;
+    EXPECT_GT(std::stod(b_ratio), 1.5) << line;
+    EXPECT_NEAR(std::stod(b_p), 2.0 / 64, 1e-4) << line;  // printed to 3 digits: "0.0312"
+    EXPECT_EQ(c_ratio, "1.000");
+    EXPECT_EQ(c_p, "1");
+    EXPECT_EQ(a_mean, c_mean);
+  }
+  EXPECT_TRUE(seen) << r.out;
+  const auto md = test::cli({"compare", scenario(), (dir / "noisier.xml").string(), "--runs", "2", "--markdown"});
+  ASSERT_EQ(md.code, kExitSuccess) << md.err;
+  EXPECT_NE(md.out.find("| metric | good_study mean +- std | noisier mean +- std | ratio | p |\n|---|---:|---:|---:|---:|"),
+            std::string::npos)
+      << md.out;
+  const auto one = test::cli({"compare", scenario(), "--runs", "2"});
+  EXPECT_EQ(one.code, kExitBadInput);
+  EXPECT_NE(one.err.find("compare: expected at least two scenarios"), std::string::npos) << one.err;
 }
 
 TEST(Study, BadArgumentsAreRefused) {

@@ -233,6 +233,16 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   std::string shard;
   run->add_option("--shard", shard, "K/M: run only the study's runs K, K+M, K+2M, ... (combine with gpmpc merge)");
 
+  CompareOptions compare_options;
+  compare_options.jobs = jobs;
+  auto* compare = app.add_subcommand("compare", "fly scenarios under the same seeds and print their metrics side by side");
+  compare->add_option("scenarios", compare_options.scenarios, "two or more scenario XML files")->required();
+  compare->add_option("--runs", compare_options.runs, "seeds per scenario")->capture_default_str();
+  compare->add_option("--jobs", compare_options.jobs, "threads (default: the number of cores)");
+  compare->add_option("--seed", compare_options.seed, "first seed (default: the first scenario's)");
+  compare->add_option("--set", compare_options.sets, "override a parameter in every scenario: component.variable=value");
+  compare->add_flag("--markdown", compare_options.markdown, "print the table as Markdown");
+
   std::vector<std::string> merge_directories;
   std::string merge_output;
   auto* merge = app.add_subcommand("merge", "combine the shards of a study (run --shard K/M) into one study's files");
@@ -303,6 +313,7 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
                        registry, out, err);
     }
     if (merge->parsed()) return merge_studies(merge_directories, merge_output, out, err);
+    if (compare->parsed()) return run_compare(compare_options, registry, out, err);
     if (run->parsed()) return command_run(scenario, output, sets, seed, quiet, registry, out, err);
     if (validate->parsed()) return command_validate(scenario, sets, registry, out);
     if (describe->parsed()) return command_describe(type, registry, out);

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <sstream>
@@ -539,6 +540,183 @@ int merge_studies(const std::vector<std::string>& directories, const std::string
   merged.shard = 0;
   merged.shards = 1;
   return write_results(merged, all, output, 0, out, err);
+}
+
+double wilcoxon_signed_rank_p(const std::vector<double>& a, const std::vector<double>& b) {
+  require(a.size() == b.size(), ErrorCode::bad_argument, "wilcoxon_signed_rank_p: samples of different sizes");
+  std::vector<double> d;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (b[i] - a[i] != 0) d.push_back(b[i] - a[i]);
+  }
+  if (d.empty()) return 1.0;
+  std::vector<std::size_t> order(d.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](std::size_t i, std::size_t j) { return std::abs(d[i]) < std::abs(d[j]); });
+  // Twice the mean ranks of the |differences| (integers: ties share (first + last) ranks).
+  std::vector<std::size_t> rank2(d.size());
+  for (std::size_t i = 0; i < order.size();) {
+    std::size_t j = i;
+    while (j + 1 < order.size() && std::abs(d[order[j + 1]]) == std::abs(d[order[i]])) ++j;
+    for (std::size_t k = i; k <= j; ++k) rank2[order[k]] = (i + 1) + (j + 1);
+    i = j + 1;
+  }
+  std::size_t total = 0, positive = 0;
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    total += rank2[i];
+    if (d[i] > 0) positive += rank2[i];
+  }
+  // The null distribution of the positive rank sum: each sign + or - with probability 1/2.
+  std::vector<double> p(total + 1, 0.0);
+  p[0] = 1.0;
+  std::size_t reach = 0;
+  for (const auto r : rank2) {
+    reach += r;
+    for (std::size_t s = reach; s >= r; --s) p[s] = 0.5 * p[s] + 0.5 * p[s - r];
+    for (std::size_t s = std::min(r, reach + 1); s-- > 0;) p[s] *= 0.5;
+  }
+  double below = 0, above = 0;
+  for (std::size_t s = 0; s <= total; ++s) {
+    if (s <= positive) below += p[s];
+    if (s >= positive) above += p[s];
+  }
+  return std::min(1.0, 2 * std::min(below, above));
+}
+
+int run_compare(const CompareOptions& o, const Registry& registry, std::ostream& out, std::ostream& err) {
+  require(o.scenarios.size() >= 2, ErrorCode::bad_argument, "compare: expected at least two scenarios");
+  require(o.runs >= 1, ErrorCode::bad_argument, "--runs " + std::to_string(o.runs) + ": expected at least 1 run");
+  require(o.jobs >= 1, ErrorCode::bad_argument, "--jobs " + std::to_string(o.jobs) + ": expected at least 1 job");
+  std::vector<ScenarioSpec> specs;
+  for (const auto& file : o.scenarios) specs.push_back(parse_scenario(file));
+  const std::uint64_t first_seed = o.seed.value_or(specs.front().seed);
+  for (const auto& spec : specs) (void)build_scenario(spec, registry, make_load_options(o.sets, first_seed));
+  const auto n = static_cast<std::size_t>(o.runs);
+  std::vector<RunRow> rows(specs.size() * n);
+  std::atomic<std::size_t> next{0};
+  auto worker = [&] {
+    for (std::size_t r = next++; r < rows.size(); r = next++) {
+      rows[r] = run_once(specs[r / n], registry, o.sets, first_seed + r % n);
+      rows[r].run = r;
+    }
+  };
+  const auto threads = std::min<std::size_t>(static_cast<std::size_t>(o.jobs), rows.size());
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  std::size_t failed = 0;
+  for (const auto& row : rows) {
+    if (row.completed) continue;
+    ++failed;
+    err << "gpmpc compare: " << o.scenarios[row.run / n] << " seed " << row.seed << " failed: " << row.failure << "\n";
+  }
+
+  // value(scenario, seed index, name): NaN when that run failed or lacks it.
+  auto value = [&](std::size_t sc, std::size_t k, const std::string& name, bool timing) {
+    const auto& row = rows[sc * n + k];
+    if (!row.completed) return std::numeric_limits<double>::quiet_NaN();
+    const auto& list = timing ? row.timing : row.values;
+    const auto it = std::find_if(list.begin(), list.end(), [&](const auto& p) { return p.first == name; });
+    return it == list.end() ? std::numeric_limits<double>::quiet_NaN() : it->second;
+  };
+  auto fmt = [](double v) {
+    std::ostringstream s;
+    s << std::setprecision(3) << std::scientific << v;
+    return s.str();
+  };
+  std::vector<std::vector<std::string>> table;
+  std::vector<std::string> head = {"metric"};
+  for (std::size_t sc = 0; sc < specs.size(); ++sc) {
+    head.push_back(specs[sc].name + " mean +- std");
+    if (sc > 0) {
+      head.push_back("ratio");
+      head.push_back("p");
+    }
+  }
+  table.push_back(head);
+  auto add_row = [&](const std::string& label, const std::string& name, bool timing, bool with_test) {
+    std::vector<std::string> line = {label};
+    std::vector<std::vector<double>> samples(specs.size());
+    for (std::size_t sc = 0; sc < specs.size(); ++sc) {
+      for (std::size_t k = 0; k < n; ++k) samples[sc].push_back(value(sc, k, name, timing));
+    }
+    double first_mean = 0;
+    for (std::size_t sc = 0; sc < specs.size(); ++sc) {
+      std::vector<double> present;
+      for (double v : samples[sc]) {
+        if (!std::isnan(v)) present.push_back(v);
+      }
+      if (present.empty()) {
+        line.insert(line.end(), sc > 0 ? 3 : 1, "-");
+        continue;
+      }
+      const auto st = stats_of(present);
+      if (sc == 0) first_mean = st.mean;
+      line.push_back(fmt(st.mean) + " +- " + fmt(st.std));
+      if (sc == 0) continue;
+      std::ostringstream ratio;
+      ratio << std::fixed << std::setprecision(3) << st.mean / first_mean;
+      line.push_back(first_mean != 0 ? ratio.str() : "-");
+      std::vector<double> a, b;
+      for (std::size_t k = 0; k < n; ++k) {
+        if (!std::isnan(samples[0][k]) && !std::isnan(samples[sc][k])) {
+          a.push_back(samples[0][k]);
+          b.push_back(samples[sc][k]);
+        }
+      }
+      std::ostringstream pv;
+      pv << std::setprecision(3) << wilcoxon_signed_rank_p(a, b);
+      line.push_back(with_test && !a.empty() ? pv.str() : "-");
+    }
+    table.push_back(line);
+  };
+  // Metrics and component statistics named as in the first scenario's first completed run.
+  const auto first = std::find_if(rows.begin(), rows.begin() + static_cast<long>(n), [](const RunRow& r) { return r.completed; });
+  if (first == rows.begin() + static_cast<long>(n)) {
+    err << "gpmpc compare: no run of " << o.scenarios.front() << " completed\n";
+    return kExitRunFailed;
+  }
+  for (const auto& [name, v] : first->values) {
+    if (name.size() > 4 && name.substr(name.size() - 4) == "_mse") add_row(name.substr(0, name.size() - 4) + " MSE", name, false, true);
+  }
+  for (const auto& [name, v] : first->timing) {
+    if (name.size() > 16 && name.substr(name.size() - 16) == ".solve_ms_median") {
+      add_row(name.substr(0, name.size() - 16) + " solve [ms, median]", name, true, false);
+    }
+  }
+  for (const auto& [name, v] : first->timing) {
+    if (name.size() > 17 && name.substr(name.size() - 17) == ".wall_us_per_step") {
+      add_row(name.substr(0, name.size() - 17) + " time per step [us]", name, true, false);
+    }
+  }
+
+  out << "compare over seeds " << first_seed << ".." << first_seed + n - 1 << " (" << n << " runs each, " << threads
+      << " jobs" << (failed > 0 ? ", " + std::to_string(failed) + " runs failed" : "") << "); ratio and p "
+      << "(Wilcoxon signed-rank, two-sided, paired by seed) against " << specs.front().name << "\n";
+  if (o.markdown) {
+    for (std::size_t r = 0; r < table.size(); ++r) {
+      out << "|";
+      for (const auto& c : table[r]) out << " " << c << " |";
+      out << "\n";
+      if (r == 0) {
+        out << "|";
+        for (std::size_t c = 0; c < table[r].size(); ++c) out << (c == 0 ? "---|" : "---:|");
+        out << "\n";
+      }
+    }
+  } else {
+    std::vector<std::size_t> width(table.front().size(), 0);
+    for (const auto& line : table) {
+      for (std::size_t c = 0; c < line.size(); ++c) width[c] = std::max(width[c], line[c].size());
+    }
+    for (const auto& line : table) {
+      for (std::size_t c = 0; c < line.size(); ++c) {
+        out << (c == 0 ? "" : "  ") << (c == 0 ? std::left : std::right) << std::setw(static_cast<int>(width[c])) << line[c];
+      }
+      out << "\n";
+    }
+  }
+  return failed == 0 ? kExitSuccess : kExitRunFailed;
 }
 
 }  // namespace gpmpc

@@ -50,6 +50,28 @@ struct StudyOptions {
 
 int run_study(const StudyOptions& options, const Registry& registry, std::ostream& out, std::ostream& err);
 
+/// `gpmpc compare A.xml B.xml [...] --runs N`: each scenario flown under the same seeds
+/// S..S+N-1 (S: --seed, else the first scenario's), side by side: per metric the MSE's
+/// mean +- std for each, the ratio of each mean to the first's, and the two-sided
+/// Wilcoxon signed-rank p-value of each against the first over the seeds both
+/// completed; then each controller's median solve time and every component's wall time
+/// per step, with their ratios. `markdown` prints the table as Markdown.
+struct CompareOptions {
+  std::vector<std::string> scenarios;
+  std::vector<std::string> sets;  ///< applied to every scenario
+  std::optional<std::uint64_t> seed;
+  long runs = 1;
+  long jobs = 1;
+  bool markdown = false;
+};
+int run_compare(const CompareOptions& options, const Registry& registry, std::ostream& out, std::ostream& err);
+
+/// The two-sided p-value of the Wilcoxon signed-rank test of the paired samples a, b
+/// (b - a; zero differences dropped; tied |differences| share their mean rank), from
+/// the exact distribution of the signed-rank sum over the 2^n sign patterns. 1 when no
+/// difference is non-zero. Throws bad_argument for samples of different sizes.
+double wilcoxon_signed_rank_p(const std::vector<double>& a, const std::vector<double>& b);
+
 /// `gpmpc merge DIR... -o OUT`: the shards of one study (each directory written by
 /// `run --shard K/M`, with its study.txt) into the files the whole study writes in one
 /// process, byte for byte (runs.csv, summary.csv; timing.csv row for row). A run that no

@@ -16,3 +16,8 @@ add_executable(bench_mpc bench_mpc.cpp)
 target_link_libraries(bench_mpc PRIVATE gpmpc_mpc gpmpc_gp gpmpc_components benchmark::benchmark_main)
 target_compile_definitions(bench_mpc PRIVATE GPMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gpmpc_set_warnings(bench_mpc)
+
+add_executable(bench_study bench_study.cpp)
+target_link_libraries(bench_study PRIVATE gpmpc_cli gpmpc_builtin benchmark::benchmark_main)
+target_compile_definitions(bench_study PRIVATE GPMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gpmpc_set_warnings(bench_study)

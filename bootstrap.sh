@@ -13,7 +13,8 @@ packages=(
   libxml2-dev libxml2-utils
   libbenchmark-dev
   libcli11-dev
-  libzip-dev
+  libzip-dev zlib1g-dev
+  gnuplot-nox
 )
 
 missing=()

@@ -37,7 +37,7 @@ target_link_libraries(gpmpc_components PUBLIC gpmpc_core gpmpc_fmi_core LibXml2:
 gpmpc_set_warnings(gpmpc_components)
 
 # The command-line front end; the registry of types is supplied by the executable.
-add_library(gpmpc_cli STATIC cli/cli.cpp cli/accuracy.cpp cli/export.cpp cli/study.cpp)
+add_library(gpmpc_cli STATIC cli/cli.cpp cli/accuracy.cpp cli/export.cpp cli/study.cpp cli/plot.cpp)
 find_package(Threads REQUIRED)
 target_compile_definitions(gpmpc_cli PRIVATE GPMPC_VERSION="${PROJECT_VERSION}")
 target_link_libraries(gpmpc_cli PUBLIC gpmpc_components PRIVATE CLI11::CLI11 Threads::Threads)

@@ -22,6 +22,8 @@ gpmpc_add_test(test_scenarios test_scenario.cpp test_cli.cpp test_references.cpp
 gpmpc_add_test(test_gp test_gp.cpp LIBS gpmpc_gp)
 gpmpc_add_test(test_mpc test_mpc.cpp LIBS gpmpc_mpc)
 gpmpc_add_test(test_study test_study.cpp LIBS gpmpc_cli gpmpc_gp_cli gpmpc_builtin)
+find_package(ZLIB REQUIRED)
+gpmpc_add_test(test_plot test_plot.cpp LIBS gpmpc_cli gpmpc_gp_cli gpmpc_builtin ZLIB::ZLIB)
 gpmpc_add_test(test_mpc_controllers test_mpc_controllers.cpp LIBS gpmpc_builtin gpmpc_components)
 gpmpc_add_test(test_gp_commands test_gp_commands.cpp LIBS gpmpc_gp_cli gpmpc_builtin)
 gpmpc_add_test(test_kernels test_kernels.cpp LIBS gpmpc_gp)

@@ -11,6 +11,7 @@
 #include <sstream>
 #include <thread>
 
+#include "components/cli/plot.hpp"
 #include "components/cli/study.hpp"
 #include "components/datasets.hpp"
 #include "components/error.hpp"
@@ -243,6 +244,12 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   compare->add_option("--set", compare_options.sets, "override a parameter in every scenario: component.variable=value");
   compare->add_flag("--markdown", compare_options.markdown, "print the table as Markdown");
 
+  PlotOptions plot_options;
+  auto* plot = app.add_subcommand("plot", "draw a run's CSV as PNG figures with gnuplot");
+  plot->add_option("csv", plot_options.csv, "the run's CSV (gpmpc run -o)")->required();
+  plot->add_option("-o,--output", plot_options.directory, "directory for the figures")->required();
+  plot->add_option("--scenario", plot_options.scenario, "the scenario: its metrics pair outputs with references");
+
   std::vector<std::string> merge_directories;
   std::string merge_output;
   auto* merge = app.add_subcommand("merge", "combine the shards of a study (run --shard K/M) into one study's files");
@@ -314,6 +321,7 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
     }
     if (merge->parsed()) return merge_studies(merge_directories, merge_output, out, err);
     if (compare->parsed()) return run_compare(compare_options, registry, out, err);
+    if (plot->parsed()) return run_plot(plot_options, out);
     if (run->parsed()) return command_run(scenario, output, sets, seed, quiet, registry, out, err);
     if (validate->parsed()) return command_validate(scenario, sets, registry, out);
     if (describe->parsed()) return command_describe(type, registry, out);

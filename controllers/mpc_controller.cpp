@@ -66,9 +66,10 @@ MpcController::MpcController(Subsystem subsystem, MpcModelKind kind, ModelReader
     model_file_ = "models/translation.xml";
     // Tuned on lorenz_gpmpc.xml (H = 1) over 20 seeds: there the solution is nearly a
     // PD law of gains kp = Q_p h^2 / (2 R'), kd = Q_v h / R' (R' the control weight in
-    // acceleration units), here about 12 / s^2 and 19 / s. Lower gains let the
-    // tr(Q Sigma) term pull the controls toward the data; a stiffer law (Q_p = 5000,
-    // Q_v = 20) flies seed 1 but loses the vehicle on 22 of 50 seeds.
+    // acceleration units), here about 12 / s^2 and 19 / s. With the models of before
+    // the excited collection flight, lower gains let the tr(Q Sigma) term pull the
+    // controls toward the data, and a stiffer law (Q_p = 5000, Q_v = 20) lost the
+    // vehicle on 22 of 50 seeds. With today's models these weights lose none of 50.
     q_ = {2500, 20, 2500, 20, 2500, 20};
     r_ = {0.025, 1, 1};
     trim_ = {plant_defaults.m * plant_defaults.g, 0, 0};

@@ -1,5 +1,3 @@
-#include <fstream>
-
 #include "components/error.hpp"
 #include "components/fmi/exported_instance.hpp"
 #include "controllers/builtin_components.hpp"
@@ -14,14 +12,13 @@ namespace gpmpc::fmi {
 void register_fmu_types(Registry& registry) {
   register_fmu_exportable_components(registry);
   controllers::register_mpc_components(registry, [](const std::filesystem::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::string head(gp::kModelTextHeader.size(), '\0');
-    if (in && in.read(head.data(), static_cast<std::streamsize>(head.size())) && !gp::is_model_text(head + "\n")) {
+    const std::string text = gp::read_model_bytes(path);
+    if (!gp::is_model_text(text)) {
       throw Error(ErrorCode::bad_model_file,
                   path.string() + ": an FMU reads GP models in the text form (" + std::string(gp::kModelTextHeader) +
                       ") that gpmpc export writes; export the FMU with --set model=FILE to convert this one");
     }
-    return gp::read_model_text(path);
+    return gp::parse_model_text(text, path.string());
   });
 }
 

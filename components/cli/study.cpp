@@ -169,6 +169,22 @@ ColumnStats stats_of(std::vector<double> v) {
   return s;
 }
 
+/// Calls work(i) for i = 0..count-1 on up to `jobs` threads (this one included), the
+/// items handed out one at a time; returns the number of threads used.
+template <class Work>
+std::size_t parallel_for(std::size_t count, long jobs, Work&& work) {
+  std::atomic<std::size_t> next{0};
+  auto worker = [&] {
+    for (std::size_t i = next++; i < count; i = next++) work(i);
+  };
+  const auto threads = std::min<std::size_t>(static_cast<std::size_t>(jobs), std::max<std::size_t>(count, 1));
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  return threads;
+}
+
 /// What a study (or one shard of it) is: everything merge needs to put shards together.
 struct StudyLayout {
   std::string name;
@@ -462,7 +478,6 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
     rows.emplace_back();
     rows.back().run = r;
   }
-  std::atomic<std::size_t> next{0};
   std::mutex progress_mutex;
   std::size_t finished = 0, failures = 0;
   const auto started = std::chrono::steady_clock::now();
@@ -478,20 +493,13 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
     err << ", about " << static_cast<long>(std::ceil(left)) << " s left   " << (finished == rows.size() ? "\n" : "")
         << std::flush;
   };
-  auto worker = [&] {
-    for (std::size_t i = next++; i < rows.size(); i = next++) {
-      const auto r = rows[i].run;
-      rows[i] = run_once(spec, registry, joined(o.sets, points[r / n].sets), layout.first_seed + r % n);
-      rows[i].run = r;
-      rows[i].point = r / n;
-      report_progress(rows[i].completed);
-    }
-  };
-  const auto threads = std::min<std::size_t>(static_cast<std::size_t>(o.jobs), std::max<std::size_t>(rows.size(), 1));
-  std::vector<std::thread> pool;
-  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
+  const auto threads = parallel_for(rows.size(), o.jobs, [&](std::size_t i) {
+    const auto r = rows[i].run;
+    rows[i] = run_once(spec, registry, joined(o.sets, points[r / n].sets), layout.first_seed + r % n);
+    rows[i].run = r;
+    rows[i].point = r / n;
+    report_progress(rows[i].completed);
+  });
   return write_results(layout, rows, o.directory, threads, out, err);
 }
 
@@ -592,18 +600,10 @@ int run_compare(const CompareOptions& o, const Registry& registry, std::ostream&
   for (const auto& spec : specs) (void)build_scenario(spec, registry, make_load_options(o.sets, first_seed));
   const auto n = static_cast<std::size_t>(o.runs);
   std::vector<RunRow> rows(specs.size() * n);
-  std::atomic<std::size_t> next{0};
-  auto worker = [&] {
-    for (std::size_t r = next++; r < rows.size(); r = next++) {
-      rows[r] = run_once(specs[r / n], registry, o.sets, first_seed + r % n);
-      rows[r].run = r;
-    }
-  };
-  const auto threads = std::min<std::size_t>(static_cast<std::size_t>(o.jobs), rows.size());
-  std::vector<std::thread> pool;
-  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
+  const auto threads = parallel_for(rows.size(), o.jobs, [&](std::size_t r) {
+    rows[r] = run_once(specs[r / n], registry, o.sets, first_seed + r % n);
+    rows[r].run = r;
+  });
   std::size_t failed = 0;
   for (const auto& row : rows) {
     if (row.completed) continue;

@@ -113,16 +113,6 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
 
 namespace {
 
-std::string read_file(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    throw Error(ErrorCode::bad_model_file, "cannot read model file '" + path.string() + "': " + std::strerror(errno));
-  }
-  std::ostringstream content;
-  content << in.rdbuf();
-  return content.str();
-}
-
 GpModel parse_model_xml(const std::string& text, const std::string& file) {
   xmlSetStructuredErrorFunc(nullptr, [](void*, xmlErrorPtr) {});  // errors reported below
   Doc doc(xmlReadMemory(text.data(), static_cast<int>(text.size()), file.c_str(), nullptr, XML_PARSE_NONET));
@@ -209,10 +199,10 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
 
 }  // namespace
 
-GpModel read_model(const std::filesystem::path& path) { return parse_model_xml(read_file(path), path.string()); }
+GpModel read_model(const std::filesystem::path& path) { return parse_model_xml(read_model_bytes(path), path.string()); }
 
 GpModel read_model_file(const std::filesystem::path& path) {
-  const std::string text = read_file(path);
+  const std::string text = read_model_bytes(path);
   return is_model_text(text) ? parse_model_text(text, path.string()) : parse_model_xml(text, path.string());
 }
 

@@ -217,14 +217,16 @@ GpModel parse_model_text(std::string_view text, const std::string& source) {
   return model;
 }
 
-GpModel read_model_text(const std::filesystem::path& path) {
+std::string read_model_bytes(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     throw Error(ErrorCode::bad_model_file, "cannot read model file '" + path.string() + "': " + std::strerror(errno));
   }
   std::ostringstream content;
   content << in.rdbuf();
-  return parse_model_text(content.str(), path.string());
+  return content.str();
 }
+
+GpModel read_model_text(const std::filesystem::path& path) { return parse_model_text(read_model_bytes(path), path.string()); }
 
 }  // namespace gpmpc::gp

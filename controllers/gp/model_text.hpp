@@ -33,6 +33,9 @@ GpModel parse_model_text(std::string_view text, const std::string& source);
 /// True when `text` starts with the header line (the file is the text form).
 bool is_model_text(std::string_view text) noexcept;
 
+/// A model file's bytes; throws Error(bad_model_file) naming the file when it cannot
+/// be read.
+std::string read_model_bytes(const std::filesystem::path& path);
 /// Reads the text form from a file; throws Error(bad_model_file) naming the file.
 GpModel read_model_text(const std::filesystem::path& path);
 

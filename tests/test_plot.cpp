@@ -115,6 +115,27 @@ TEST(Plot, BadInputIsRefused) {
   const auto other = test::cli({"plot", (dir / "other.csv").string(), "-o", (dir / "o").string()});
   EXPECT_NE(other.err.find("other.csv:1: expected a run's CSV, whose first column is 'time'"), std::string::npos)
       << other.err;
+  // A gnuplot that fails: the error says so, an earlier figure stays as it was, and no
+  // partial figure is left behind.
+  const auto fake = dir / "fake";
+  std::filesystem::create_directories(fake);
+  test::write_text(fake / "gnuplot", "#!/bin/sh\nexit 3\n");
+  std::filesystem::permissions(fake / "gnuplot", std::filesystem::perms::owner_all);
+  const auto run = dir / "run.csv";
+  test::write_text(run, "time,plant.x,ref.x_ref\n0,1,1\n0.01,1.1,1\n");
+  std::filesystem::create_directories(dir / "figs");
+  test::write_text(dir / "figs" / "positions.png", "an earlier figure");
+  const std::string old_path = std::getenv("PATH") != nullptr ? std::getenv("PATH") : "";
+  setenv("PATH", fake.c_str(), 1);
+  const auto failed = test::cli({"plot", run.string(), "-o", (dir / "figs").string()});
+  setenv("PATH", old_path.c_str(), 1);
+  EXPECT_EQ(failed.code, 1);
+  EXPECT_NE(failed.err.find("plot: gnuplot failed on "), std::string::npos) << failed.err;
+  EXPECT_EQ(test::read_text(dir / "figs" / "positions.png"), "an earlier figure");
+  for (const auto& entry : std::filesystem::directory_iterator(dir / "figs")) {
+    EXPECT_EQ(entry.path().string().find(".partial"), std::string::npos) << entry.path();
+  }
+
   // Without gnuplot on PATH: one clear message, exit code 1.
   const std::string path = std::getenv("PATH") != nullptr ? std::getenv("PATH") : "";
   setenv("PATH", dir.c_str(), 1);

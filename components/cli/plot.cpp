@@ -13,6 +13,7 @@
 
 #include "components/cli/cli.hpp"
 #include "components/error.hpp"
+#include "components/recorders.hpp"
 #include "components/scenario.hpp"
 
 extern char** environ;
@@ -106,9 +107,13 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
   gp += "set datafile separator ','\nset terminal pngcairo size 1000,800 font 'sans,10'\nset grid\n";
   gp += "set key outside right top\nset termoption noenhanced\nset xyplane relative 0\n";
   std::vector<std::string> written;
+  // gnuplot draws each figure into NAME.partial, renamed to NAME once it succeeded (as
+  // PartialFile does for the files gpmpc writes itself), so no earlier figure is lost to
+  // a failed run and no figure looks complete when it is not.
+  auto partial = [](const std::string& f) { return f + ".partial"; };
   auto panels = [&](const std::string& file, const std::vector<const Pair*>& group, bool errors) {
     if (group.empty()) return;
-    gp += "set output " + quoted((dir / file).string()) + "\n";
+    gp += "set output " + quoted(partial((dir / file).string())) + "\n";
     gp += "set multiplot layout " + std::to_string(group.size()) + ",1\n";
     for (std::size_t i = 0; i < group.size(); ++i) {
       const auto& p = *group[i];
@@ -138,7 +143,7 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
   panels("attitudes.png", attitude, false);
   if (by_label.count("x") != 0 && by_label.count("y") != 0 && by_label.count("z") != 0) {
     const auto &x = *by_label["x"], &y = *by_label["y"], &z = *by_label["z"];
-    gp += "set output " + quoted((dir / "trajectory.png").string()) + "\n";
+    gp += "set output " + quoted(partial((dir / "trajectory.png").string())) + "\n";
     gp += "set xlabel 'x [m]'\nset ylabel 'y [m]'\nset zlabel 'z [m]'\nset view 60,30\n";
     gp += "splot " + data + " skip 1 using " + std::to_string(x.reference) + ":" + std::to_string(y.reference) + ":" +
           std::to_string(z.reference) + " with lines lw 2 dt 2 title 'reference', '' skip 1 using " +
@@ -150,11 +155,10 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
 
   const auto script = dir / "plot.gp";
   {
-    std::ofstream s(script, std::ios::binary);
-    s << gp;
-    require(static_cast<bool>(s.flush()), ErrorCode::io_error, "plot: cannot write '" + script.string() + "'");
+    PartialFile file(script, "gnuplot script");
+    file.write(gp);
+    file.finish(true);
   }
-  for (const auto& f : written) std::filesystem::remove(f);
   const std::string script_path = script.string();
   std::vector<char*> argv = {const_cast<char*>(gnuplot.c_str()), const_cast<char*>(script_path.c_str()), nullptr};
   pid_t pid = 0;
@@ -162,11 +166,20 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
           "plot: cannot start " + gnuplot);
   int status = 0;
   waitpid(pid, &status, 0);
-  require(WIFEXITED(status) && WEXITSTATUS(status) == 0, ErrorCode::io_error,
-          "plot: gnuplot failed on " + script_path + " (its messages are above)");
+  const bool drawn = WIFEXITED(status) && WEXITSTATUS(status) == 0;
   for (const auto& f : written) {
     std::error_code ec;
-    require(std::filesystem::file_size(f, ec) > 0 && !ec, ErrorCode::io_error, "plot: gnuplot wrote no " + f);
+    const bool complete = drawn && std::filesystem::file_size(partial(f), ec) > 0 && !ec;
+    if (!complete) {
+      for (const auto& g : written) std::filesystem::remove(partial(g), ec);
+      throw Error(ErrorCode::io_error, drawn ? "plot: gnuplot wrote no " + f
+                                             : "plot: gnuplot failed on " + script_path + " (its messages are above)");
+    }
+  }
+  for (const auto& f : written) {
+    std::error_code ec;
+    std::filesystem::rename(partial(f), f, ec);
+    require(!ec, ErrorCode::io_error, "plot: cannot rename '" + partial(f) + "' to '" + f + "': " + ec.message());
   }
   out << "wrote";
   for (const auto& f : written) out << " " << f;

@@ -3,15 +3,15 @@
 #include <algorithm>
 #include <atomic>
 #include <charconv>
-#include <fstream>
-#include <optional>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <limits>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -19,6 +19,7 @@
 #include "components/master.hpp"
 #include "components/recorders.hpp"
 #include "components/scenario.hpp"
+#include "components/variable.hpp"
 
 namespace gpmpc {
 
@@ -421,10 +422,9 @@ std::vector<RunRow> read_rows(const std::filesystem::path& dir, const StudyLayou
       RunRow& row = timing ? rows[k++] : rows.back();
       for (std::size_t c = lead; c < f.size(); ++c) {
         if (f[c].empty()) continue;
-        double v = 0;
-        const auto r = std::from_chars(f[c].data(), f[c].data() + f[c].size(), v);
-        if (r.ec != std::errc{} || r.ptr != f[c].data() + f[c].size()) fail("'" + f[c] + "' is not a number");
-        (timing ? row.timing : row.values).emplace_back(head[c], v);
+        const auto v = parse_value(ValueType::real, f[c]);
+        if (!v) fail("'" + f[c] + "' is not a number");
+        (timing ? row.timing : row.values).emplace_back(head[c], std::get<double>(*v));
       }
     }
   };

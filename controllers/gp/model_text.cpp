@@ -1,13 +1,13 @@
 #include "controllers/gp/model_text.hpp"
 
 #include <cerrno>
-#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <sstream>
 
 #include "components/error.hpp"
+#include "components/variable.hpp"
 
 namespace gpmpc::gp {
 
@@ -56,12 +56,9 @@ class Parser {
     throw Error(ErrorCode::bad_model_file, source_ + ":" + std::to_string(line_) + ": " + message);
   }
   double real(std::string_view token, const std::string& what) const {
-    double v = 0;
-    const auto r = std::from_chars(token.data(), token.data() + token.size(), v);
-    if (r.ec != std::errc{} || r.ptr != token.data() + token.size() || !std::isfinite(v)) {
-      fail(what + ": '" + std::string(token) + "' is not a finite number");
-    }
-    return v;
+    const auto v = parse_value(ValueType::real, token);
+    if (!v || !std::isfinite(std::get<double>(*v))) fail(what + ": '" + std::string(token) + "' is not a finite number");
+    return std::get<double>(*v);
   }
   double positive(std::string_view token, const std::string& what) const {
     const double v = real(token, what);
@@ -69,12 +66,11 @@ class Parser {
     return v;
   }
   long count(std::string_view token, const std::string& what) const {
-    long v = 0;
-    const auto r = std::from_chars(token.data(), token.data() + token.size(), v);
-    if (r.ec != std::errc{} || r.ptr != token.data() + token.size() || v < 1 || v > 100'000'000) {
+    const auto v = parse_value(ValueType::integer, token);
+    if (!v || std::get<std::int32_t>(*v) < 1 || std::get<std::int32_t>(*v) > 100'000'000) {
       fail(what + ": '" + std::string(token) + "' is not a whole number in [1, 100000000]");
     }
-    return v;
+    return std::get<std::int32_t>(*v);
   }
 
  private:

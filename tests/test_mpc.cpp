@@ -182,6 +182,27 @@ TEST(ReverseMode, TaylorAndMeanModesMatchCentralDifferences) {
   }
 }
 
+/// The expected cost's adjoint gradient at u_i = 0.4 cos(1.3 i) - 0.1 against
+/// Richardson central differences (e = 3e-3), every control of the horizon.
+void expect_cost_gradient_matches_differences(ExpectedCost& cost, int H, const std::string& label) {
+  std::vector<double> u(static_cast<std::size_t>(H));
+  for (int i = 0; i < H; ++i) u[static_cast<std::size_t>(i)] = 0.4 * std::cos(1.3 * i) - 0.1;
+  std::vector<double> g(u.size());
+  const double J = cost.evaluate(u, g);
+  ASSERT_TRUE(std::isfinite(J)) << label;
+  for (std::size_t j = 0; j < u.size(); ++j) {
+    const double fd = richardson([&](double e) {
+      auto v = u;
+      v[j] += e;
+      return cost.evaluate(v, {});
+    }, 3e-3);
+    // Richardson truncation (~e^4) plus round-off: the exact second moment's
+    // cancellation (sf^2 - tr(K^-1 Q) + ...) leaves ~1e-10 |J| of noise in J, which
+    // the difference divides by e = 3e-3. So 1e-6 relative plus 1e-7 |J|.
+    EXPECT_NEAR(g[j], fd, 1e-6 * std::abs(fd) + 1e-7 * std::abs(J)) << label << " u" << j;
+  }
+}
+
 // --- a model that reads part of the state ---------------------------------------------
 
 /// Three states, one control; the state differences depend on s2 and u only (as drag
@@ -301,21 +322,8 @@ TEST(PartialStateModel, CostGradientMatchesCentralDifferences) {
         auto x0 = uncertain_partial_state();
         if (!uncertain) x0.covariance.setZero();
         cost.set_initial_state(x0);
-        std::vector<double> uu(static_cast<std::size_t>(H));
-        for (int i = 0; i < H; ++i) uu[static_cast<std::size_t>(i)] = 0.4 * std::cos(1.3 * i) - 0.1;
-        std::vector<double> g(uu.size());
-        const double J = cost.evaluate(uu, g);
-        ASSERT_TRUE(std::isfinite(J));
-        for (std::size_t j = 0; j < uu.size(); ++j) {
-          const double fd = richardson([&](double e) {
-            auto v = uu;
-            v[j] += e;
-            return cost.evaluate(v, {});
-          }, 3e-3);
-          // As for the full-state model above: 1e-6 relative plus 1e-7 |J|.
-          EXPECT_NEAR(g[j], fd, 1e-6 * std::abs(fd) + 1e-7 * std::abs(J))
-              << name(mode) << " H=" << H << " uncertain=" << uncertain << " u" << j;
-        }
+        expect_cost_gradient_matches_differences(cost, H, std::string(name(mode)) + " H=" + std::to_string(H) +
+                                                              " uncertain=" + std::to_string(uncertain));
       }
     }
   }
@@ -353,23 +361,8 @@ TEST(ExpectedCost, GradientMatchesCentralDifferencesForEveryModeAndHorizon) {
         StateDistribution x0{(Vector(2) << 0.1, -0.3).finished(), Matrix::Zero(2, 2)};
         if (uncertain_start) x0.covariance << 0.01, 0.002, 0.002, 0.005;
         cost.set_initial_state(x0);
-        std::vector<double> u(static_cast<std::size_t>(H));
-        for (int i = 0; i < H; ++i) u[static_cast<std::size_t>(i)] = 0.4 * std::cos(1.3 * i) - 0.1;
-        std::vector<double> g(u.size());
-        const double J = cost.evaluate(u, g);
-        ASSERT_TRUE(std::isfinite(J));
-        for (std::size_t j = 0; j < u.size(); ++j) {
-          const double fd = richardson([&](double e) {
-            auto v = u;
-            v[j] += e;
-            return cost.evaluate(v, {});
-          }, 3e-3);
-          // Richardson truncation (~e^4) plus round-off: the exact second moment's
-          // cancellation (sf^2 - tr(K^-1 Q) + ...) leaves ~1e-10 |J| of noise in J, which
-          // the difference divides by e = 3e-3. So 1e-6 relative plus 1e-7 |J|.
-          EXPECT_NEAR(g[j], fd, 1e-6 * std::abs(fd) + 1e-7 * std::abs(J))
-              << name(mode) << " H=" << H << " uncertain=" << uncertain_start << " u" << j;
-        }
+        expect_cost_gradient_matches_differences(cost, H, std::string(name(mode)) + " H=" + std::to_string(H) +
+                                                              " uncertain=" + std::to_string(uncertain_start));
       }
     }
   }

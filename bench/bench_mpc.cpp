@@ -161,24 +161,50 @@ void solve_cases(benchmark::internal::Benchmark* b) {
 BENCHMARK(BM_TranslationSolve)->Apply(solve_cases);
 BENCHMARK(BM_RotationSolve)->Apply(solve_cases);
 
-/// One hierarchical control step: both G-PMPC solves, H = 1, exact, cold.
-void BM_ControlStepBothSolves(benchmark::State& state) {
+/// One hierarchical control step: both G-PMPC solves, H = 1, exact. Cold starts from
+/// the trim; warm starts from the previous step's solution, the state having moved by
+/// one 10 ms sample (what the controllers do in closed loop).
+void control_step(benchmark::State& state, bool warm) {
   const GpStepModel ts(translation_model(), gp::PropagationMode::exact, true);
   const GpStepModel rs(rotation_model(), gp::PropagationMode::exact, true);
   ExpectedCost tc(ts, translation_weights(), 1), rc(rs, rotation_weights(), 1);
-  tc.set_initial_state({translation_state(), Matrix::Zero(6, 6)});
+  const Vector x_t = translation_state();
+  const Vector x_r = (Vector(6) << 0.01, -0.05, -0.008, 0.04, 0.001, -0.02).finished();
   tc.set_reference(translation_reference(1));
-  rc.set_initial_state({(Vector(6) << 0.01, -0.05, -0.008, 0.04, 0.001, -0.02).finished(), Matrix::Zero(6, 6)});
   rc.set_reference((Matrix(1, 6) << 0.015, 0, -0.01, 0, 0, 0).finished());
-  SolverOptions o;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(solve(tc, std::vector<double>{5.5, -0.06, -0.09}, std::vector<double>{7.3, 0.06, 0.09},
-                                   std::vector<double>{6.3765, 0, 0}, o).cost);
-    benchmark::DoNotOptimize(solve(rc, std::vector<double>{-0.14, -0.17, -0.02}, std::vector<double>{0.17, 0.13, 0.02},
-                                   std::vector<double>{0, 0, 0}, o).cost);
+  const std::vector<double> t_lower{5.5, -0.06, -0.09}, t_upper{7.3, 0.06, 0.09};
+  const std::vector<double> r_lower{-0.14, -0.17, -0.02}, r_upper{0.17, 0.13, 0.02};
+  std::vector<double> t_start{6.3765, 0, 0}, r_start{0, 0, 0};
+  // The state one sample later: positions advanced by velocity x 10 ms.
+  auto advanced = [](const Vector& x) {
+    Vector next = x;
+    for (int i = 0; i < 6; i += 2) next(i) += 0.01 * x(i + 1);
+    return next;
+  };
+  if (warm) {
+    tc.set_initial_state({x_t, Matrix::Zero(6, 6)});
+    rc.set_initial_state({x_r, Matrix::Zero(6, 6)});
+    t_start = solve(tc, t_lower, t_upper, t_start, {}).controls;
+    r_start = solve(rc, r_lower, r_upper, r_start, {}).controls;
   }
-  state.SetLabel("translation + rotation, H = 1, exact, lbfgs, from the trim");
+  tc.set_initial_state({warm ? advanced(x_t) : x_t, Matrix::Zero(6, 6)});
+  rc.set_initial_state({warm ? advanced(x_r) : x_r, Matrix::Zero(6, 6)});
+  long t_evaluations = 0, r_evaluations = 0;
+  for (auto _ : state) {
+    const auto t = solve(tc, t_lower, t_upper, t_start, {});
+    const auto r = solve(rc, r_lower, r_upper, r_start, {});
+    t_evaluations = t.evaluations;
+    r_evaluations = r.evaluations;
+    benchmark::DoNotOptimize(t.cost + r.cost);
+  }
+  state.counters["translation_evaluations"] = static_cast<double>(t_evaluations);
+  state.counters["rotation_evaluations"] = static_cast<double>(r_evaluations);
+  state.SetLabel(std::string("translation + rotation, H = 1, exact, lbfgs, ") +
+                 (warm ? "warm-started from the previous step" : "from the trim"));
 }
+void BM_ControlStepBothSolves(benchmark::State& state) { control_step(state, false); }
+void BM_ControlStepBothSolvesWarm(benchmark::State& state) { control_step(state, true); }
 BENCHMARK(BM_ControlStepBothSolves)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ControlStepBothSolvesWarm)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

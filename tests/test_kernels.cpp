@@ -1,5 +1,5 @@
 // Every instruction-set variant of the GP kernels this CPU can run gives the baseline
-// x86-64 variant's results.
+// x86-64 variant's results, and the point kernel gives a plain evaluation's.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -102,43 +102,101 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
   }
 }
 
-TEST(Kernels, PointMomentsOfEveryVariantMatchTheBaseline) {
-  const std::ptrdiff_t n = 41, d = 6;
-  const auto X = random_vector(n * d, 11, 1.0), x = random_vector(d, 12, 0.5), beta = random_vector(n, 13, 3.0);
-  auto L = random_vector(n * n, 14, 0.2);
-  for (std::ptrdiff_t j = 0; j < n; ++j) {
-    for (std::ptrdiff_t i = 0; i < j; ++i) L[j * n + i] = 0;  // lower triangular
-    L[j * n + j] = 1.5;
+TEST(Kernels, PanelFormHoldsTheLowerTriangleTileByTile) {
+  // n = 11: two panels, the second one cut by the padding.
+  const std::ptrdiff_t n = 11, np = panel_padded(n);
+  ASSERT_EQ(np, 16);
+  ASSERT_EQ(panel_storage_size(n), std::size_t{8 * 8 + 8 * 16});
+  const auto value = [](std::ptrdiff_t i, std::ptrdiff_t j) { return 100.0 * static_cast<double>(i) + static_cast<double>(j); };
+  std::vector<double> L(n * n);
+  for (std::ptrdiff_t j = 0; j < n; ++j)
+    for (std::ptrdiff_t i = 0; i < n; ++i) L[j * n + i] = value(i, j);  // upper part too: must be dropped
+  std::vector<double> packed(panel_storage_size(n), -1.0);
+  pack_triangle_panels(n, L.data(), packed.data());
+  std::size_t at = 0;
+  for (std::ptrdiff_t p = 0; p < np / kPanelRows; ++p) {
+    for (std::ptrdiff_t tile = 0; tile <= p; ++tile) {
+      for (std::ptrdiff_t r = 0; r < kPanelRows; ++r) {
+        for (std::ptrdiff_t c = 0; c < kPanelRows; ++c, ++at) {
+          const std::ptrdiff_t i = p * kPanelRows + r, j = tile * kPanelRows + c;
+          EXPECT_EQ(packed[at], i < n && j <= i ? value(i, j) : 0.0) << "panel " << p << " row " << r << " col " << j;
+        }
+      }
+    }
   }
-  std::vector<double> inv_l2(d, 0.8), work(4 * n), gm0(d), gv0(d), gm(d), gv(d);
-  PointArgs a;
-  a.n = n;
-  a.d = d;
-  a.X = X.data();
-  a.x = x.data();
-  a.inv_l2 = inv_l2.data();
-  a.log_sf2 = 0.3;
-  a.beta = beta.data();
-  a.L_inv = L.data();
-  a.work = work.data();
-  a.mean_gradient = gm0.data();
-  a.variance_gradient = gv0.data();
-  const auto r0 = available(0).point_moments(a);
-  // The mean without gradients is the same number.
-  PointArgs value_only = a;
-  value_only.mean_gradient = value_only.variance_gradient = nullptr;
-  EXPECT_EQ(available(0).point_moments(value_only).mean, r0.mean);
-  for (std::size_t v = 0; v < available_count(); ++v) {
-    SCOPED_TRACE(std::string(available(v).name));
-    a.mean_gradient = gm.data();
-    a.variance_gradient = gv.data();
-    const auto r = available(v).point_moments(a);
-    // Other vector widths sum in other orders: 1e-12 of the summed magnitudes.
-    EXPECT_NEAR(r.mean, r0.mean, 1e-12 * (1 + std::abs(r0.mean)));
-    EXPECT_NEAR(r.variance, r0.variance, 1e-12 * (1 + std::abs(r0.variance)));
-    for (std::ptrdiff_t c = 0; c < d; ++c) {
-      EXPECT_NEAR(gm[static_cast<std::size_t>(c)], gm0[static_cast<std::size_t>(c)], 1e-12 * (1 + std::abs(gm0[static_cast<std::size_t>(c)])));
-      EXPECT_NEAR(gv[static_cast<std::size_t>(c)], gv0[static_cast<std::size_t>(c)], 1e-12 * (1 + std::abs(gv0[static_cast<std::size_t>(c)])));
+  EXPECT_EQ(at, packed.size());
+}
+
+// The panel kernel against the formulas of kernels.hpp written out plainly, for sizes
+// below, at and past a panel, then every variant against it.
+TEST(Kernels, PointMomentsOfEveryVariantMatchAPlainEvaluation) {
+  for (const std::ptrdiff_t n : {1, 8, 41, 64}) {
+    SCOPED_TRACE("n = " + std::to_string(n));
+    const std::ptrdiff_t d = 6;
+    const auto X = random_vector(n * d, 11, 1.0), x = random_vector(d, 12, 0.5), beta = random_vector(n, 13, 3.0);
+    // Lower triangular, scaled so that |L k|^2 stays below sf^2 (no clamp).
+    const double size = static_cast<double>(n);
+    auto L = random_vector(n * n, 14, 0.2 / size);
+    for (std::ptrdiff_t j = 0; j < n; ++j) {
+      for (std::ptrdiff_t i = 0; i < j; ++i) L[j * n + i] = 0;
+      L[j * n + j] = 0.5 / std::sqrt(size);
+    }
+    const double log_sf2 = 0.3;
+    std::vector<double> inv_l2(d, 0.8), dk(n * d);
+    // Plain: k, mean, h = L k, variance, v = L^T h, and both gradients by the chain rule.
+    std::vector<double> k(n), h(n, 0.0), v(n, 0.0), gm_plain(d, 0.0), gv_plain(d, 0.0);
+    double mean = 0, squared = 0;
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      double e = 0;
+      for (std::ptrdiff_t c = 0; c < d; ++c) e += inv_l2[c] * std::pow(X[c * n + i] - x[c], 2);
+      k[i] = std::exp(log_sf2 - 0.5 * e);
+      mean += k[i] * beta[i];
+      for (std::ptrdiff_t c = 0; c < d; ++c) dk[i * d + c] = -k[i] * inv_l2[c] * (x[c] - X[c * n + i]);
+    }
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      for (std::ptrdiff_t j = 0; j <= i; ++j) h[i] += L[j * n + i] * k[j];
+      squared += h[i] * h[i];
+    }
+    for (std::ptrdiff_t j = 0; j < n; ++j)
+      for (std::ptrdiff_t i = j; i < n; ++i) v[j] += L[j * n + i] * h[i];
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      for (std::ptrdiff_t c = 0; c < d; ++c) {
+        gm_plain[c] += beta[i] * dk[i * d + c];
+        gv_plain[c] -= 2 * v[i] * dk[i * d + c];  // d(sf^2 - k^T K^-1 k) = -2 (K^-1 k)^T dk
+      }
+    }
+    const double variance = std::exp(log_sf2) - squared;
+    ASSERT_GT(variance, 0);  // the clamp is not what is tested here
+
+    std::vector<double> panels(panel_storage_size(n)), work(4 * panel_padded(n)), gm(d), gv(d);
+    pack_triangle_panels(n, L.data(), panels.data());
+    PointArgs a;
+    a.n = n;
+    a.d = d;
+    a.X = X.data();
+    a.x = x.data();
+    a.inv_l2 = inv_l2.data();
+    a.log_sf2 = log_sf2;
+    a.beta = beta.data();
+    a.L_inv_panels = panels.data();
+    a.work = work.data();
+    PointArgs value_only = a;
+    for (std::size_t variant = 0; variant < available_count(); ++variant) {
+      SCOPED_TRACE(std::string(available(variant).name));
+      a.mean_gradient = gm.data();
+      a.variance_gradient = gv.data();
+      const auto r = available(variant).point_moments(a);
+      // Other summation orders and vector widths: 1e-12 of the summed magnitudes.
+      EXPECT_NEAR(r.mean, mean, 1e-12 * (1 + std::abs(mean)));
+      EXPECT_NEAR(r.variance, variance, 1e-12 * (1 + std::exp(log_sf2)));
+      for (std::ptrdiff_t c = 0; c < d; ++c) {
+        EXPECT_NEAR(gm[c], gm_plain[c], 1e-12 * (1 + std::abs(gm_plain[c])));
+        EXPECT_NEAR(gv[c], gv_plain[c], 1e-12 * (1 + std::abs(gv_plain[c])));
+      }
+      // Without gradients (the second pass skipped) the values are the same numbers.
+      const auto bare = available(variant).point_moments(value_only);
+      EXPECT_EQ(bare.mean, r.mean);
+      EXPECT_EQ(bare.variance, r.variance);
     }
   }
 }

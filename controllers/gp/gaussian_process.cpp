@@ -65,7 +65,9 @@ GaussianProcess::GaussianProcess(Matrix X, Vector y, Hyperparameters hyper)
   jitter_ = factor.jitter;
   beta_ = llt_.solve(y_);
   K_inv_ = llt_.solve(Matrix::Identity(X_.rows(), X_.rows()));
-  L_inv_ = llt_.matrixL().solve(Matrix::Identity(X_.rows(), X_.rows()));
+  const Matrix L_inv = llt_.matrixL().solve(Matrix::Identity(X_.rows(), X_.rows()));
+  L_inv_panels_.resize(static_cast<Eigen::Index>(kernels::panel_storage_size(X_.rows())));
+  kernels::pack_triangle_panels(X_.rows(), L_inv.data(), L_inv_panels_.data());
   const double log_det = 2.0 * llt_.matrixLLT().diagonal().array().log().sum();
   lml_ = -0.5 * y_.dot(beta_) - 0.5 * log_det -
          0.5 * static_cast<double>(X_.rows()) * std::log(2 * std::numbers::pi);
@@ -89,13 +91,13 @@ double GaussianProcess::variance(const Eigen::Ref<const Vector>& x, bool with_no
 
 GaussianProcess::PointMoments GaussianProcess::moments(const Eigen::Ref<const Vector>& x, bool with_noise,
                                                        Vector* mean_gradient, Vector* variance_gradient) const {
-  // sf^2 - |L^-1 k|^2 with the stored inverse factor, in the dispatched kernel: two
-  // triangular matrix-vector products instead of two triangular solves. Its round-off
+  // sf^2 - |L^-1 k|^2 with the stored inverse factor, in the dispatched kernel: one pass
+  // over its triangle instead of two triangular solves. Its round-off
   // grows with cond(L) = sqrt(cond(K)), not with cond(K) as k^T K^-1 k through the
   // stored K^-1 would (that loses the gradient's digits when sf/sn is in the hundreds).
   const Eigen::Index n = X_.rows(), d = X_.cols();
   thread_local Vector work;
-  work.resize(4 * n);
+  work.resize(4 * kernels::panel_padded(n));
   const Vector xv = x;
   const Vector inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
   if (mean_gradient != nullptr) mean_gradient->resize(d);
@@ -108,7 +110,7 @@ GaussianProcess::PointMoments GaussianProcess::moments(const Eigen::Ref<const Ve
   args.inv_l2 = inv_l2.data();
   args.log_sf2 = 2 * hyper_.log_signal_std;
   args.beta = beta_.data();
-  args.L_inv = L_inv_.data();
+  args.L_inv_panels = L_inv_panels_.data();
   args.mean_gradient = mean_gradient != nullptr ? mean_gradient->data() : nullptr;
   args.variance_gradient = variance_gradient != nullptr ? variance_gradient->data() : nullptr;
   args.work = work.data();

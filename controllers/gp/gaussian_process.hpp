@@ -86,7 +86,7 @@ class GaussianProcess {
   Eigen::LLT<Matrix> llt_;
   Vector beta_;
   Matrix K_inv_;
-  Matrix L_inv_;  ///< inverse of the Cholesky factor L (lower triangular)
+  Vector L_inv_panels_;  ///< L^-1 (lower triangular) in the kernels' panel form
   double jitter_ = 0;
   double lml_ = 0;
 };

@@ -18,6 +18,30 @@ GPMPC_DECLARE_VARIANT(v3)
 GPMPC_DECLARE_VARIANT(v4)
 #undef GPMPC_DECLARE_VARIANT
 
+std::ptrdiff_t panel_padded(std::ptrdiff_t n) { return (n + kPanelRows - 1) / kPanelRows * kPanelRows; }
+
+std::size_t panel_storage_size(std::ptrdiff_t n) {
+  // Panel p is kPanelRows x (p + 1) kPanelRows.
+  const auto panels = static_cast<std::size_t>(panel_padded(n) / kPanelRows);
+  const auto rows = static_cast<std::size_t>(kPanelRows);
+  return rows * rows * panels * (panels + 1) / 2;
+}
+
+void pack_triangle_panels(std::ptrdiff_t n, const double* L, double* out) {
+  const std::ptrdiff_t panels = panel_padded(n) / kPanelRows;
+  for (std::ptrdiff_t p = 0; p < panels; ++p) {
+    for (std::ptrdiff_t tile = 0; tile <= p; ++tile) {
+      for (std::ptrdiff_t r = 0; r < kPanelRows; ++r) {
+        const std::ptrdiff_t i = p * kPanelRows + r;
+        for (std::ptrdiff_t c = 0; c < kPanelRows; ++c) {
+          const std::ptrdiff_t j = tile * kPanelRows + c;
+          *out++ = i < n && j <= i ? L[j * n + i] : 0.0;
+        }
+      }
+    }
+  }
+}
+
 namespace {
 
 const KernelTable kBaseline{"x86-64", &baseline::moment_pair, &baseline::evidence, &baseline::point_moments, &baseline::moment_pair_vjp};

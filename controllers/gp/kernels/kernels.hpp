@@ -73,10 +73,25 @@ struct EvidenceResult {
   bool factorised = false;  ///< false: not positive definite even with 1e-4 jitter
 };
 
+/// The inverse Cholesky factor L_inv (lower triangular) as point_moments reads it: row
+/// panels of kPanelRows rows. Panel p holds rows [8p, 8p+8) and columns [0, 8p+8) as
+/// p + 1 tiles of 8 x 8, one after the other, each row-major, with zeros above the
+/// diagonal and past n: the kernel reads one stream. One pass over a panel gives both
+/// its part of L_inv k and its contribution to L_inv^T (L_inv k), so the triangle is
+/// read from memory once, not twice as by two triangular products.
+inline constexpr std::ptrdiff_t kPanelRows = 8;
+/// n rounded up to a whole number of panels: the length of the padded work vectors.
+std::ptrdiff_t panel_padded(std::ptrdiff_t n);
+/// Doubles of the panel form of an n x n triangle.
+std::size_t panel_storage_size(std::ptrdiff_t n);
+/// Writes the panel form of the lower triangle of the column-major n x n L into out.
+void pack_triangle_panels(std::ptrdiff_t n, const double* L, double* out);
+
 /// Mean and latent variance of an SE-ARD GP at a deterministic x, with their input
 /// gradients when the gradient pointers are not null:
 ///   k_i = exp(log_sf2 - 1/2 sum_d inv_l2_d (X_id - x_d)^2),  mean = k^T beta,
-///   variance = exp(log_sf2) - |L_inv k|^2  (clamped at 0), L_inv lower triangular.
+///   variance = exp(log_sf2) - |L_inv k|^2  (clamped at 0), L_inv lower triangular,
+///   d variance / dx from K^-1 k = L_inv^T (L_inv k).
 struct PointArgs {
   std::ptrdiff_t n = 0;
   std::ptrdiff_t d = 0;
@@ -84,11 +99,11 @@ struct PointArgs {
   const double* x = nullptr;       ///< d
   const double* inv_l2 = nullptr;  ///< d: 1 / l^2
   double log_sf2 = 0;
-  const double* beta = nullptr;   ///< n
-  const double* L_inv = nullptr;  ///< n x n, column-major, lower triangular
+  const double* beta = nullptr;          ///< n
+  const double* L_inv_panels = nullptr;  ///< L_inv in the panel form of pack_triangle_panels
   double* mean_gradient = nullptr;      ///< d, or null
   double* variance_gradient = nullptr;  ///< d, or null
-  double* work = nullptr;               ///< 4 n workspace
+  double* work = nullptr;               ///< 4 panel_padded(n) workspace
 };
 struct PointResult {
   double mean = 0;

@@ -157,31 +157,59 @@ EvidenceResult evidence(const EvidenceArgs& a) {
 }
 
 PointResult point_moments(const PointArgs& a) {
-  const std::ptrdiff_t n = a.n, d = a.d;
-  const CMapM X(a.X, n, d), L_inv(a.L_inv, n, n);
+  const std::ptrdiff_t n = a.n, d = a.d, np = panel_padded(n);
+  const CMapM X(a.X, n, d);
   const CMapV x(a.x, d), inv_l2(a.inv_l2, d), beta(a.beta, n);
-  Eigen::Map<Eigen::VectorXd> k(a.work, n), half(a.work + n, n), v(a.work + 2 * n, n), w(a.work + 3 * n, n);
+  // k and K^-1 k padded with zeros to whole panels.
+  Eigen::Map<Eigen::VectorXd> k_pad(a.work, np), v(a.work + np, np);
+  auto k = k_pad.head(n);
   k.setZero();
   for (std::ptrdiff_t c = 0; c < d; ++c) k.array() += inv_l2(c) * (X.col(c).array() - x(c)).square();
   k = (a.log_sf2 - 0.5 * k.array()).exp().matrix();
+  k_pad.tail(np - n).setZero();
   PointResult r;
   r.mean = k.dot(beta);
-  half.noalias() = L_inv.triangularView<Eigen::Lower>() * k;
-  r.variance = std::max(std::exp(a.log_sf2) - half.squaredNorm(), 0.0);
-  // d k_i / dx = -k_i Lambda^-1 (x - X_i): a gradient is Lambda^-1 (x sum w - X^T w).
-  auto gradient = [&](double scale, double* out) {
-    Eigen::Map<Eigen::VectorXd> g(out, d);
-    g.noalias() = X.transpose() * w;
-    g = (scale * inv_l2.array() * (x.array() * w.sum() - g.array())).matrix();
-  };
-  if (a.mean_gradient != nullptr) {
-    w = k.cwiseProduct(beta);
-    gradient(-1.0, a.mean_gradient);
+  // Panel by panel: h = (L_inv k) over the panel's rows (eight dot products, reduced once
+  // per panel), then v += panel^T h while the panel is still in L1. v ends as K^-1 k.
+  using Block = Eigen::Matrix<double, kPanelRows, 1>;
+  using Rows = Eigen::Matrix<double, kPanelRows, kPanelRows>;
+  const bool want_v = a.variance_gradient != nullptr;
+  if (want_v) v.setZero();
+  double squared = 0;
+  const double* panel = a.L_inv_panels;
+  for (std::ptrdiff_t p = 0; p < np / kPanelRows; ++p) {
+    const std::ptrdiff_t width = (p + 1) * kPanelRows;
+    Rows acc = Rows::Zero();  // column r: the partial sums of row r
+    for (std::ptrdiff_t c = 0; c < width; c += kPanelRows) {
+      const Block kc = Eigen::Map<const Block>(a.work + c);
+      for (std::ptrdiff_t row = 0; row < kPanelRows; ++row)
+        acc.col(row) += Eigen::Map<const Block>(panel + kPanelRows * (c + row)).cwiseProduct(kc);
+    }
+    const Block h = acc.colwise().sum().transpose();
+    squared += h.squaredNorm();
+    if (want_v) {
+      for (std::ptrdiff_t c = 0; c < width; c += kPanelRows) {
+        Block vc = Eigen::Map<Block>(v.data() + c);
+        for (std::ptrdiff_t row = 0; row < kPanelRows; ++row)
+          vc += h(row) * Eigen::Map<const Block>(panel + kPanelRows * (c + row));
+        Eigen::Map<Block>(v.data() + c) = vc;
+      }
+    }
+    panel += kPanelRows * width;
   }
-  if (a.variance_gradient != nullptr) {
-    v.noalias() = L_inv.transpose().triangularView<Eigen::Upper>() * half;  // K^-1 k
-    w = k.cwiseProduct(v);
-    gradient(2.0, a.variance_gradient);
+  r.variance = std::max(std::exp(a.log_sf2) - squared, 0.0);
+  // d k_i / dx = -k_i Lambda^-1 (x - X_i): a gradient is Lambda^-1 (x sum w - X^T w), with
+  // w = k o beta for the mean and w = k o K^-1 k for the variance. Each column of X is
+  // read once for both.
+  const bool want_mean = a.mean_gradient != nullptr;
+  Eigen::Map<Eigen::VectorXd> w_mean(a.work + 2 * np, n), w_var(a.work + 3 * np, n);
+  if (want_mean) w_mean = k.cwiseProduct(beta);
+  if (want_v) w_var = k.cwiseProduct(v.head(n));
+  const double sum_mean = want_mean ? w_mean.sum() : 0.0, sum_var = want_v ? w_var.sum() : 0.0;
+  for (std::ptrdiff_t c = 0; c < d && (want_mean || want_v); ++c) {
+    const auto column = X.col(c);
+    if (want_mean) a.mean_gradient[c] = -inv_l2(c) * (x(c) * sum_mean - column.dot(w_mean));
+    if (want_v) a.variance_gradient[c] = 2.0 * inv_l2(c) * (x(c) * sum_var - column.dot(w_var));
   }
   return r;
 }

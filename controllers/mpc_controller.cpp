@@ -488,6 +488,15 @@ void MpcController::solve(double t) {
 void MpcController::publish(const std::vector<double>& u) {
   std::copy(u.begin(), u.begin() + kControls, u_out_.begin());
   if (subsystem_ != Subsystem::translation) return;
+  // The box |ux|, |uy| <= sin(max_tilt) lets the total tilt reach asin(sqrt(2) sin(max_tilt))
+  // on the diagonals. Past max_tilt the horizontal thrust direction is scaled back onto
+  // it, keeping its heading; clamping phi_d and theta_d each would turn it instead (at
+  // 8 m/s on a 5 m circle that turn lost the vehicle). ux, uy are published as flown.
+  const double horizontal = std::hypot(u_out_[1], u_out_[2]), limit = std::sin(max_tilt_);
+  if (horizontal > limit) {
+    u_out_[1] *= limit / horizontal;
+    u_out_[2] *= limit / horizontal;
+  }
   // Invert eq. (6): ux sin psi - uy cos psi = sin phi, ux cos psi + uy sin psi = cos phi sin theta.
   const double s = std::sin(psi_d_), c = std::cos(psi_d_);
   const double ux = u_out_[1], uy = u_out_[2];

@@ -127,6 +127,45 @@ TEST(NominalModel, JacobiansAndRk4SensitivitiesMatchCentralDifferences) {
   }
 }
 
+// The box bounds on ux, uy reach past the disc ux^2 + uy^2 <= 1 that attitudes give. The
+// vertical thrust factor c continues there along its tangent: finite, continuous with
+// a continuous derivative at the seam s0 = 0.96, and still falling (the solver turns back).
+TEST(NominalModel, ThrustDirectionPastTheAttitudeDiscStaysSmoothAndFinite) {
+  plant::QuadrotorParameters p;
+  p.Kt = {0, 0, 0};
+  const mpc::NominalStepModel model(Subsystem::translation, p, 0.01, 1);
+  const Vector x = Vector::Zero(6);
+  auto z_acceleration = [&](double ux, double uy, Matrix* B) {
+    Vector f;
+    model.derivative(x, (Vector(3) << 8.0, ux, uy).finished(), f, nullptr, B);
+    return f(5);
+  };
+  // c at the seam, from both sides: the closed form sqrt(1 - s0) = 0.2.
+  const double seam = std::sqrt(0.96 / 2), e = 1e-9;
+  const double below = z_acceleration(seam - e, seam - e, nullptr), above = z_acceleration(seam + e, seam + e, nullptr);
+  EXPECT_NEAR(below, -p.g + 0.2 * 8.0 / p.m, 1e-7);  // 2e-9 of s moves c by 1e-8
+  // The two points are 5.5e-9 apart in s; the slope dz_ddot/ds = U1 / (2 c0 m) is about 31.
+  EXPECT_NEAR(above, below, 3e-7);
+  // Past the disc (s = 1.5): a finite value, and a Jacobian equal to central differences.
+  for (const double ux : {0.9, seam}) {
+    const double uy = std::sqrt(1.5 - ux * ux) * (ux == seam ? 1.0 : -1.0);
+    Matrix B;
+    const double f = z_acceleration(ux, uy, &B);
+    EXPECT_TRUE(std::isfinite(f));
+    EXPECT_LT(f, below);  // less vertical thrust than at the seam
+    const double h = 1e-6;
+    // Linear in s there, so the differences are exact up to round-off 1e-16 / 1e-6.
+    EXPECT_NEAR(B(5, 1), (z_acceleration(ux + h, uy, nullptr) - z_acceleration(ux - h, uy, nullptr)) / (2 * h), 1e-7);
+    EXPECT_NEAR(B(5, 2), (z_acceleration(ux, uy + h, nullptr) - z_acceleration(ux, uy - h, nullptr)) / (2 * h), 1e-7);
+  }
+  // The derivative is continuous across the seam: dc/dux = -ux / c0 on both sides.
+  Matrix B_below, B_above;
+  (void)z_acceleration(seam - e, seam - e, &B_below);
+  (void)z_acceleration(seam + e, seam + e, &B_above);
+  // Inside, 1/c itself moves by 7e-8 of its value over those 5.5e-9 of s: 3e-6 of 42.
+  EXPECT_NEAR(B_below(5, 1), B_above(5, 1), 1e-5);
+}
+
 TEST(NominalModel, ExpectedCostGradientMatchesCentralDifferences) {
   const mpc::NominalStepModel model(Subsystem::translation, plant::QuadrotorParameters{}, 0.01, 4);
   for (int H : {1, 3, 10}) {

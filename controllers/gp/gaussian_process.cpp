@@ -74,10 +74,12 @@ GaussianProcess::GaussianProcess(Matrix X, Vector y, Hyperparameters hyper)
 }
 
 Vector GaussianProcess::kernel_vector(const Eigen::Ref<const Vector>& x) const {
-  const Eigen::ArrayXd inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
-  const Eigen::ArrayXd sq = ((X_.rowwise() - x.transpose()).array().square().rowwise() *
-                             inv_l2.transpose()).rowwise().sum();
-  return (std::log(hyper_.signal_variance()) - 0.5 * sq).exp().matrix();
+  const Vector xv = x;
+  const Vector inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
+  Vector k(X_.rows());
+  kernels::active().kernel_vector({X_.rows(), X_.cols(), X_.data(), xv.data(), inv_l2.data(),
+                                   2 * hyper_.log_signal_std, k.data()});
+  return k;
 }
 
 double GaussianProcess::mean(const Eigen::Ref<const Vector>& x, Vector* gradient) const {
@@ -122,11 +124,18 @@ Vector GaussianProcess::mean_hessian_product(const Eigen::Ref<const Vector>& x, 
   // m(x) = sum_i beta_i k_i(x); with d_i = x - X_i,
   // H = sum_i beta_i k_i (Lambda^-1 d_i d_i^T Lambda^-1 - Lambda^-1), so
   // H p = Lambda^-1 (sum_i w_i (d_i^T Lambda^-1 p) d_i - (sum_i w_i) p), w = beta o k.
+  // Column by column, without forming the n x D differences.
+  const Eigen::Index D = X_.cols();
   const Eigen::ArrayXd inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
-  const Vector w = kernel_vector(x).cwiseProduct(beta_);
-  const Matrix d = (-X_).rowwise() + x.transpose();
-  const Vector s = d * (inv_l2 * p.array()).matrix();
-  return (inv_l2 * (d.transpose() * w.cwiseProduct(s) - w.sum() * p).array()).matrix();
+  const Eigen::ArrayXd w = kernel_vector(x).cwiseProduct(beta_).array();
+  Eigen::ArrayXd s = Eigen::ArrayXd::Zero(X_.rows());  // s_i = d_i^T Lambda^-1 p
+  for (Eigen::Index c = 0; c < D; ++c) s += (inv_l2(c) * p(c)) * (x(c) - X_.col(c).array());
+  const Eigen::ArrayXd ws = w * s;
+  const double sum_ws = ws.sum(), sum_w = w.sum();
+  Vector out(D);
+  for (Eigen::Index c = 0; c < D; ++c)
+    out(c) = inv_l2(c) * (x(c) * sum_ws - X_.col(c).dot(ws.matrix()) - sum_w * p(c));
+  return out;
 }
 
 }  // namespace gpmpc::gp

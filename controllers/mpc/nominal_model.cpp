@@ -25,8 +25,17 @@ void NominalStepModel::derivative(const Vector& x, const Vector& u, Vector& f, M
   }
   if (subsystem_ == Subsystem::translation) {
     const double U1 = u(0), ux = u(1), uy = u(2), m = p_.m;
-    // Outside the unit disc no attitude gives (ux, uy); the solver's bounds keep it in.
-    const double c = std::sqrt(std::max(1.0 - ux * ux - uy * uy, 1e-12));
+    // c = sqrt(1 - s), s = ux^2 + uy^2. The box bounds |ux|, |uy| <= sin(max_tilt) reach
+    // past the disc that attitudes can give (s <= 1) in their corners, where a solver's
+    // trial points land at high tilt. Beyond s0 (a tilt of 78 degrees, more than any
+    // bound allows) c continues along its tangent in s, so cost and gradient stay finite
+    // and smooth and the vertical thrust keeps falling: the solver turns back. (A clamp
+    // at c = 0 made dc/du blow up there and the line searches fail.)
+    constexpr double s0 = 0.96, c0 = 0.2;  // c0 = sqrt(1 - s0)
+    const double s = ux * ux + uy * uy;
+    const bool inside = s <= s0;
+    const double c = inside ? std::sqrt(1.0 - s) : c0 - (s - s0) / (2 * c0);
+    const double dc_ds_times_2 = inside ? -1.0 / c : -1.0 / c0;  // dc/dux = ux * this
     f(1) = (ux * U1 - p_.Kt[0] * x(1)) / m;
     f(3) = (uy * U1 - p_.Kt[1] * x(3)) / m;
     f(5) = -p_.g + (c * U1 - p_.Kt[2] * x(5)) / m;
@@ -42,8 +51,8 @@ void NominalStepModel::derivative(const Vector& x, const Vector& u, Vector& f, M
       B(3, 0) = uy / m;
       B(3, 2) = U1 / m;
       B(5, 0) = c / m;
-      B(5, 1) = -ux * U1 / (c * m);
-      B(5, 2) = -uy * U1 / (c * m);
+      B(5, 1) = dc_ds_times_2 * ux * U1 / m;
+      B(5, 2) = dc_ds_times_2 * uy * U1 / m;
     }
     return;
   }

@@ -110,12 +110,24 @@ struct PointResult {
   double variance = 0;  ///< latent, without noise
 };
 
+/// The kernel vector alone: out_i = k_i of PointArgs (n entries).
+struct KernelVectorArgs {
+  std::ptrdiff_t n = 0;
+  std::ptrdiff_t d = 0;
+  const double* X = nullptr;       ///< n x d, column-major
+  const double* x = nullptr;       ///< d
+  const double* inv_l2 = nullptr;  ///< d: 1 / l^2
+  double log_sf2 = 0;
+  double* out = nullptr;  ///< n
+};
+
 struct KernelTable {
   std::string_view name;  ///< "x86-64", "x86-64-v3" or "x86-64-v4"
   PairResult (*moment_pair)(const PairArgs&);
   EvidenceResult (*evidence)(const EvidenceArgs&);
   PointResult (*point_moments)(const PointArgs&);
   void (*moment_pair_vjp)(const PairVjpArgs&);
+  void (*kernel_vector)(const KernelVectorArgs&);
 };
 
 /// The table for this CPU (the best variant it supports). GPMPC_ISA=x86-64 |

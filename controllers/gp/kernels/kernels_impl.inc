@@ -156,6 +156,14 @@ EvidenceResult evidence(const EvidenceArgs& a) {
   return r;
 }
 
+void kernel_vector(const KernelVectorArgs& a) {
+  const CMapM X(a.X, a.n, a.d);
+  Eigen::Map<Eigen::VectorXd> k(a.out, a.n);
+  k.setZero();
+  for (std::ptrdiff_t c = 0; c < a.d; ++c) k.array() += a.inv_l2[c] * (X.col(c).array() - a.x[c]).square();
+  k = (a.log_sf2 - 0.5 * k.array()).exp().matrix();
+}
+
 PointResult point_moments(const PointArgs& a) {
   const std::ptrdiff_t n = a.n, d = a.d, np = panel_padded(n);
   const CMapM X(a.X, n, d);
@@ -163,9 +171,7 @@ PointResult point_moments(const PointArgs& a) {
   // k and K^-1 k padded with zeros to whole panels.
   Eigen::Map<Eigen::VectorXd> k_pad(a.work, np), v(a.work + np, np);
   auto k = k_pad.head(n);
-  k.setZero();
-  for (std::ptrdiff_t c = 0; c < d; ++c) k.array() += inv_l2(c) * (X.col(c).array() - x(c)).square();
-  k = (a.log_sf2 - 0.5 * k.array()).exp().matrix();
+  kernel_vector({n, d, a.X, a.x, a.inv_l2, a.log_sf2, a.work});
   k_pad.tail(np - n).setZero();
   PointResult r;
   r.mean = k.dot(beta);

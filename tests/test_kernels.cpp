@@ -193,6 +193,9 @@ TEST(Kernels, PointMomentsOfEveryVariantMatchAPlainEvaluation) {
         EXPECT_NEAR(gm[c], gm_plain[c], 1e-12 * (1 + std::abs(gm_plain[c])));
         EXPECT_NEAR(gv[c], gv_plain[c], 1e-12 * (1 + std::abs(gv_plain[c])));
       }
+      std::vector<double> k_out(static_cast<std::size_t>(n));
+      available(variant).kernel_vector({n, d, X.data(), x.data(), inv_l2.data(), log_sf2, k_out.data()});
+      for (std::ptrdiff_t i = 0; i < n; ++i) EXPECT_NEAR(k_out[i], k[i], 1e-14 * k[i]) << i;  // a few ulps of exp
       // Without gradients (the second pass skipped) the values are the same numbers.
       const auto bare = available(variant).point_moments(value_only);
       EXPECT_EQ(bare.mean, r.mean);

@@ -162,6 +162,10 @@ class Component {
   /// the component's period to equal it. nullopt: any period.
   [[nodiscard]] virtual std::optional<double> sample_period() const { return std::nullopt; }
 
+  /// The files the component reads as its parameters stand (a model file, say), so that
+  /// a command can refuse an output path that would overwrite one of them.
+  [[nodiscard]] virtual std::vector<std::filesystem::path> input_files() const { return {}; }
+
   /// The experiment the component suggests when run on its own.
   [[nodiscard]] virtual DefaultExperiment default_experiment() const { return {}; }
 

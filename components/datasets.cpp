@@ -6,8 +6,9 @@
 
 namespace gpmpc {
 
-TransitionRecorder::TransitionRecorder(const std::filesystem::path& directory, TransitionDataset dataset)
-    : dataset_(std::move(dataset)), file_(directory / (dataset_.name + ".csv"), "dataset") {}
+TransitionRecorder::TransitionRecorder(const std::filesystem::path& directory, TransitionDataset dataset,
+                                       const std::vector<std::filesystem::path>& inputs)
+    : dataset_(std::move(dataset)), file_(directory / (dataset_.name + ".csv"), "dataset", inputs) {}
 
 void TransitionRecorder::on_start(const System& /*system*/, const Experiment& experiment) {
   line_.clear();

@@ -32,10 +32,12 @@ struct TransitionDataset {
 /// A row is written at every sample t_k = k * period after the first: the state at
 /// t_{k-1}, the control read at t_k (i.e. the command held over [t_{k-1}, t_k), which
 /// is what a discrete controller of that period published) and the state change.
-/// Like the CSV writer it writes "<file>.partial" and renames it when the run completes.
+/// Like the CSV writer it writes through a PartialFile, renamed when the run completes.
 class TransitionRecorder final : public Observer {
  public:
-  TransitionRecorder(const std::filesystem::path& directory, TransitionDataset dataset);
+  /// `inputs`: the files the run reads, which the dataset file must not be.
+  TransitionRecorder(const std::filesystem::path& directory, TransitionDataset dataset,
+                     const std::vector<std::filesystem::path>& inputs = {});
 
   void on_start(const System& system, const Experiment& experiment) override;
   void on_sample(std::int64_t step, double time, const System& system) override;

@@ -1,5 +1,8 @@
 #include "components/recorders.hpp"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -32,49 +35,142 @@ void append_value(std::string& out, const Value& value) {
 
 }  // namespace
 
-PartialFile::PartialFile(std::filesystem::path path, const std::string& what) : path_(std::move(path)) {
-  const auto partial = partial_path();
-  file_ = std::fopen(partial.c_str(), "wb");
-  if (file_ == nullptr) {
-    throw Error(ErrorCode::io_error, "cannot write " + what + " '" + path_.string() + "' (" +
-                                         partial.string() + ": " + std::strerror(errno) + ")");
+namespace {
+
+/// The process's file-creation mask, read once at start-up (before any thread): the
+/// temporary files mkstemp makes are 0600, outputs get 0666 & ~umask as with fopen.
+const mode_t kUmask = [] {
+  const mode_t mask = ::umask(0);
+  ::umask(mask);
+  return mask;
+}();
+
+bool names_standard_output(const std::filesystem::path& path) { return path == "-" || path == "/dev/stdout"; }
+
+std::string quoted(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
+
+}  // namespace
+
+OutputKind check_output_path(const std::filesystem::path& path, const std::string& what,
+                             const std::vector<std::filesystem::path>& inputs) {
+  if (names_standard_output(path)) return OutputKind::stream;
+  auto refuse = [&](const std::string& why) {
+    throw Error(ErrorCode::io_error, "cannot write " + what + " " + quoted(path) + ": " + why);
+  };
+  if (path.empty()) refuse("the file name is empty");
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0) {  // follows links: what a write would reach
+    if (S_ISDIR(st.st_mode)) refuse("it is a directory; expected a file name");
+    if (!S_ISREG(st.st_mode)) {
+      refuse("it is not a regular file (a device, FIFO or socket); gpmpc replaces only regular files, "
+             "and writes standard output for '-'");
+    }
+  } else if (errno != ENOENT) {
+    refuse(std::strerror(errno));
   }
-  std::error_code ignored;
-  std::filesystem::remove(path_, ignored);
+  const auto directory = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+  struct stat dir {};
+  if (::stat(directory.c_str(), &dir) != 0 || !S_ISDIR(dir.st_mode)) {
+    refuse("the directory " + quoted(directory) + " does not exist");
+  }
+  if (::access(directory.c_str(), W_OK | X_OK) != 0) {
+    refuse("the directory " + quoted(directory) + " is not writable (" + std::strerror(errno) + ")");
+  }
+  for (const auto& input : inputs) {
+    std::error_code ec;
+    if (!input.empty() && std::filesystem::equivalent(path, input, ec) && !ec) {
+      refuse("it is the same file as the input " + quoted(input) + "; choose another output name");
+    }
+  }
+  return OutputKind::file;
+}
+
+PartialFile::PartialFile(std::filesystem::path path, const std::string& what,
+                         const std::vector<std::filesystem::path>& inputs)
+    : path_(std::move(path)), what_(what) {
+  if (check_output_path(path_, what, inputs) == OutputKind::stream) {
+    stream_ = true;
+    partial_ = path_;
+    file_ = stdout;
+    return;
+  }
+  const auto directory = path_.has_parent_path() ? path_.parent_path() : std::filesystem::path(".");
+  std::string pattern = (directory / (path_.filename().string() + ".partial-XXXXXX")).string();
+  const int fd = ::mkstemp(pattern.data());
+  if (fd < 0) {
+    throw Error(ErrorCode::io_error, "cannot write " + what + " " + quoted(path_) + ": creating a temporary file in " +
+                                         quoted(directory) + " failed (" + std::strerror(errno) + ")");
+  }
+  partial_ = pattern;
+  if (::fchmod(fd, 0666 & ~kUmask) != 0 || (file_ = ::fdopen(fd, "wb")) == nullptr) {
+    const std::string why = std::strerror(errno);
+    ::close(fd);
+    std::error_code ignored;
+    std::filesystem::remove(partial_, ignored);
+    throw Error(ErrorCode::io_error, "cannot write " + what + " " + quoted(path_) + ": " + why);
+  }
 }
 
 PartialFile::~PartialFile() {
-  if (file_ != nullptr) std::fclose(file_);
-}
-
-std::filesystem::path PartialFile::partial_path() const {
-  auto partial = path_;
-  partial += ".partial";
-  return partial;
+  if (file_ != nullptr && !stream_) std::fclose(file_);
 }
 
 void PartialFile::write(const std::string& text) {
+  if (file_ == nullptr) throw Error(ErrorCode::io_error, "writing " + quoted(partial_) + " after it was closed");
   if (std::fwrite(text.data(), 1, text.size(), file_) != text.size()) {
-    throw Error(ErrorCode::io_error, "writing '" + partial_path().string() + "' failed: " + std::strerror(errno));
+    throw Error(ErrorCode::io_error, "writing " + what_ + " " + quoted(partial_) + " failed: " + std::strerror(errno));
   }
 }
 
 void PartialFile::finish(bool completed) {
   if (file_ == nullptr) return;
-  const bool flushed = std::fclose(file_) == 0;
+  std::FILE* file = file_;
   file_ = nullptr;
-  if (completed && flushed) {
-    std::error_code ec;
-    std::filesystem::rename(partial_path(), path_, ec);
-    if (ec) {
-      throw Error(ErrorCode::io_error,
-                  "cannot rename '" + partial_path().string() + "' to '" + path_.string() + "': " + ec.message());
+  if (stream_) {
+    if (std::fflush(file) != 0 && completed) {
+      throw Error(ErrorCode::io_error, "writing " + what_ + " to standard output failed: " + std::strerror(errno));
     }
+    return;
+  }
+  // Every step of getting the bytes to disk is checked: a full disk or a file size limit
+  // shows first at the flush or the close, not at the write.
+  const char* step = nullptr;
+  if (std::fflush(file) != 0 || std::ferror(file) != 0) step = "flushing";
+  else if (::fsync(::fileno(file)) != 0) step = "syncing";
+  const int saved = errno;
+  if (std::fclose(file) != 0 && step == nullptr) step = "closing";
+  if (!completed) return;
+  const int error = step == nullptr ? 0 : (saved != 0 ? saved : errno);
+  if (step != nullptr) {
+    throw Error(ErrorCode::io_error, "writing " + what_ + " " + quoted(path_) + " failed while " + step + " (" +
+                                         std::strerror(error) + "); what was written is in " + quoted(partial_));
+  }
+  if (::rename(partial_.c_str(), path_.c_str()) != 0) {
+    throw Error(ErrorCode::io_error, "cannot write " + what_ + " " + quoted(path_) + ": renaming " + quoted(partial_) +
+                                         " onto it failed (" + std::strerror(errno) + ")");
   }
 }
 
-CsvWriter::CsvWriter(std::filesystem::path path, std::vector<VariableRef> variables)
-    : file_(std::move(path), "output file"), variables_(std::move(variables)) {}
+void write_output_file(const std::filesystem::path& path, const std::string& what, const std::string& bytes,
+                       const std::vector<std::filesystem::path>& inputs) {
+  PartialFile file(path, what, inputs);
+  try {
+    file.write(bytes);
+    file.finish(true);
+  } catch (const Error& e) {
+    // A file written at once is no use in part: remove it, and say nothing of it.
+    file.finish(false);
+    std::error_code ignored;
+    std::filesystem::remove(file.partial_path(), ignored);
+    std::string message = e.what();
+    message = message.substr(0, message.find("; what was written is in"));
+    throw Error(ErrorCode::io_error, message);
+  }
+}
+
+CsvWriter::CsvWriter(std::filesystem::path path, std::vector<VariableRef> variables,
+                     const std::vector<std::filesystem::path>& inputs)
+    : file_(std::move(path), "output file", inputs), variables_(std::move(variables)) {}
 
 void CsvWriter::on_start(const System& system, const Experiment& /*experiment*/) {
   row_ = "time";

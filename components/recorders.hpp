@@ -14,45 +14,78 @@
 
 namespace gpmpc {
 
-/// A file written as "<path>.partial" and renamed to <path> only by finish(true), so
-/// that no file at <path> ever looks complete when the writing did not finish. A stale
-/// <path> from an earlier run is removed when writing starts.
+/// What an output path names.
+enum class OutputKind {
+  file,    ///< a regular file, written through a temporary file and a rename
+  stream,  ///< "-" or /dev/stdout: standard output, written in place
+};
+
+/// Checks an output path before any work starts, and throws io_error naming `what`
+/// and the path when it cannot be written as one:
+///  - an existing directory, device, FIFO or socket (also behind a symbolic link) is
+///    refused; "-" and /dev/stdout are standard output;
+///  - its directory must exist and be writable;
+///  - it must not be the same file as any of `inputs` (the command's scenario, model,
+///    data or FMU files; those that do not exist are skipped).
+OutputKind check_output_path(const std::filesystem::path& path, const std::string& what,
+                             const std::vector<std::filesystem::path>& inputs = {});
+
+/// The one way gpmpc writes an output file. The text goes to a new temporary file in the
+/// target's directory, created exclusively (mkstemp: never a predictable name, never
+/// through an existing link) and named "<name>.partial-XXXXXX"; finish(true) flushes,
+/// syncs and closes it, checking every step, and renames it onto the target. Nothing at
+/// the target is touched before that, so an earlier file survives a failed run, and no
+/// file at the target ever looks complete when the writing did not finish. A run that
+/// stops early keeps its rows in the partial file (partial_path()). Output to "-" or
+/// /dev/stdout is written in place.
 class PartialFile {
  public:
-  /// Opens the partial file at once; throws io_error naming `what` and the path.
-  PartialFile(std::filesystem::path path, const std::string& what);
+  /// Checks the path (check_output_path with `inputs`) and creates the partial file;
+  /// throws io_error naming `what` and the path.
+  PartialFile(std::filesystem::path path, const std::string& what,
+              const std::vector<std::filesystem::path>& inputs = {});
   ~PartialFile();
   PartialFile(const PartialFile&) = delete;
   PartialFile& operator=(const PartialFile&) = delete;
 
-  /// Throws io_error when the write fails (disk full, ...).
+  /// Throws io_error when the write fails (disk full, file size limit, ...).
   void write(const std::string& text);
-  /// Closes the file and, when `completed`, renames it to the final path.
+  /// Closes the file. With `completed`, every error of the flush, sync, close and rename
+  /// throws io_error (the partial file is then kept and named); without, the file is
+  /// closed and kept as partial_path().
   void finish(bool completed);
 
   [[nodiscard]] const std::filesystem::path& path() const noexcept { return path_; }
-  [[nodiscard]] std::filesystem::path partial_path() const;
+  /// The temporary file (the target itself for standard output).
+  [[nodiscard]] const std::filesystem::path& partial_path() const noexcept { return partial_; }
 
  private:
   std::filesystem::path path_;
+  std::filesystem::path partial_;
+  std::string what_;
   std::FILE* file_ = nullptr;
+  bool stream_ = false;
 };
 
+/// A whole output at once through PartialFile: check, write, finish(true).
+void write_output_file(const std::filesystem::path& path, const std::string& what, const std::string& bytes,
+                       const std::vector<std::filesystem::path>& inputs = {});
+
 /// Writes `time` then one column per variable, one row per communication point, with
-/// round-trip precision. The rows go to "<path>.partial", which is renamed to <path>
-/// only when the run completes; so no file at <path> ever looks complete when the run
-/// was not. A stale <path> from an earlier run is removed when writing starts.
+/// round-trip precision, through a PartialFile: renamed onto <path> only when the run
+/// completes.
 class CsvWriter final : public Observer {
  public:
   /// Opens the partial file at once; throws io_error naming the path when it cannot.
-  CsvWriter(std::filesystem::path path, std::vector<VariableRef> variables);
+  CsvWriter(std::filesystem::path path, std::vector<VariableRef> variables,
+            const std::vector<std::filesystem::path>& inputs = {});
 
   void on_start(const System& system, const Experiment& experiment) override;
   void on_sample(std::int64_t step, double time, const System& system) override;
   void on_finish(const RunReport& report, const System& system) override;
 
   [[nodiscard]] const std::filesystem::path& path() const noexcept { return file_.path(); }
-  [[nodiscard]] std::filesystem::path partial_path() const { return file_.partial_path(); }
+  [[nodiscard]] const std::filesystem::path& partial_path() const { return file_.partial_path(); }
 
  private:
   PartialFile file_;

@@ -598,12 +598,23 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
     if (!loop.empty()) problems.add(connection_lines[loop.front()], describe_algebraic_loop(out.system, loop));
   }
 
+  // Each recorded variable is one CSV column: recording one twice is an error.
+  std::map<std::pair<std::size_t, ValueReference>, int> recorded_line;
+  auto record = [&](VariableRef ref, int line) {
+    const auto [it, fresh] = recorded_line.emplace(std::pair{ref.component, ref.vr}, line);
+    if (fresh) {
+      out.recorded.push_back(ref);
+    } else {
+      problems.add(line, "'" + out.system.name_of(ref) + "' is already recorded (line " + std::to_string(it->second) +
+                             "); each variable is one column, recorded once");
+    }
+  };
   for (const auto& r : spec.records) {
     if (!r.variable.empty()) {
       if (auto ref = resolve(out.system, r.variable, r.line,
                              {Causality::output, Causality::input, Causality::parameter, Causality::local},
                              "recorded variable", problems)) {
-        out.recorded.push_back(*ref);
+        record(*ref, r.line);
       }
     } else if (!r.component.empty()) {
       const auto index = out.system.find_component(r.component);
@@ -613,7 +624,7 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
         continue;
       }
       for (const auto& d : out.system.component(*index).variables()) {
-        if (d.causality == Causality::output) out.recorded.push_back({*index, d.value_reference});
+        if (d.causality == Causality::output) record({*index, d.value_reference}, r.line);
       }
     }
   }
@@ -627,6 +638,23 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
       continue;
     }
     out.metrics.push_back({m.name, *output, *reference});
+  }
+
+  // Names that become file names or CSV columns must be unique: two datasets of one
+  // name would write the same file, two records the same column.
+  std::map<std::string, int, std::less<>> dataset_line, metric_line;
+  for (const auto& d : spec.datasets) {
+    const auto [it, fresh] = dataset_line.emplace(d.name, d.line);
+    if (!fresh) {
+      problems.add(d.line, "dataset '" + d.name + "' is declared twice (first at line " + std::to_string(it->second) +
+                               "); each dataset writes <name>.csv, so names must differ");
+    }
+  }
+  for (const auto& m : spec.metrics) {
+    const auto [it, fresh] = metric_line.emplace(m.name, m.line);
+    if (!fresh) {
+      problems.add(m.line, "metric '" + m.name + "' is declared twice (first at line " + std::to_string(it->second) + ")");
+    }
   }
 
   for (const auto& d : spec.datasets) {
@@ -665,6 +693,18 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
 
   problems.throw_if_any();
   return out;
+}
+
+std::vector<std::filesystem::path> scenario_inputs(const LoadedScenario& scenario) {
+  std::vector<std::filesystem::path> files{scenario.spec.path};
+  const auto directory = std::filesystem::path(scenario.spec.path).parent_path();
+  for (const auto& c : scenario.spec.components) {
+    if (!c.fmu.empty()) files.push_back(directory / c.fmu);
+  }
+  for (std::size_t i = 0; i < scenario.system.size(); ++i) {
+    for (auto& f : scenario.system.component(i).input_files()) files.push_back(std::move(f));
+  }
+  return files;
 }
 
 LoadedScenario load_scenario(const std::filesystem::path& path, const Registry& registry,

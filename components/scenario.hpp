@@ -123,6 +123,10 @@ struct LoadedScenario {
   std::vector<TransitionDataset> datasets;
 };
 
+/// Every file a run of the scenario reads: the scenario itself, its FMUs and the files
+/// its components read (Component::input_files).
+std::vector<std::filesystem::path> scenario_inputs(const LoadedScenario& scenario);
+
 /// Reads, validates and converts the file. Throws bad_scenario listing every problem.
 ScenarioSpec parse_scenario(const std::filesystem::path& path);
 

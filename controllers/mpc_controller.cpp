@@ -217,6 +217,11 @@ void MpcController::declare_variables() {
 
 // --- parameters and the model ----------------------------------------------------------
 
+std::vector<std::filesystem::path> MpcController::input_files() const {
+  if (kind_ != MpcModelKind::gp || model_file_.empty()) return {};
+  return {model_path()};
+}
+
 std::filesystem::path MpcController::model_path() const {
   if (kind_ != MpcModelKind::gp) return {};
   const std::filesystem::path file(model_file_);

@@ -63,6 +63,8 @@ class MpcController final : public Component {
   [[nodiscard]] bool can_save_state() const override { return true; }
   [[nodiscard]] int horizon() const noexcept { return horizon_; }
   [[nodiscard]] std::optional<double> sample_period() const override { return sample_period_s_; }
+  /// The model file, for a GP controller that names one.
+  [[nodiscard]] std::vector<std::filesystem::path> input_files() const override;
   /// The model file the `model` parameter names, resolved against the resource
   /// directory (empty for nmpc_*).
   [[nodiscard]] std::filesystem::path model_path() const;

@@ -65,7 +65,9 @@ TEST(Cli, FailedRunExitsTwoAndLeavesOnlyAPartialCsv) {
   EXPECT_NE(r.err.find("run stopped at t = 0 s (step 0 of 100) in component 'plant'"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("CV_TOO_MUCH_WORK"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(csv));
-  EXPECT_TRUE(std::filesystem::exists(dir / "fail.csv.partial"));
+  const auto partial = test::partial_files(csv);
+  ASSERT_EQ(partial.size(), 1u);
+  EXPECT_NE(r.err.find("results up to the failure are in " + partial[0].string()), std::string::npos) << r.err;
 }
 
 TEST(Cli, SetOverridesParametersAndBadOverridesAreRejected) {

@@ -329,7 +329,7 @@ TEST(FmuExport, CommandLineExportAndDescribe) {
   EXPECT_NE(r.err.find("--set solver: expected parameter=value"), std::string::npos) << r.err;
   r = cli({"export", "quadrotor", "-o", bad, "--resource", "/no/such/file.xml"});
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("--resource: cannot read '/no/such/file.xml'"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--resource: '/no/such/file.xml' is not a regular file (it does not exist)"), std::string::npos) << r.err;
   write_text(dir / "gpmpc-fmu.cfg", "x");
   r = cli({"export", "quadrotor", "-o", bad, "--resource", (dir / "gpmpc-fmu.cfg").string()});
   EXPECT_EQ(r.code, 1);

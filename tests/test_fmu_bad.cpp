@@ -1,7 +1,7 @@
 // Bad FMUs, built here: each gives one clear error naming the FMU and the problem, and
 // nothing crashes. Also a scenario whose FMU fails in doStep: the run stops with exit
 // code 2, a message naming the FMU, the function, the time and the FMU's own log, and
-// only a .partial CSV.
+// only a partial CSV.
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>
@@ -312,7 +312,7 @@ TEST_P(FailingFmu, DoStepErrorStopsTheRunWithTheFmusMessage) {
   EXPECT_HAS(r.err, "deliberate failure at t = 0.5");  // logged by the FMU
   EXPECT_HAS(r.out + r.err, "run stopped at t = 0.5 s");
   EXPECT_FALSE(std::filesystem::exists(csv)) << "no CSV that looks complete";
-  EXPECT_TRUE(std::filesystem::exists(csv.string() + ".partial"));
+  EXPECT_EQ(test::partial_files(csv).size(), 1u);
 }
 
 INSTANTIATE_TEST_SUITE_P(Fmi, FailingFmu, testing::Values(2, 3));

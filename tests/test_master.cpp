@@ -183,7 +183,10 @@ TEST(Master, AFailingComponentEndsTheRunWithAReportAndAPartialCsv) {
   EXPECT_NE(report.failure.find("t = 0.05"), std::string::npos) << report.failure;
   EXPECT_NE(report.failure.find("component 'bad'"), std::string::npos) << report.failure;
   EXPECT_NE(report.failure.find("deliberate failure"), std::string::npos) << report.failure;
-  EXPECT_FALSE(std::filesystem::exists(csv_path));  // nothing there looks complete
+  // The earlier file is untouched (nothing is removed before the work succeeds); this
+  // run's rows are in the partial file beside it.
+  EXPECT_EQ(test::read_text(csv_path), "an older complete run\n");
+  EXPECT_EQ(test::partial_files(csv_path), std::vector<std::filesystem::path>{csv.partial_path()});
   const auto partial = test::read_text(csv.partial_path());
   EXPECT_EQ(std::count(partial.begin(), partial.end(), '\n'), 1 + 6);  // header + t0 + 5 steps
   EXPECT_EQ(system.component(0).state(), LifecycleState::terminated);

@@ -9,6 +9,7 @@
 #include <span>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "components/component.hpp"
 
@@ -48,6 +49,17 @@ inline std::string read_text(const std::filesystem::path& path) {
   std::ostringstream s;
   s << in.rdbuf();
   return s.str();
+}
+
+/// The partial files PartialFile left for `target` ("<name>.partial-XXXXXX" beside it).
+inline std::vector<std::filesystem::path> partial_files(const std::filesystem::path& target) {
+  std::vector<std::filesystem::path> found;
+  const auto prefix = target.filename().string() + ".partial-";
+  const auto dir = target.has_parent_path() ? target.parent_path() : std::filesystem::path(".");
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().filename().string().rfind(prefix, 0) == 0) found.push_back(entry.path());
+  }
+  return found;
 }
 
 inline void write_text(const std::filesystem::path& path, const std::string& text) {

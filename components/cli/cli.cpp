@@ -59,7 +59,7 @@ int command_run(const std::string& path, const std::string& output, const std::v
   const std::string file = output.empty() ? scenario.spec.output_file : output;
   if (!file.empty()) {
     try {
-      csv = std::make_unique<CsvWriter>(file, scenario.recorded);
+      csv = std::make_unique<CsvWriter>(file, scenario.recorded, scenario_inputs(scenario));
     } catch (const Error& e) {
       const std::string where = output.empty()
                                     ? scenario.spec.path + ":" + std::to_string(scenario.spec.output_line)
@@ -187,9 +187,14 @@ int command_collect(const std::string& path, const std::string& directory, const
   Master master(scenario.system, scenario.experiment);
   std::error_code ec;
   std::filesystem::create_directories(directory, ec);
+  if (ec || !std::filesystem::is_directory(directory)) {
+    throw Error(ErrorCode::io_error, "-o " + directory + ": cannot create the output directory" +
+                                         (ec ? " (" + ec.message() + ")" : std::string(" (a file is in the way)")));
+  }
+  const auto inputs = scenario_inputs(scenario);
   std::vector<std::unique_ptr<TransitionRecorder>> recorders;
   for (const auto& d : scenario.datasets) {
-    recorders.push_back(std::make_unique<TransitionRecorder>(directory, d));
+    recorders.push_back(std::make_unique<TransitionRecorder>(directory, d, inputs));
     master.add_observer(*recorders.back());
   }
   RunSummary summary(scenario.metrics, &out);

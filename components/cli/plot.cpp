@@ -4,7 +4,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -107,10 +109,22 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
   gp += "set datafile separator ','\nset terminal pngcairo size 1000,800 font 'sans,10'\nset grid\n";
   gp += "set key outside right top\nset termoption noenhanced\nset xyplane relative 0\n";
   std::vector<std::string> written;
-  // gnuplot draws each figure into NAME.partial, renamed to NAME once it succeeded (as
-  // PartialFile does for the files gpmpc writes itself), so no earlier figure is lost to
-  // a failed run and no figure looks complete when it is not.
-  auto partial = [](const std::string& f) { return f + ".partial"; };
+  // gnuplot draws every figure into a fresh private directory beside them (mkdtemp: no
+  // predictable name, no link to follow), and each is renamed onto NAME once gnuplot
+  // succeeded, as PartialFile does for the files gpmpc writes itself: no earlier figure
+  // is lost to a failed run and no figure looks complete when it is not.
+  std::string scratch_pattern = (dir / ".gpmpc-plot-XXXXXX").string();
+  require(::mkdtemp(scratch_pattern.data()) != nullptr, ErrorCode::io_error,
+          "plot: cannot create a temporary directory in " + dir.string() + ": " + std::strerror(errno));
+  const std::filesystem::path scratch = scratch_pattern;
+  struct RemoveScratch {
+    std::filesystem::path path;
+    ~RemoveScratch() {
+      std::error_code ignored;
+      std::filesystem::remove_all(path, ignored);
+    }
+  } remove_scratch{scratch};
+  auto partial = [&](const std::string& f) { return (scratch / std::filesystem::path(f).filename()).string(); };
   auto panels = [&](const std::string& file, const std::vector<const Pair*>& group, bool errors) {
     if (group.empty()) return;
     gp += "set output " + quoted(partial((dir / file).string())) + "\n";
@@ -153,6 +167,7 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
   }
   panels("errors.png", all, true);
 
+  for (const auto& f : written) (void)check_output_path(f, "figure");  // a directory or device in its place: refused
   const auto script = dir / "plot.gp";
   {
     PartialFile file(script, "gnuplot script");
@@ -171,7 +186,6 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
     std::error_code ec;
     const bool complete = drawn && std::filesystem::file_size(partial(f), ec) > 0 && !ec;
     if (!complete) {
-      for (const auto& g : written) std::filesystem::remove(partial(g), ec);
       throw Error(ErrorCode::io_error, drawn ? "plot: gnuplot wrote no " + f
                                              : "plot: gnuplot failed on " + script_path + " (its messages are above)");
     }

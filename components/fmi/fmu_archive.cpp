@@ -1,14 +1,23 @@
 #include "components/fmi/fmu_archive.hpp"
 
+#include <signal.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <zip.h>
 
+#include <cerrno>
+#include <charconv>
+#include <csignal>
 #include <cstdlib>
+#include <cstring>
+#include <mutex>
 #include <fstream>
 #include <memory>
 #include <system_error>
 
 #include "components/error.hpp"
+#include "components/recorders.hpp"
 
 namespace gpmpc::fmi {
 
@@ -37,24 +46,25 @@ constexpr zip_uint64_t kMaxTotalBytes = zip_uint64_t{2} << 30;
 }  // namespace
 
 void write_archive(const std::filesystem::path& path, const std::vector<ArchiveEntry>& entries) {
-  const auto partial = std::filesystem::path(path.string() + ".partial");
-  std::error_code ec;
-  std::filesystem::remove(partial, ec);
-  int code = 0;
-  std::unique_ptr<zip_t, ZipCloser> archive(zip_open(partial.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &code));
-  require(archive != nullptr, ErrorCode::io_error, "cannot write '" + path.string() + "': " + zip_message(code));
+  // The archive is built in memory and written through the one output writer (a fresh
+  // temporary file, renamed only once complete).
+  zip_error_t error;
+  zip_error_init(&error);
+  zip_source_t* memory = zip_source_buffer_create(nullptr, 0, 0, &error);
+  require(memory != nullptr, ErrorCode::io_error, "cannot write '" + path.string() + "': " + zip_error_strerror(&error));
+  zip_source_keep(memory);  // outlives the archive: its bytes are read after zip_close
+  std::unique_ptr<zip_source_t, void (*)(zip_source_t*)> source(memory, zip_source_free);
+  std::unique_ptr<zip_t, ZipCloser> archive(zip_open_from_source(memory, ZIP_TRUNCATE, &error));
+  require(archive != nullptr, ErrorCode::io_error, "cannot write '" + path.string() + "': " + zip_error_strerror(&error));
   auto fail = [&](const std::string& what) {
-    const std::string message = "cannot write '" + path.string() + "': " + what + ": " + zip_strerror(archive.get());
-    archive.reset();
-    std::filesystem::remove(partial, ec);
-    throw Error(ErrorCode::io_error, message);
+    throw Error(ErrorCode::io_error, "cannot write '" + path.string() + "': " + what + ": " + zip_strerror(archive.get()));
   };
   for (const auto& e : entries) {
-    zip_source_t* source = zip_source_buffer(archive.get(), e.data.data(), e.data.size(), 0);
-    if (source == nullptr) fail(e.name);
-    const zip_int64_t index = zip_file_add(archive.get(), e.name.c_str(), source, ZIP_FL_ENC_UTF_8 | ZIP_FL_OVERWRITE);
+    zip_source_t* data = zip_source_buffer(archive.get(), e.data.data(), e.data.size(), 0);
+    if (data == nullptr) fail(e.name);
+    const zip_int64_t index = zip_file_add(archive.get(), e.name.c_str(), data, ZIP_FL_ENC_UTF_8 | ZIP_FL_OVERWRITE);
     if (index < 0) {
-      zip_source_free(source);
+      zip_source_free(data);
       fail(e.name);
     }
     const auto i = static_cast<zip_uint64_t>(index);
@@ -64,25 +74,115 @@ void write_archive(const std::filesystem::path& path, const std::vector<ArchiveE
       fail(e.name);
     }
   }
-  // zip_close writes the archive; the source buffers (entries) are still alive here.
+  // zip_close writes the archive into the memory source; the entries are still alive here.
   if (zip_close(archive.get()) != 0) fail("closing");
   (void)archive.release();  // zip_close succeeded, and freed it
-  std::filesystem::rename(partial, path, ec);
-  if (ec) {
-    std::filesystem::remove(partial, ec);
-    throw Error(ErrorCode::io_error, "cannot write '" + path.string() + "': rename failed");
+  zip_stat_t st;
+  zip_stat_init(&st);
+  std::string bytes;
+  if (zip_source_stat(memory, &st) != 0 || (st.valid & ZIP_STAT_SIZE) == 0 || zip_source_open(memory) != 0) {
+    throw Error(ErrorCode::io_error, "cannot write '" + path.string() + "': reading the archive back from memory failed");
+  }
+  bytes.resize(static_cast<std::size_t>(st.size));
+  const zip_int64_t got = zip_source_read(memory, bytes.data(), st.size);
+  zip_source_close(memory);
+  require(got == static_cast<zip_int64_t>(st.size), ErrorCode::io_error,
+          "cannot write '" + path.string() + "': reading the archive back from memory failed");
+  write_output_file(path, "FMU", bytes);
+}
+
+namespace {
+
+/// The live temporary directories, for the signal handler: fixed buffers, so that the
+/// handler reads no heap. A slot is claimed under the mutex; the handler reads without it.
+constexpr std::size_t kMaxLive = 64;
+char g_live[kMaxLive][4096];
+std::mutex g_live_mutex;
+
+char g_rm[] = "/bin/rm";
+char g_rf[] = "-rf";
+char g_dashes[] = "--";
+
+/// SIGINT / SIGTERM: remove every live directory, then die of the signal as before.
+/// Only async-signal-safe calls: fork, execve, waitpid, signal, raise.
+extern "C" void remove_live_directories_and_die(int signal_number) {
+  for (auto& slot : g_live) {
+    if (slot[0] == '\0') continue;
+    const pid_t child = ::fork();
+    if (child == 0) {
+      char* argv[] = {g_rm, g_rf, g_dashes, slot, nullptr};
+      char* envp[] = {nullptr};
+      ::execve(g_rm, argv, envp);
+      ::_exit(127);
+    }
+    if (child > 0) {
+      int status = 0;
+      ::waitpid(child, &status, 0);
+    }
+  }
+  std::signal(signal_number, SIG_DFL);
+  std::raise(signal_number);
+}
+
+std::filesystem::path temporary_base() {
+  const char* base = std::getenv("TMPDIR");
+  return base != nullptr && *base != '\0' ? base : "/tmp";
+}
+
+/// Removes "<prefix><pid>-XXXXXX" directories of this user whose process is gone (a
+/// gpmpc killed with SIGKILL, or before this cleanup existed).
+void remove_stale(const std::filesystem::path& base, const std::string& prefix) {
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(base, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(prefix, 0) != 0) continue;
+    const auto dash = name.find('-', prefix.size());
+    if (dash == std::string::npos || dash == prefix.size()) continue;
+    const std::string digits = name.substr(prefix.size(), dash - prefix.size());
+    pid_t pid = 0;
+    const auto [end, problem] = std::from_chars(digits.data(), digits.data() + digits.size(), pid);
+    if (problem != std::errc() || end != digits.data() + digits.size() || pid <= 0) continue;
+    struct stat st {};
+    if (::lstat(entry.path().c_str(), &st) != 0 || !S_ISDIR(st.st_mode) || st.st_uid != ::getuid()) continue;
+    if (::kill(pid, 0) == -1 && errno == ESRCH) {
+      std::error_code ignored;
+      std::filesystem::remove_all(entry.path(), ignored);
+    }
   }
 }
 
+}  // namespace
+
+void remove_temporary_directories_on_signals() {
+  struct sigaction action {};
+  action.sa_handler = remove_live_directories_and_die;
+  sigemptyset(&action.sa_mask);
+  ::sigaction(SIGINT, &action, nullptr);
+  ::sigaction(SIGTERM, &action, nullptr);
+}
+
 TemporaryDirectory::TemporaryDirectory(const std::string& prefix) {
-  const char* base = std::getenv("TMPDIR");
-  std::string pattern = std::string(base != nullptr && *base != '\0' ? base : "/tmp") + "/" + prefix + "XXXXXX";
+  const auto base = temporary_base();
+  remove_stale(base, prefix);
+  std::string pattern = (base / (prefix + std::to_string(::getpid()) + "-XXXXXX")).string();
   require(mkdtemp(pattern.data()) != nullptr, ErrorCode::io_error,
           "cannot create a temporary directory '" + pattern + "'");
   path_ = pattern;
+  const std::lock_guard lock(g_live_mutex);
+  for (std::size_t i = 0; i < kMaxLive; ++i) {
+    if (g_live[i][0] == '\0' && pattern.size() < sizeof g_live[i]) {
+      std::memcpy(g_live[i], pattern.c_str(), pattern.size() + 1);
+      slot_ = static_cast<int>(i);
+      break;
+    }
+  }
 }
 
 TemporaryDirectory::~TemporaryDirectory() {
+  if (slot_ >= 0) {
+    const std::lock_guard lock(g_live_mutex);
+    g_live[slot_][0] = '\0';
+  }
   std::error_code ec;
   std::filesystem::remove_all(path_, ec);
 }

@@ -20,6 +20,10 @@ struct ArchiveEntry {
 void write_archive(const std::filesystem::path& path, const std::vector<ArchiveEntry>& entries);
 
 /// A directory created with mkdtemp and removed, with its contents, on destruction.
+/// A fresh directory "$TMPDIR/<prefix><pid>-XXXXXX" (mkdtemp), removed with its contents
+/// on destruction, and by remove_temporary_directories_on_signals' handler when the
+/// process is interrupted. Creating one first removes this user's directories of the
+/// same prefix whose process is gone (killed with SIGKILL, say).
 class TemporaryDirectory {
  public:
   explicit TemporaryDirectory(const std::string& prefix);
@@ -30,7 +34,13 @@ class TemporaryDirectory {
 
  private:
   std::filesystem::path path_;
+  int slot_ = -1;  ///< its entry among the live directories the signal handler removes
 };
+
+/// Installs SIGINT and SIGTERM handlers that remove every live TemporaryDirectory and
+/// then end the process by the signal, as it would have ended. For executables (the
+/// gpmpc command line), not for FMU binaries, whose host owns the signals.
+void remove_temporary_directories_on_signals();
 
 /// Extracts the zip `archive` into `directory` (which must exist). Rejects, naming the
 /// entry: absolute paths, '..' components, backslashes, symbolic links and other

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "components/error.hpp"
+#include "components/recorders.hpp"
 #include "components/fmi/fmu_archive.hpp"
 #include "components/fmi/fmu_config.hpp"
 #include "components/fmi/model_description.hpp"
@@ -15,6 +16,10 @@ namespace gpmpc::fmi {
 namespace {
 
 std::string read_binary(const std::filesystem::path& path, const std::string& what) {
+  std::error_code ec;
+  require(std::filesystem::is_regular_file(path, ec), ErrorCode::io_error,
+          what + ": '" + path.string() + "' is not a regular file" +
+              (std::filesystem::exists(path, ec) ? "" : " (it does not exist)"));
   std::ifstream in(path, std::ios::binary);
   require(static_cast<bool>(in), ErrorCode::io_error, what + ": cannot read '" + path.string() + "'");
   std::ostringstream text;
@@ -132,6 +137,10 @@ ExportResult export_fmu(const ExportRequest& request, const Registry& registry) 
     problems += (problems.empty() ? "" : "\n") + request.type + "." + p.variable + ": " + p.message;
   }
   require(problems.empty(), ErrorCode::bad_argument, problems);
+  // The output may not overwrite what the export reads: a model file, a resource.
+  std::vector<std::filesystem::path> inputs = component->input_files();
+  for (const auto& file : request.resources) inputs.emplace_back(file);
+  (void)check_output_path(output, "FMU", inputs);
 
   std::set<std::string> resource_names{kConfigFileName};
   std::vector<ArchiveEntry> resources;

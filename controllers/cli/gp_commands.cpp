@@ -11,6 +11,7 @@
 
 #include "components/csv.hpp"
 #include "components/error.hpp"
+#include "components/recorders.hpp"
 #include "controllers/gp/gp_model.hpp"
 #include "controllers/gp/model_file.hpp"
 
@@ -68,6 +69,7 @@ std::optional<double> data_period(const CsvTable& table, const TrainArgs& a) {
 }
 
 int train(const TrainArgs& a, std::ostream& out) {
+  (void)check_output_path(a.output, "model file", {a.data});  // before the training, not after
   const auto table = read_csv(a.data);
   const auto period = data_period(table, a);
   const auto inputs = split_names(a.inputs);
@@ -170,6 +172,7 @@ struct PredictArgs {
 };
 
 int predict(const PredictArgs& a, std::ostream& out) {
+  (void)check_output_path(a.output, "predictions", {a.model, a.points, a.covariance});
   const auto model = read_model_file(a.model);
   const auto table = read_csv(a.points);
   const auto& inputs = model.input_names();
@@ -214,8 +217,7 @@ int predict(const PredictArgs& a, std::ostream& out) {
   require(parsed_mode.has_value(), ErrorCode::bad_argument,
           "--mode '" + a.mode + "': valid modes are exact, taylor, mean");
   const PropagationMode mode = *parsed_mode;
-  std::ofstream file(a.output);
-  require(static_cast<bool>(file), ErrorCode::io_error, "cannot write '" + a.output + "'");
+  PartialFile file(a.output, "predictions", {a.model, a.points, a.covariance});
   std::string line;
   for (const auto& t : targets) line += (line.empty() ? "" : ",") + t + "_mean," + t + "_var";
   if (Sigma) {
@@ -223,7 +225,7 @@ int predict(const PredictArgs& a, std::ostream& out) {
       for (Eigen::Index j = i + 1; j < E; ++j) line += ",cov_" + targets[static_cast<std::size_t>(i)] + "_" + targets[static_cast<std::size_t>(j)];
     }
   }
-  file << line << "\n";
+  file.write(line + "\n");
   for (Eigen::Index r = 0; r < P.rows(); ++r) {
     const Vector x = P.row(r).transpose();
     line.clear();
@@ -237,9 +239,9 @@ int predict(const PredictArgs& a, std::ostream& out) {
       const auto p = model.predict(x, a.noise);
       for (Eigen::Index t = 0; t < E; ++t) line += (t ? "," : "") + format_real(p.mean(t)) + "," + format_real(p.variance(t));
     }
-    file << line << "\n";
+    file.write(line + "\n");
   }
-  require(static_cast<bool>(file), ErrorCode::io_error, "writing '" + a.output + "' failed");
+  file.finish(true);
   out << "wrote " << P.rows() << " predictions to " << a.output << "\n";
   return 0;
 }

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "components/error.hpp"
+#include "components/recorders.hpp"
 #include "controllers/gp/model_text.hpp"
 
 namespace gpmpc::gp {
@@ -106,9 +107,13 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
   set(xi, "rows", std::to_string(model.training_inputs().rows()));
   xmlNode* yi = xmlNewTextChild(root, nullptr, X("training_targets"), X(rows_text(model.training_targets()).c_str()));
   set(yi, "rows", std::to_string(model.training_targets().rows()));
-  if (xmlSaveFormatFileEnc(path.c_str(), doc.get(), "UTF-8", 1) < 0) {
-    throw Error(ErrorCode::io_error, "cannot write model file '" + path.string() + "'");
-  }
+  xmlChar* buffer = nullptr;
+  int size = 0;
+  xmlDocDumpFormatMemoryEnc(doc.get(), &buffer, &size, "UTF-8", 1);
+  require(buffer != nullptr && size > 0, ErrorCode::io_error, "cannot write model file '" + path.string() + "': out of memory");
+  const std::string bytes(reinterpret_cast<const char*>(buffer), static_cast<std::size_t>(size));
+  xmlFree(buffer);
+  write_output_file(path, "model file", bytes);
 }
 
 namespace {

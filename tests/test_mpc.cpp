@@ -341,6 +341,32 @@ TEST(PartialStateModel, TheWholeStateInOrderIsThePlainModel) {
   EXPECT_THROW(GpStepModel(nonlinear_model(), PropagationMode::exact, true, {2}), Error);
 }
 
+// The taylor and mean modes keep their forward pass for the reverse sweep. It holds the
+// numbers the reverse pass would compute itself: the adjoints are bit for bit those of
+// gp::propagate_vjp without it, and a step whose forward pass was not kept still works.
+TEST(ReverseMode, KeptLinearisationGivesTheRecomputedAdjointsExactly) {
+  StateDistribution x{(Vector(2) << 0.1, -0.3).finished(), Matrix(2, 2)};
+  x.covariance << 0.01, 0.002, 0.002, 0.005;
+  const Vector u = (Vector(1) << 0.2).finished(), u2 = (Vector(1) << -0.4).finished();
+  const Vector m_bar = (Vector(2) << 0.7, -1.1).finished();
+  Matrix S_bar(2, 2);
+  S_bar << 2.0, 0.3, 0.3, 1.0;
+  for (auto mode : {PropagationMode::taylor, PropagationMode::mean}) {
+    SCOPED_TRACE(name(mode));
+    const GpStepModel step(nonlinear_model(), mode, true);
+    const auto plain = gp::propagate_vjp(nonlinear_model(), x, u, m_bar, S_bar, mode);
+    const auto next = step.step(x, u, true);
+    EXPECT_EQ(next.mean, gp::propagate(nonlinear_model(), x, u, mode, true).mean);
+    const auto kept = step.step_vjp(x, u, m_bar, S_bar);
+    EXPECT_EQ(kept.mean, plain.mean);
+    EXPECT_EQ(kept.control, plain.control);
+    EXPECT_EQ(kept.covariance, plain.covariance);
+    // No forward pass kept for u2: the reverse pass computes its own.
+    const auto other = step.step_vjp(x, u2, m_bar, S_bar);
+    EXPECT_EQ(other.control, gp::propagate_vjp(nonlinear_model(), x, u2, m_bar, S_bar, mode).control);
+  }
+}
+
 /// J(u) for the nonlinear model with weights on both states and the control.
 ExpectedCost make_cost(const StepModel& model, int H) {
   CostWeights w{(Vector(2) << 3.0, 1.5).finished(), (Vector(1) << 0.2).finished(), (Vector(1) << 0.1).finished()};

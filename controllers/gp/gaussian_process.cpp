@@ -92,7 +92,8 @@ double GaussianProcess::variance(const Eigen::Ref<const Vector>& x, bool with_no
 }
 
 GaussianProcess::PointMoments GaussianProcess::moments(const Eigen::Ref<const Vector>& x, bool with_noise,
-                                                       Vector* mean_gradient, Vector* variance_gradient) const {
+                                                       Vector* mean_gradient, Vector* variance_gradient,
+                                                       Vector* kernel) const {
   // sf^2 - |L^-1 k|^2 with the stored inverse factor, in the dispatched kernel: one pass
   // over its triangle instead of two triangular solves. Its round-off
   // grows with cond(L) = sqrt(cond(K)), not with cond(K) as k^T K^-1 k through the
@@ -117,17 +118,19 @@ GaussianProcess::PointMoments GaussianProcess::moments(const Eigen::Ref<const Ve
   args.variance_gradient = variance_gradient != nullptr ? variance_gradient->data() : nullptr;
   args.work = work.data();
   const auto r = kernels::active().point_moments(args);
+  if (kernel != nullptr) *kernel = work.head(n);  // the kernel leaves k at the start of its workspace
   return {r.mean, r.variance + (with_noise ? hyper_.noise_variance() : 0.0)};
 }
 
-Vector GaussianProcess::mean_hessian_product(const Eigen::Ref<const Vector>& x, const Vector& p) const {
+Vector GaussianProcess::mean_hessian_product(const Eigen::Ref<const Vector>& x, const Vector& p,
+                                             const Vector* kernel) const {
   // m(x) = sum_i beta_i k_i(x); with d_i = x - X_i,
   // H = sum_i beta_i k_i (Lambda^-1 d_i d_i^T Lambda^-1 - Lambda^-1), so
   // H p = Lambda^-1 (sum_i w_i (d_i^T Lambda^-1 p) d_i - (sum_i w_i) p), w = beta o k.
   // Column by column, without forming the n x D differences.
   const Eigen::Index D = X_.cols();
   const Eigen::ArrayXd inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
-  const Eigen::ArrayXd w = kernel_vector(x).cwiseProduct(beta_).array();
+  const Eigen::ArrayXd w = (kernel != nullptr ? *kernel : kernel_vector(x)).cwiseProduct(beta_).array();
   Eigen::ArrayXd s = Eigen::ArrayXd::Zero(X_.rows());  // s_i = d_i^T Lambda^-1 p
   for (Eigen::Index c = 0; c < D; ++c) s += (inv_l2(c) * p(c)) * (x(c) - X_.col(c).array());
   const Eigen::ArrayXd ws = w * s;

@@ -73,11 +73,14 @@ class GaussianProcess {
     double mean = 0;
     double variance = 0;
   };
+  /// With `kernel`, also the kernel vector k(X, x) it was made from.
   PointMoments moments(const Eigen::Ref<const Vector>& x, bool with_noise, Vector* mean_gradient,
-                       Vector* variance_gradient) const;
+                       Vector* variance_gradient, Vector* kernel = nullptr) const;
 
-  /// H p, with H the Hessian of the mean at x (for the Taylor mode's reverse pass).
-  [[nodiscard]] Vector mean_hessian_product(const Eigen::Ref<const Vector>& x, const Vector& p) const;
+  /// H p, with H the Hessian of the mean at x (for the Taylor mode's reverse pass);
+  /// `kernel`: k(X, x) when the caller has it.
+  [[nodiscard]] Vector mean_hessian_product(const Eigen::Ref<const Vector>& x, const Vector& p,
+                                            const Vector* kernel = nullptr) const;
 
  private:
   Matrix X_;

@@ -127,7 +127,7 @@ GpModel::PointPrediction GpModel::predict(const Vector& x, bool with_noise, bool
 }
 
 GaussianPrediction GpModel::predict(const Vector& mu, const Matrix& Sigma, PropagationMode mode,
-                                    bool with_noise) const {
+                                    bool with_noise, Linearisation* keep) const {
   const Eigen::Index D = X_.cols();
   require(mu.size() == D && Sigma.rows() == D && Sigma.cols() == D, ErrorCode::bad_argument,
           "predict: expected a mean of " + std::to_string(D) + " inputs and a " + std::to_string(D) + " x " +
@@ -135,7 +135,7 @@ GaussianPrediction GpModel::predict(const Vector& mu, const Matrix& Sigma, Propa
   const Vector inv_sx = input_scaling_.scale.cwiseInverse();
   const Vector mu_s = (mu - input_scaling_.offset).cwiseProduct(inv_sx);
   const Matrix Sigma_s = inv_sx.asDiagonal() * Sigma * inv_sx.asDiagonal();
-  GaussianPrediction s = predict_gaussian(gps_, mu_s, Sigma_s, mode, with_noise);
+  GaussianPrediction s = predict_gaussian(gps_, mu_s, Sigma_s, mode, with_noise, keep);
   const Vector& sy = target_scaling_.scale;
   s.mean = target_scaling_.offset + sy.cwiseProduct(s.mean);
   s.covariance = sy.asDiagonal() * s.covariance * sy.asDiagonal();
@@ -144,7 +144,7 @@ GaussianPrediction GpModel::predict(const Vector& mu, const Matrix& Sigma, Propa
 }
 
 InputAdjoint GpModel::predict_vjp(const Vector& mu, const Matrix& Sigma, const PredictionAdjoint& adjoint,
-                                  PropagationMode mode) const {
+                                  PropagationMode mode, const Linearisation* kept) const {
   // Scaled quantities: mu_s = (mu - o) / s, Sigma_s = S^-1 Sigma S^-1, and on the way
   // out mean = o_y + s_y mean_s, cov = S_y cov_s S_y, cross = S cross_s S_y.
   const Vector inv_sx = input_scaling_.scale.cwiseInverse();
@@ -156,7 +156,7 @@ InputAdjoint GpModel::predict_vjp(const Vector& mu, const Matrix& Sigma, const P
   scaled.mean = adjoint.mean.cwiseProduct(sy);
   scaled.covariance = sy.asDiagonal() * adjoint.covariance * sy.asDiagonal();
   scaled.input_output_covariance = sx.asDiagonal() * adjoint.input_output_covariance * sy.asDiagonal();
-  auto g = predict_gaussian_vjp(gps_, mu_s, Sigma_s, mode, scaled);
+  auto g = predict_gaussian_vjp(gps_, mu_s, Sigma_s, mode, scaled, kept);
   g.mu = g.mu.cwiseProduct(inv_sx);
   g.Sigma = inv_sx.asDiagonal() * g.Sigma * inv_sx.asDiagonal();
   return g;
@@ -195,14 +195,14 @@ StepAdjoint measured_step_vjp(const GpModel::PointPrediction& prediction, const 
 }
 
 StateDistribution propagate(const GpModel& model, const StateDistribution& state, const Vector& control,
-                            PropagationMode mode, bool with_noise) {
+                            PropagationMode mode, bool with_noise, Linearisation* keep) {
   const auto E = state.mean.size();
   const Vector mu = model_input(model, state, control, "propagate");
   if (is_measured(state)) return measured_step(state, model.predict(mu, with_noise));
   const auto D = mu.size();
   Matrix Sigma = Matrix::Zero(D, D);
   Sigma.topLeftCorner(E, E) = state.covariance;  // the control is deterministic
-  const auto delta = model.predict(mu, Sigma, mode, with_noise);
+  const auto delta = model.predict(mu, Sigma, mode, with_noise, keep);
   const Matrix C = delta.input_output_covariance.topRows(E);  // Cov[x_k, delta]
   StateDistribution next;
   next.mean = state.mean + delta.mean;
@@ -212,7 +212,7 @@ StateDistribution propagate(const GpModel& model, const StateDistribution& state
 
 StepAdjoint propagate_vjp(const GpModel& model, const StateDistribution& state, const Vector& control,
                           const Vector& next_mean_adjoint, const Matrix& next_covariance_adjoint,
-                          PropagationMode mode) {
+                          PropagationMode mode, const Linearisation* kept) {
   const auto E = state.mean.size();
   const Vector mu = model_input(model, state, control, "propagate_vjp");
   const auto D = mu.size();
@@ -225,7 +225,7 @@ StepAdjoint propagate_vjp(const GpModel& model, const StateDistribution& state, 
   // mu' = mu + mu_delta; Sigma' = Sigma + Sigma_delta + C + C^T with C the top rows of Cov[x, delta].
   PredictionAdjoint delta{next_mean_adjoint, cov_bar, Matrix::Zero(D, E)};
   delta.input_output_covariance.topRows(E) = 2 * cov_bar;
-  const auto g = model.predict_vjp(mu, Sigma, delta, mode);
+  const auto g = model.predict_vjp(mu, Sigma, delta, mode, kept);
   StepAdjoint out;
   out.mean = next_mean_adjoint + g.mu.head(E);
   out.control = g.mu.tail(D - E);

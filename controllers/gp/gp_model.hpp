@@ -68,14 +68,16 @@ class GpModel {
   /// Deterministic prediction at physical x; Jacobians only when `derivatives`.
   [[nodiscard]] PointPrediction predict(const Vector& x, bool with_noise, bool derivatives = false) const;
 
-  /// Prediction at x ~ N(mu, Sigma), physical units.
+  /// Prediction at x ~ N(mu, Sigma), physical units. `keep`: see predict_gaussian (it
+  /// holds scaled quantities, for predict_vjp at the same mu only).
   [[nodiscard]] GaussianPrediction predict(const Vector& mu, const Matrix& Sigma, PropagationMode mode,
-                                           bool with_noise) const;
+                                           bool with_noise, Linearisation* keep = nullptr) const;
 
   /// Reverse mode through predict(mu, Sigma, mode, ...), physical units (see
-  /// predict_gaussian_vjp).
+  /// predict_gaussian_vjp); `kept` from predict at this mu.
   [[nodiscard]] InputAdjoint predict_vjp(const Vector& mu, const Matrix& Sigma, const PredictionAdjoint& adjoint,
-                                         PropagationMode mode = PropagationMode::exact) const;
+                                         PropagationMode mode = PropagationMode::exact,
+                                         const Linearisation* kept = nullptr) const;
 
  private:
   std::vector<std::string> input_names_;
@@ -102,8 +104,9 @@ struct StateDistribution {
   Vector mean;
   Matrix covariance;
 };
+/// `keep`: in the taylor and mean modes, what propagate_vjp at this same point reuses.
 StateDistribution propagate(const GpModel& model, const StateDistribution& state, const Vector& control,
-                            PropagationMode mode, bool with_noise);
+                            PropagationMode mode, bool with_noise, Linearisation* keep = nullptr);
 
 /// Reverse mode through one propagation step in `mode`: from the adjoints of
 /// (mu_{k+1}, Sigma_{k+1}) to those of (mu_k, Sigma_k) and of the control u_k. At
@@ -118,7 +121,7 @@ struct StepAdjoint {
 
 StepAdjoint propagate_vjp(const GpModel& model, const StateDistribution& state, const Vector& control,
                           const Vector& next_mean_adjoint, const Matrix& next_covariance_adjoint,
-                          PropagationMode mode = PropagationMode::exact);
+                          PropagationMode mode = PropagationMode::exact, const Linearisation* kept = nullptr);
 
 /// A measured state: its covariance is exactly zero, so a step is the deterministic
 /// prediction (see propagate).

@@ -267,20 +267,31 @@ MomentJacobians moment_match_jacobians(std::span<const GaussianProcess> gps, con
 namespace {
 
 GaussianPrediction linearised(std::span<const GaussianProcess> gps, const Vector& mu,
-                              const Matrix& Sigma, bool with_noise, bool propagate_input) {
+                              const Matrix& Sigma, bool with_noise, bool propagate_input, Linearisation* keep) {
   const auto E = static_cast<Eigen::Index>(gps.size());
   const Eigen::Index D = mu.size();
   GaussianPrediction out;
   out.mean.resize(E);
   Matrix J(E, D);
   Vector var(E);
+  if (keep != nullptr) {
+    keep->mu = mu;
+    keep->variance_jacobian.resize(E, D);
+    keep->kernels.resize(static_cast<std::size_t>(E));
+  }
   for (Eigen::Index a = 0; a < E; ++a) {
-    Vector g;
-    const auto m = gps[static_cast<std::size_t>(a)].moments(mu, with_noise, &g, nullptr);
+    Vector g, gv;
+    const auto ua = static_cast<std::size_t>(a);
+    // With `keep`, the variance gradient and the kernel vector come from the same pass
+    // (its second half over the triangle), for the reverse pass.
+    const auto m = keep != nullptr ? gps[ua].moments(mu, with_noise, &g, &gv, &keep->kernels[ua])
+                                   : gps[ua].moments(mu, with_noise, &g, nullptr);
     out.mean(a) = m.mean;
     J.row(a) = g.transpose();
+    if (keep != nullptr) keep->variance_jacobian.row(a) = gv.transpose();
     var(a) = m.variance;
   }
+  if (keep != nullptr) keep->mean_jacobian = J;
   if (propagate_input) {
     out.covariance = J * Sigma * J.transpose();
     out.covariance.diagonal() += var;
@@ -296,14 +307,21 @@ GaussianPrediction linearised(std::span<const GaussianProcess> gps, const Vector
 /// covariance and cross adjoints (S, X), mu-bar = J^T m-bar + sum_a H_a J-bar_a +
 /// sum_a S_aa grad var_a and Sigma-bar = J^T S J + X J (Taylor only).
 InputAdjoint linearised_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
-                            bool propagate_input, const PredictionAdjoint& adjoint) {
+                            bool propagate_input, const PredictionAdjoint& adjoint, const Linearisation* kept) {
   const auto E = static_cast<Eigen::Index>(gps.size());
   const Eigen::Index D = mu.size();
+  const bool reuse = kept != nullptr && kept->mu.size() == D && kept->mu == mu &&
+                     static_cast<Eigen::Index>(kept->kernels.size()) == E;
   Matrix J(E, D);
   InputAdjoint out{Vector::Zero(D), Matrix::Zero(D, D)};
   for (Eigen::Index a = 0; a < E; ++a) {
     Vector gm, gv;
-    (void)gps[static_cast<std::size_t>(a)].moments(mu, false, &gm, &gv);  // noise does not depend on mu
+    if (reuse) {
+      gm = kept->mean_jacobian.row(a).transpose();
+      gv = kept->variance_jacobian.row(a).transpose();
+    } else {
+      (void)gps[static_cast<std::size_t>(a)].moments(mu, false, &gm, &gv);  // noise does not depend on mu
+    }
     J.row(a) = gm.transpose();
     out.mu += adjoint.mean(a) * gm + adjoint.covariance(a, a) * gv;
   }
@@ -312,7 +330,8 @@ InputAdjoint linearised_vjp(std::span<const GaussianProcess> gps, const Vector& 
   const Matrix J_bar = S * J * Sigma + adjoint.input_output_covariance.transpose() * Sigma;
   for (Eigen::Index a = 0; a < E; ++a) {
     if (J_bar.row(a).squaredNorm() == 0) continue;
-    out.mu += gps[static_cast<std::size_t>(a)].mean_hessian_product(mu, J_bar.row(a).transpose());
+    const auto ua = static_cast<std::size_t>(a);
+    out.mu += gps[ua].mean_hessian_product(mu, J_bar.row(a).transpose(), reuse ? &kept->kernels[ua] : nullptr);
   }
   out.Sigma = J.transpose() * adjoint.covariance * J + adjoint.input_output_covariance * J;
   out.Sigma = 0.5 * (out.Sigma + out.Sigma.transpose()).eval();
@@ -322,21 +341,23 @@ InputAdjoint linearised_vjp(std::span<const GaussianProcess> gps, const Vector& 
 }  // namespace
 
 GaussianPrediction predict_gaussian(std::span<const GaussianProcess> gps, const Vector& mu,
-                                    const Matrix& Sigma, PropagationMode mode, bool with_noise) {
+                                    const Matrix& Sigma, PropagationMode mode, bool with_noise,
+                                    Linearisation* keep) {
   switch (mode) {
     case PropagationMode::exact: return moment_match(gps, mu, Sigma, with_noise);
-    case PropagationMode::taylor: return linearised(gps, mu, Sigma, with_noise, true);
-    case PropagationMode::mean: return linearised(gps, mu, Sigma, with_noise, false);
+    case PropagationMode::taylor: return linearised(gps, mu, Sigma, with_noise, true, keep);
+    case PropagationMode::mean: return linearised(gps, mu, Sigma, with_noise, false, keep);
   }
   return {};
 }
 
 InputAdjoint predict_gaussian_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
-                                  PropagationMode mode, const PredictionAdjoint& adjoint) {
+                                  PropagationMode mode, const PredictionAdjoint& adjoint,
+                                  const Linearisation* kept) {
   switch (mode) {
     case PropagationMode::exact: return moment_match_vjp(gps, mu, Sigma, adjoint);
-    case PropagationMode::taylor: return linearised_vjp(gps, mu, Sigma, true, adjoint);
-    case PropagationMode::mean: return linearised_vjp(gps, mu, Sigma, false, adjoint);
+    case PropagationMode::taylor: return linearised_vjp(gps, mu, Sigma, true, adjoint, kept);
+    case PropagationMode::mean: return linearised_vjp(gps, mu, Sigma, false, adjoint, kept);
   }
   return {};
 }

@@ -11,6 +11,7 @@
 
 #include <optional>
 #include <span>
+#include <vector>
 #include <string_view>
 
 #include "controllers/gp/gaussian_process.hpp"
@@ -27,10 +28,24 @@ struct GaussianPrediction {
   Matrix input_output_covariance;  ///< Cov[x, f], inputs x targets
 };
 
+/// What the reverse pass of the `taylor` and `mean` modes needs from their forward pass
+/// at the same mu: per target, the kernel vector and the mean's and variance's input
+/// gradients. Kept by predict_gaussian when asked, and used by predict_gaussian_vjp at
+/// that same mu instead of evaluating them again (the same numbers: the reverse pass
+/// would compute them alike).
+struct Linearisation {
+  Vector mu;                 ///< where it was made (empty: not made)
+  Matrix mean_jacobian;      ///< targets x inputs
+  Matrix variance_jacobian;  ///< targets x inputs
+  std::vector<Vector> kernels;
+};
+
 /// `gps` must share their training inputs. With `with_noise` each target's noise
-/// variance is added to the diagonal of the covariance.
+/// variance is added to the diagonal of the covariance. `keep`, in the taylor and mean
+/// modes: filled for predict_gaussian_vjp at this mu.
 GaussianPrediction predict_gaussian(std::span<const GaussianProcess> gps, const Vector& mu,
-                                    const Matrix& Sigma, PropagationMode mode, bool with_noise);
+                                    const Matrix& Sigma, PropagationMode mode, bool with_noise,
+                                    Linearisation* keep = nullptr);
 
 GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vector& mu,
                                 const Matrix& Sigma, bool with_noise);
@@ -58,8 +73,10 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
 /// diag var, cross = Sigma J^T, J the mean's input Jacobian at mu) the pass needs the
 /// mean's Hessian, applied as Hessian-vector products; for `mean` (cov = diag var,
 /// cross = 0) only the mean and variance gradients. `exact` is moment_match_vjp.
+/// `kept`: a Linearisation of the forward pass, used when made at this same mu.
 InputAdjoint predict_gaussian_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
-                                  PropagationMode mode, const PredictionAdjoint& adjoint);
+                                  PropagationMode mode, const PredictionAdjoint& adjoint,
+                                  const Linearisation* kept = nullptr);
 
 /// The full Jacobians of exact moment matching (PILCO style; for tests and clarity),
 /// with vec() taken column-major: d mean / d mu (E x D), d mean / d vec(Sigma)

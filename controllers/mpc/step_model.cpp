@@ -83,7 +83,14 @@ gp::GpModel::PointPrediction GpStepModel::scattered(gp::GpModel::PointPrediction
 StateDistribution GpStepModel::step(const StateDistribution& state, const Vector& control,
                                     bool will_differentiate) const {
   if (state_inputs_.empty() && (!will_differentiate || !gp::is_measured(state))) {
-    return gp::propagate(model_, state, control, mode_, with_noise_);
+    if (!will_differentiate || mode_ == gp::PropagationMode::exact) {
+      return gp::propagate(model_, state, control, mode_, with_noise_);
+    }
+    // Keep the linearisation for step_vjp; a horizon holds a few dozen at most, so a
+    // longer list is one whose reverse sweeps never came (a cost without gradient).
+    if (kept_linear_.size() >= 256) kept_linear_.clear();
+    kept_linear_.push_back({stacked(state.mean, control), {}});
+    return gp::propagate(model_, state, control, mode_, with_noise_, &kept_linear_.back().linearisation);
   }
   if (!gp::is_measured(state)) return partial_step(state, control);
   if (!will_differentiate) return gp::measured_step(state, model_.predict(model_input(state.mean, control), with_noise_));
@@ -100,6 +107,16 @@ StepAdjoint GpStepModel::step_vjp(const StateDistribution& state, const Vector& 
     return gp::measured_step_vjp(kept_.prediction, next_mean_adjoint, next_covariance_adjoint);
   }
   if (state_inputs_.empty()) {
+    // The reverse sweep meets the steps last first: look from the back, and drop the
+    // entry once used.
+    const Vector input = stacked(state.mean, control);
+    for (auto it = kept_linear_.rbegin(); it != kept_linear_.rend(); ++it) {
+      if (it->input != input) continue;
+      auto adjoint = gp::propagate_vjp(model_, state, control, next_mean_adjoint, next_covariance_adjoint, mode_,
+                                       &it->linearisation);
+      kept_linear_.erase(std::next(it).base());
+      return adjoint;
+    }
     return gp::propagate_vjp(model_, state, control, next_mean_adjoint, next_covariance_adjoint, mode_);
   }
   if (measured) {

@@ -75,6 +75,13 @@ class GpStepModel final : public StepModel {
                                              const Matrix& next_covariance_adjoint) const;
 
   mutable Kept kept_;
+  /// The taylor and mean modes' forward passes of the current horizon (Sigma != 0), in
+  /// step order, each with its [x; u], for the reverse sweep that follows.
+  struct KeptLinearisation {
+    Vector input;
+    gp::Linearisation linearisation;
+  };
+  mutable std::vector<KeptLinearisation> kept_linear_;
   const gp::GpModel& model_;
   std::vector<Eigen::Index> state_inputs_;  ///< empty: the model reads the whole state
   gp::PropagationMode mode_;

@@ -103,7 +103,7 @@ struct PointArgs {
   const double* L_inv_panels = nullptr;  ///< L_inv in the panel form of pack_triangle_panels
   double* mean_gradient = nullptr;      ///< d, or null
   double* variance_gradient = nullptr;  ///< d, or null
-  double* work = nullptr;               ///< 4 panel_padded(n) workspace
+  double* work = nullptr;               ///< 4 panel_padded(n) workspace; k is left in its first n
 };
 struct PointResult {
   double mean = 0;

@@ -25,6 +25,14 @@ find_package(SUNDIALS REQUIRED)
 find_package(NLopt REQUIRED)
 find_package(LibXml2 REQUIRED)
 find_package(CLI11 REQUIRED)
+# MPI is optional: with it, `mpirun -n K gpmpc run ... --runs N` spreads a study over K
+# processes. ON when found (Debian: libopenmpi-dev); the build works without it.
+find_package(MPI COMPONENTS CXX QUIET)
+option(GPMPC_WITH_MPI "Spread studies over MPI processes (needs MPI)" ${MPI_CXX_FOUND})
+if(GPMPC_WITH_MPI AND NOT MPI_CXX_FOUND)
+  message(FATAL_ERROR "GPMPC_WITH_MPI is ON but no MPI for C++ was found (Debian: apt-get install libopenmpi-dev openmpi-bin)")
+endif()
+message(STATUS "gpmpc: studies over MPI: ${GPMPC_WITH_MPI}")
 # libzip through pkg-config: Debian 12's libzip CMake package also demands the zipcmp,
 # zipmerge and ziptool programs, which live in other packages.
 find_package(PkgConfig REQUIRED)

@@ -15,6 +15,7 @@ packages=(
   libcli11-dev
   libzip-dev zlib1g-dev
   gnuplot-nox
+  libopenmpi-dev openmpi-bin
 )
 
 missing=()

@@ -37,8 +37,13 @@ target_link_libraries(gpmpc_components PUBLIC gpmpc_core gpmpc_fmi_core LibXml2:
 gpmpc_set_warnings(gpmpc_components)
 
 # The command-line front end; the registry of types is supplied by the executable.
-add_library(gpmpc_cli STATIC cli/cli.cpp cli/accuracy.cpp cli/export.cpp cli/study.cpp cli/plot.cpp)
+add_library(gpmpc_cli STATIC cli/cli.cpp cli/accuracy.cpp cli/export.cpp cli/study.cpp cli/study_mpi.cpp cli/plot.cpp)
 find_package(Threads REQUIRED)
+# Studies spread over MPI processes (mpirun / srun) when built with MPI.
+if(GPMPC_WITH_MPI)
+  target_compile_definitions(gpmpc_cli PRIVATE GPMPC_HAVE_MPI)
+  target_link_libraries(gpmpc_cli PRIVATE MPI::MPI_CXX)
+endif()
 target_compile_definitions(gpmpc_cli PRIVATE GPMPC_VERSION="${PROJECT_VERSION}")
 target_link_libraries(gpmpc_cli PUBLIC gpmpc_components PRIVATE CLI11::CLI11 Threads::Threads)
 gpmpc_set_warnings(gpmpc_cli)

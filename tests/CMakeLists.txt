@@ -31,6 +31,16 @@ gpmpc_add_test(test_output_files test_output_files.cpp LIBS gpmpc_cli gpmpc_gp_c
 target_compile_definitions(test_output_files PRIVATE GPMPC_EXECUTABLE="$<TARGET_FILE:gpmpc>")
 add_dependencies(test_output_files gpmpc)
 
+# A study under MPI gives the files of one process, byte for byte (CI runs as root, which
+# Open MPI refuses unless told).
+if(GPMPC_WITH_MPI AND MPIEXEC_EXECUTABLE)
+  add_test(NAME Study.UnderMpiWritesWhatOneProcessWrites
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi_study.sh ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:gpmpc>
+                   ${CMAKE_CURRENT_SOURCE_DIR}/data/scenarios)
+  set_tests_properties(Study.UnderMpiWritesWhatOneProcessWrites PROPERTIES TIMEOUT 300
+                       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
+endif()
+
 # The kernel variants must share no code: apart from the C++ personality pointer, every
 # weak (COMDAT) symbol of a variant's object must live in that variant's own namespaces,
 # or the linker could hand AVX-512 code to a baseline caller.

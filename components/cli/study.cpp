@@ -15,6 +15,7 @@
 #include <sstream>
 #include <thread>
 
+#include "components/cli/study_mpi.hpp"
 #include "components/error.hpp"
 #include "components/master.hpp"
 #include "components/recorders.hpp"
@@ -242,6 +243,61 @@ std::optional<std::uint64_t> parse_count(std::string_view text) {
   const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
   if (text.empty() || r.ec != std::errc{} || r.ptr != text.data() + text.size()) return std::nullopt;
   return v;
+}
+
+/// A row as bytes, for the MPI ranks: every number in the shortest text that reads
+/// back to the same double, so rank 0 writes exactly what a single process would.
+///   run point seed completed failure_size \n failure \n
+///   n \n (name value \n)^n   for the values, then the same for the timings
+std::string serialise(const RunRow& row) {
+  std::string out = std::to_string(row.run) + " " + std::to_string(row.point) + " " + std::to_string(row.seed) + " " +
+                    (row.completed ? "1" : "0") + " " + std::to_string(row.failure.size()) + "\n" + row.failure + "\n";
+  for (const auto* list : {&row.values, &row.timing}) {
+    out += std::to_string(list->size()) + "\n";
+    for (const auto& [name, value] : *list) {
+      out += name + " ";
+      append_real(out, value);
+      out += "\n";
+    }
+  }
+  return out;
+}
+
+RunRow deserialise(const std::string& text) {
+  auto bad = [] { return Error(ErrorCode::io_error, "MPI: a study row arrived damaged"); };
+  RunRow row;
+  std::size_t at = 0;
+  auto word = [&](char end) {
+    const auto stop = text.find(end, at);
+    if (stop == std::string::npos) throw bad();
+    std::string w = text.substr(at, stop - at);
+    at = stop + 1;
+    return w;
+  };
+  auto count = [&](char end) {
+    const auto v = parse_count(word(end));
+    if (!v) throw bad();
+    return *v;
+  };
+  row.run = count(' ');
+  row.point = count(' ');
+  row.seed = count(' ');
+  row.completed = word(' ') == "1";
+  const auto failure_size = count('\n');
+  if (failure_size >= text.size() - at) throw bad();  // the failure and its newline must fit
+  row.failure = text.substr(at, failure_size);
+  at += failure_size + 1;
+  for (auto* list : {&row.values, &row.timing}) {
+    const auto n = count('\n');
+    for (std::uint64_t k = 0; k < n; ++k) {
+      const auto name = word(' ');
+      const auto v = parse_value(ValueType::real, word('\n'));
+      if (!v) throw bad();
+      list->emplace_back(name, std::get<double>(*v));
+    }
+  }
+  if (at != text.size()) throw bad();
+  return row;
 }
 
 StudyLayout parse_layout(const std::filesystem::path& file) {
@@ -493,11 +549,37 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
     err << ", about " << static_cast<long>(std::ceil(left)) << " s left   " << (finished == rows.size() ? "\n" : "")
         << std::flush;
   };
-  const auto threads = parallel_for(rows.size(), o.jobs, [&](std::size_t i) {
+  auto fly = [&](std::size_t i) {
     const auto r = rows[i].run;
-    rows[i] = run_once(spec, registry, joined(o.sets, points[r / n].sets), layout.first_seed + r % n);
-    rows[i].run = r;
-    rows[i].point = r / n;
+    RunRow row = run_once(spec, registry, joined(o.sets, points[r / n].sets), layout.first_seed + r % n);
+    row.run = r;
+    row.point = r / n;
+    return row;
+  };
+  if (mpi::launched()) {
+    // Under mpirun / srun: every rank's threads take runs from rank 0 as they get free;
+    // rank 0 gathers the rows and writes what a single process would, byte for byte.
+    require(o.shard.empty(), ErrorCode::bad_argument,
+            "--shard " + o.shard + ": under MPI the ranks share the runs already; give one or the other");
+    mpi::Session session;
+    std::vector<int> ran_on;
+    const auto results = session.distribute(
+        rows.size(), o.jobs, [&](std::size_t i) { return serialise(fly(i)); },
+        [&](std::size_t, const std::string& row) { report_progress(deserialise(row).completed); }, &ran_on);
+    int code = kExitSuccess;
+    if (session.rank() == 0) {
+      for (std::size_t i = 0; i < rows.size(); ++i) rows[i] = deserialise(results[i]);
+      std::vector<std::size_t> per_rank(static_cast<std::size_t>(session.size()), 0);
+      for (const int r : ran_on) ++per_rank[static_cast<std::size_t>(r)];
+      out << "study spread over " << session.size() << " MPI processes of " << o.jobs << " threads; runs per process:";
+      for (const auto c : per_rank) out << " " << c;
+      out << "\n";
+      code = write_results(layout, rows, o.directory, static_cast<std::size_t>(o.jobs), out, err);
+    }
+    return session.broadcast(code);
+  }
+  const auto threads = parallel_for(rows.size(), o.jobs, [&](std::size_t i) {
+    rows[i] = fly(i);
     report_progress(rows[i].completed);
   });
   return write_results(layout, rows, o.directory, threads, out, err);

@@ -16,6 +16,9 @@
 /// processes or machines this way); `merge_studies` puts the shards' directories
 /// together. Every study directory has a study.txt describing it.
 ///
+/// Started by an MPI launcher (mpirun, srun; see study_mpi.hpp), the ranks share the
+/// runs dynamically and rank 0 writes the same files as one process.
+///
 /// Writes DIR/runs.csv (run, seed, per metric MSE/RMS/max, every component's
 /// deterministic statistics), DIR/timing.csv (wall-time statistics, which differ from
 /// run to run) and DIR/summary.csv (mean, std, min, median, max of each runs.csv

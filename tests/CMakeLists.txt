@@ -38,7 +38,7 @@ if(GPMPC_WITH_MPI AND MPIEXEC_EXECUTABLE)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi_study.sh ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:gpmpc>
                    ${CMAKE_CURRENT_SOURCE_DIR}/data/scenarios)
   set_tests_properties(Study.UnderMpiWritesWhatOneProcessWrites PROPERTIES TIMEOUT 300
-                       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
+                       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan_mpi.supp")
 endif()
 
 # The kernel variants must share no code: apart from the C++ personality pointer, every

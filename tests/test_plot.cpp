@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <set>
 
@@ -103,6 +104,40 @@ TEST(Plot, EveryFigureIsAPictureOfTheRun) {
     }
     EXPECT_NE(test::read_text(out / "plot.gp").find("set ylabel 'x [m]'"), std::string::npos);
   }
+}
+
+TEST(Plot, AStudyDirectoryGivesBoxPlotsOfEachMetricPerSweepPoint) {
+  const auto dir = test::scratch_dir("plot_study");
+  const auto scenario = test::scenario_path("good_study.xml");
+  ASSERT_EQ(test::cli({"run", scenario.string(), "--runs", "5", "--sweep", "noise.sigma1=0.2,0.5,1", "-q", "-o",
+                       (dir / "study").string()})
+                .code,
+            0);
+  const auto r = test::cli({"plot", (dir / "study").string(), "-o", (dir / "figs").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto img = decode(dir / "figs" / "boxplots.png");
+  EXPECT_EQ(img.width, 1000u);
+  EXPECT_EQ(img.height, 800u);
+  EXPECT_GT(img.colours, 10u);  // boxes, whiskers, labels: not a blank page
+  // The data behind the boxes: one row per run, labelled by its sweep point, and the
+  // MSE columns of runs.csv in order.
+  const auto data = test::read_text(dir / "figs" / "study.dat");
+  EXPECT_EQ(data.substr(0, data.find('\n')), "point,x_mse,y_mse,z_mse,psi_mse");
+  EXPECT_EQ(std::count(data.begin(), data.end(), '\n'), 1 + 15);
+  for (const char* point : {"noise.sigma1=0.2,", "noise.sigma1=0.5,", "noise.sigma1=1,"}) {
+    std::size_t rows = 0;
+    for (auto at = data.find(std::string("\n") + point); at != std::string::npos;
+         at = data.find(std::string("\n") + point, at + 1)) {
+      ++rows;
+    }
+    EXPECT_EQ(rows, 5u) << point;
+  }
+  EXPECT_NE(test::read_text(dir / "figs" / "plot.gp").find("with boxplot"), std::string::npos);
+  // A directory that is no study: one message, exit code 1.
+  std::filesystem::create_directories(dir / "nothing");
+  const auto bad = test::cli({"plot", (dir / "nothing").string(), "-o", (dir / "o").string()});
+  EXPECT_EQ(bad.code, kExitBadInput);
+  EXPECT_NE(bad.err.find("must be a study's results"), std::string::npos) << bad.err;
 }
 
 TEST(Plot, BadInputIsRefused) {

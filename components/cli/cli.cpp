@@ -250,8 +250,9 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   compare->add_flag("--markdown", compare_options.markdown, "print the table as Markdown");
 
   PlotOptions plot_options;
-  auto* plot = app.add_subcommand("plot", "draw a run's CSV as PNG figures with gnuplot");
-  plot->add_option("csv", plot_options.csv, "the run's CSV (gpmpc run -o)")->required();
+  auto* plot = app.add_subcommand("plot", "draw a run's CSV, or a study's box plots, as PNG figures with gnuplot");
+  plot->add_option("csv", plot_options.csv, "the run's CSV (gpmpc run -o), or a study's directory (gpmpc run --runs N -o)")
+      ->required();
   plot->add_option("-o,--output", plot_options.directory, "directory for the figures")->required();
   plot->add_option("--scenario", plot_options.scenario, "the scenario: its metrics pair outputs with references");
 

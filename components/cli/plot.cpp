@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -53,6 +54,162 @@ std::string unit_of(const std::string& label) {
   return label == "phi" || label == "theta" || label == "psi" ? "rad" : "m";
 }
 
+/// Runs gnuplot on a script that draws each of `figures` (file names in `dir`) into
+/// the path `scratch_name(figure)` gives, then renames the figures onto their names.
+/// gnuplot draws into a fresh private directory beside them (mkdtemp: no predictable
+/// name, no link to follow), and each is renamed only once gnuplot succeeded, as
+/// PartialFile does for the files gpmpc writes itself: no earlier figure is lost to a
+/// failed run and no figure looks complete when it is not. The script stays as
+/// dir/plot.gp, with the figures' final names.
+class Drawing {
+ public:
+  explicit Drawing(const std::filesystem::path& dir) : dir_(dir) {
+    std::string pattern = (dir / ".gpmpc-plot-XXXXXX").string();
+    require(::mkdtemp(pattern.data()) != nullptr, ErrorCode::io_error,
+            "plot: cannot create a temporary directory in " + dir.string() + ": " + std::strerror(errno));
+    scratch_ = pattern;
+  }
+  ~Drawing() {
+    std::error_code ignored;
+    std::filesystem::remove_all(scratch_, ignored);
+  }
+  Drawing(const Drawing&) = delete;
+  Drawing& operator=(const Drawing&) = delete;
+
+  /// The gnuplot text that directs output to `figure`, which this drawing then owns.
+  std::string output(const std::string& figure) {
+    figures_.push_back(figure);
+    return "set output " + quoted((scratch_ / figure).string()) + "\n";
+  }
+
+  void draw(const std::string& gnuplot, const std::string& script_text, std::ostream& out) {
+    for (const auto& f : figures_) (void)check_output_path(dir_ / f, "figure");  // a directory or device there: refused
+    const auto script = dir_ / "plot.gp";
+    {
+      PartialFile file(script, "gnuplot script");
+      file.write(script_text);
+      file.finish(true);
+    }
+    const std::string script_path = script.string();
+    std::vector<char*> argv = {const_cast<char*>(gnuplot.c_str()), const_cast<char*>(script_path.c_str()), nullptr};
+    pid_t pid = 0;
+    require(posix_spawn(&pid, gnuplot.c_str(), nullptr, nullptr, argv.data(), environ) == 0, ErrorCode::io_error,
+            "plot: cannot start " + gnuplot);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    const bool drawn = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+    for (const auto& f : figures_) {
+      std::error_code ec;
+      const bool complete = drawn && std::filesystem::file_size(scratch_ / f, ec) > 0 && !ec;
+      if (!complete) {
+        throw Error(ErrorCode::io_error, drawn ? "plot: gnuplot wrote no " + (dir_ / f).string()
+                                               : "plot: gnuplot failed on " + script_path + " (its messages are above)");
+      }
+    }
+    for (const auto& f : figures_) {
+      std::error_code ec;
+      std::filesystem::rename(scratch_ / f, dir_ / f, ec);
+      require(!ec, ErrorCode::io_error, "plot: cannot rename '" + (scratch_ / f).string() + "' to '" + (dir_ / f).string() +
+                                            "': " + ec.message());
+    }
+    out << "wrote";
+    for (const auto& f : figures_) out << " " << (dir_ / f).string();
+    out << "\n";
+  }
+
+ private:
+  std::filesystem::path dir_, scratch_;
+  std::vector<std::string> figures_;
+};
+
+std::string script_preamble(const std::string& what) {
+  return "# gpmpc plot: figures of " + what + "\n"
+         "set datafile separator ','\nset terminal pngcairo size 1000,800 font 'sans,10'\nset grid\n"
+         "set key outside right top\nset termoption noenhanced\nset xyplane relative 0\n";
+}
+
+std::vector<std::string> split(const std::string& line, char separator) {
+  std::vector<std::string> fields;
+  std::istringstream in(line);
+  for (std::string f; std::getline(in, f, separator);) {
+    if (!f.empty() && f.back() == '\r') f.pop_back();
+    fields.push_back(f);
+  }
+  return fields;
+}
+
+/// A study directory: box plots of each metric's MSE over the runs, one box per sweep
+/// point, into boxplots.png; the data behind them into study.dat.
+int plot_study(const PlotOptions& o, const std::string& gnuplot, std::ostream& out) {
+  const std::filesystem::path study = o.csv;
+  std::ifstream layout(study / "study.txt");
+  require(static_cast<bool>(layout), ErrorCode::bad_argument,
+          o.csv + ": a directory to plot must be a study's results (gpmpc run --runs N -o DIR), with study.txt");
+  std::vector<std::string> swept;
+  for (std::string line; std::getline(layout, line);) {
+    auto f = split(line, '\t');
+    if (!f.empty() && f[0] == "swept") swept.assign(f.begin() + 1, f.end());
+  }
+  std::ifstream runs(study / "runs.csv");
+  require(static_cast<bool>(runs), ErrorCode::io_error, o.csv + ": cannot read runs.csv");
+  std::string header_line;
+  std::getline(runs, header_line);
+  const auto header = split(header_line, ',');
+  std::vector<std::size_t> swept_columns, metric_columns;
+  for (const auto& name : swept) {
+    const auto it = std::find(header.begin(), header.end(), name);
+    require(it != header.end(), ErrorCode::bad_argument,
+            (study / "runs.csv").string() + ":1: the swept variable '" + name + "' has no column");
+    swept_columns.push_back(static_cast<std::size_t>(it - header.begin()));
+  }
+  for (std::size_t c = 0; c < header.size(); ++c) {
+    const auto& n = header[c];
+    if (n.size() > 4 && n.compare(n.size() - 4, 4, "_mse") == 0) metric_columns.push_back(c);
+  }
+  require(!metric_columns.empty(), ErrorCode::bad_argument,
+          (study / "runs.csv").string() + ":1: no metric columns (NAME_mse) to plot");
+  // study.dat: the sweep point's label, then each metric's MSE, one row per run.
+  std::string data = "point";
+  for (const auto c : metric_columns) data += "," + header[c];
+  data += "\n";
+  std::size_t rows = 0;
+  for (std::string line; std::getline(runs, line);) {
+    const auto f = split(line, ',');
+    if (f.size() != header.size()) continue;
+    std::string label;
+    for (std::size_t k = 0; k < swept.size(); ++k) label += (k ? " " : "") + swept[k] + "=" + f[swept_columns[k]];
+    data += label.empty() ? "all runs" : label;
+    for (const auto c : metric_columns) data += "," + f[c];
+    data += "\n";
+    ++rows;
+  }
+  require(rows > 0, ErrorCode::bad_argument, (study / "runs.csv").string() + ": no completed runs to plot");
+
+  std::filesystem::create_directories(o.directory);
+  const auto dir = std::filesystem::absolute(o.directory);
+  write_output_file(dir / "study.dat", "box plot data", data);
+  Drawing drawing(dir);
+  std::string gp = script_preamble(o.csv);
+  const auto panels = metric_columns.size();
+  const auto columns = panels > 3 ? std::size_t{2} : std::size_t{1};
+  const auto lines = (panels + columns - 1) / columns;
+  gp += drawing.output("boxplots.png");
+  gp += "set style boxplot nooutliers pointtype 7\nset style fill solid 0.3 border -1\n"
+        "set boxwidth 0.5\nset pointsize 0.5\nset format y '%.1e'\nset xtics rotate by -20\nunset key\n";
+  gp += "set multiplot layout " + std::to_string(lines) + "," + std::to_string(columns) + " title " +
+        quoted("MSE over " + std::to_string(rows) + " runs: " + o.csv) + "\n";
+  for (std::size_t m = 0; m < panels; ++m) {
+    const auto& name = header[metric_columns[m]];
+    const std::string label = name.substr(0, name.size() - 4);
+    gp += "set ylabel " + quoted(label + " MSE [" + unit_of(label) + "^2]") + "\n";
+    gp += "plot " + quoted((dir / "study.dat").string()) + " skip 1 using (1):" + std::to_string(m + 2) +
+          ":(0.5):1 with boxplot\n";
+  }
+  gp += "unset multiplot\nset output\n";
+  drawing.draw(gnuplot, gp, out);
+  return kExitSuccess;
+}
+
 }  // namespace
 
 int run_plot(const PlotOptions& o, std::ostream& out) {
@@ -60,6 +217,7 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
   const std::string gnuplot = find_on_path("gnuplot");
   require(!gnuplot.empty(), ErrorCode::bad_argument,
           "plot: gnuplot is not on PATH; install it (Debian: apt-get install gnuplot-nox; bootstrap.sh does)");
+  if (std::filesystem::is_directory(o.csv)) return plot_study(o, gnuplot, out);
   std::ifstream in(o.csv, std::ios::binary);
   require(static_cast<bool>(in), ErrorCode::io_error, "plot: cannot read '" + o.csv + "'");
   std::string header;
@@ -105,29 +263,11 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
   std::filesystem::create_directories(o.directory);
   const auto dir = std::filesystem::absolute(o.directory);
   const std::string data = quoted(std::filesystem::absolute(o.csv).string());
-  std::string gp = "# gpmpc plot: figures of " + o.csv + "\n";
-  gp += "set datafile separator ','\nset terminal pngcairo size 1000,800 font 'sans,10'\nset grid\n";
-  gp += "set key outside right top\nset termoption noenhanced\nset xyplane relative 0\n";
-  std::vector<std::string> written;
-  // gnuplot draws every figure into a fresh private directory beside them (mkdtemp: no
-  // predictable name, no link to follow), and each is renamed onto NAME once gnuplot
-  // succeeded, as PartialFile does for the files gpmpc writes itself: no earlier figure
-  // is lost to a failed run and no figure looks complete when it is not.
-  std::string scratch_pattern = (dir / ".gpmpc-plot-XXXXXX").string();
-  require(::mkdtemp(scratch_pattern.data()) != nullptr, ErrorCode::io_error,
-          "plot: cannot create a temporary directory in " + dir.string() + ": " + std::strerror(errno));
-  const std::filesystem::path scratch = scratch_pattern;
-  struct RemoveScratch {
-    std::filesystem::path path;
-    ~RemoveScratch() {
-      std::error_code ignored;
-      std::filesystem::remove_all(path, ignored);
-    }
-  } remove_scratch{scratch};
-  auto partial = [&](const std::string& f) { return (scratch / std::filesystem::path(f).filename()).string(); };
+  std::string gp = script_preamble(o.csv);
+  Drawing drawing(dir);
   auto panels = [&](const std::string& file, const std::vector<const Pair*>& group, bool errors) {
     if (group.empty()) return;
-    gp += "set output " + quoted(partial((dir / file).string())) + "\n";
+    gp += drawing.output(file);
     gp += "set multiplot layout " + std::to_string(group.size()) + ",1\n";
     for (std::size_t i = 0; i < group.size(); ++i) {
       const auto& p = *group[i];
@@ -144,7 +284,6 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
       }
     }
     gp += "unset multiplot\nset output\n";
-    written.push_back((dir / file).string());
   };
   std::vector<const Pair*> position, attitude, all;
   std::map<std::string, const Pair*> by_label;
@@ -157,47 +296,16 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
   panels("attitudes.png", attitude, false);
   if (by_label.count("x") != 0 && by_label.count("y") != 0 && by_label.count("z") != 0) {
     const auto &x = *by_label["x"], &y = *by_label["y"], &z = *by_label["z"];
-    gp += "set output " + quoted(partial((dir / "trajectory.png").string())) + "\n";
+    gp += drawing.output("trajectory.png");
     gp += "set xlabel 'x [m]'\nset ylabel 'y [m]'\nset zlabel 'z [m]'\nset view 60,30\n";
     gp += "splot " + data + " skip 1 using " + std::to_string(x.reference) + ":" + std::to_string(y.reference) + ":" +
           std::to_string(z.reference) + " with lines lw 2 dt 2 title 'reference', '' skip 1 using " +
           std::to_string(x.output) + ":" + std::to_string(y.output) + ":" + std::to_string(z.output) +
           " with lines lw 1.5 title " + quoted(x.output_name.substr(0, x.output_name.find('.'))) + "\nset output\n";
-    written.push_back((dir / "trajectory.png").string());
   }
   panels("errors.png", all, true);
 
-  for (const auto& f : written) (void)check_output_path(f, "figure");  // a directory or device in its place: refused
-  const auto script = dir / "plot.gp";
-  {
-    PartialFile file(script, "gnuplot script");
-    file.write(gp);
-    file.finish(true);
-  }
-  const std::string script_path = script.string();
-  std::vector<char*> argv = {const_cast<char*>(gnuplot.c_str()), const_cast<char*>(script_path.c_str()), nullptr};
-  pid_t pid = 0;
-  require(posix_spawn(&pid, gnuplot.c_str(), nullptr, nullptr, argv.data(), environ) == 0, ErrorCode::io_error,
-          "plot: cannot start " + gnuplot);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  const bool drawn = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-  for (const auto& f : written) {
-    std::error_code ec;
-    const bool complete = drawn && std::filesystem::file_size(partial(f), ec) > 0 && !ec;
-    if (!complete) {
-      throw Error(ErrorCode::io_error, drawn ? "plot: gnuplot wrote no " + f
-                                             : "plot: gnuplot failed on " + script_path + " (its messages are above)");
-    }
-  }
-  for (const auto& f : written) {
-    std::error_code ec;
-    std::filesystem::rename(partial(f), f, ec);
-    require(!ec, ErrorCode::io_error, "plot: cannot rename '" + partial(f) + "' to '" + f + "': " + ec.message());
-  }
-  out << "wrote";
-  for (const auto& f : written) out << " " << f;
-  out << "\n";
+  drawing.draw(gnuplot, gp, out);
   return kExitSuccess;
 }
 

@@ -10,6 +10,10 @@
 /// else found by name: <c>.x with <r>.x_ref, ..., <c>.phi with <t>.phi_d,
 /// <c>.psi with <r>.psi_ref. A figure whose columns the CSV lacks is left out. The
 /// gnuplot script is kept as DIR/plot.gp.
+///
+/// `gpmpc plot STUDY_DIR -o DIR`, given a study's results directory (gpmpc run --runs
+/// N -o STUDY_DIR): boxplots.png, one panel per metric, with the MSE of every run as a
+/// box per sweep point (one box without sweeps); the data behind it as DIR/study.dat.
 
 #include <ostream>
 #include <string>

@@ -9,7 +9,8 @@ add_library(gpmpc_core STATIC
   variable.cpp
   component.cpp
   registry.cpp
-  sources.cpp)
+  sources.cpp
+  input_file.cpp)
 target_include_directories(gpmpc_core PUBLIC ${PROJECT_SOURCE_DIR})
 gpmpc_set_warnings(gpmpc_core)
 

@@ -8,6 +8,8 @@
 #include <sstream>
 
 #include "components/error.hpp"
+#include "components/input_file.hpp"
+#include "components/variable.hpp"
 
 namespace gpmpc {
 
@@ -41,10 +43,10 @@ std::size_t CsvTable::column(const std::string& name) const {
 CsvTable read_csv(const std::filesystem::path& path) {
   CsvTable table;
   table.path = path.string();
-  std::ifstream in(path);
-  if (!in) {
-    throw Error(ErrorCode::bad_model_file, "cannot read '" + table.path + "': " + std::strerror(errno));
-  }
+  std::string bytes = read_input_file(path, "CSV file", kMaxCsvBytes, ErrorCode::bad_model_file);
+  // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first name.
+  if (bytes.rfind("\xEF\xBB\xBF", 0) == 0) bytes.erase(0, 3);
+  std::istringstream in(std::move(bytes));
   std::string line;
   if (!std::getline(in, line) || split(line).empty()) {
     throw Error(ErrorCode::bad_model_file, table.path + ":1: expected a header row of column names");
@@ -69,10 +71,9 @@ CsvTable read_csv(const std::filesystem::path& path) {
     std::vector<double> row(fields.size());
     for (std::size_t j = 0; j < fields.size(); ++j) {
       const auto& f = fields[j];
-      double v = 0;
-      const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
-      const bool complete = r.ec == std::errc{} && r.ptr == f.data() + f.size() && !f.empty();
-      if (!complete || !std::isfinite(v)) {
+      const auto parsed = parse_value(ValueType::real, f);  // the project's one number parser
+      const double v = parsed ? std::get<double>(*parsed) : 0.0;
+      if (!parsed || !std::isfinite(v)) {
         throw Error(ErrorCode::bad_model_file,
                     table.path + ":" + std::to_string(row_number) + ": column '" + table.header[j] +
                         "': '" + f + "' is not a finite number");

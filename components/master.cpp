@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 namespace gpmpc {
 
@@ -95,6 +96,16 @@ std::string describe_algebraic_loop(const System& system, const std::vector<std:
          " (each of these outputs depends directly on its component's inputs)";
 }
 
+std::optional<std::int64_t> whole_steps(double span, double step) {
+  if (!(std::isfinite(span) && std::isfinite(step) && step > 0 && span > 0)) return std::nullopt;
+  const double ratio = span / step;
+  if (!(ratio >= 0.5 && ratio <= kMaxSteps)) return std::nullopt;
+  const double rounded = std::round(ratio);
+  const double allowance = 1e-6 + 8 * std::numeric_limits<double>::epsilon() * ratio;
+  if (std::abs(ratio - rounded) > allowance) return std::nullopt;
+  return static_cast<std::int64_t>(rounded);  // 1 .. 1e12: exact in both types
+}
+
 std::int64_t step_count(const Experiment& e) {
   require(std::isfinite(e.step_size) && e.step_size > 0, ErrorCode::bad_scenario,
           "communication step " + format_real(e.step_size) + " must be positive");
@@ -102,12 +113,18 @@ std::int64_t step_count(const Experiment& e) {
           ErrorCode::bad_scenario,
           "stop time " + format_real(e.stop_time) + " must be after start time " +
               format_real(e.start_time));
-  const double ratio = (e.stop_time - e.start_time) / e.step_size;
-  const double rounded = std::round(ratio);
-  require(std::abs(ratio - rounded) <= 1e-9 * std::max(1.0, ratio), ErrorCode::bad_scenario,
-          "stop - start = " + format_real(e.stop_time - e.start_time) +
-              " s is not a whole number of communication steps of " + format_real(e.step_size) + " s");
-  return static_cast<std::int64_t>(rounded);
+  const double span = e.stop_time - e.start_time, ratio = span / e.step_size;
+  require(ratio >= 0.5, ErrorCode::bad_scenario,
+          "stop - start = " + format_real(span) + " s is less than one communication step of " +
+              format_real(e.step_size) + " s");
+  require(ratio <= kMaxSteps, ErrorCode::bad_scenario,
+          "stop - start = " + format_real(span) + " s is " + format_real(ratio) + " communication steps of " +
+              format_real(e.step_size) + " s; at most 1e12 are allowed");
+  const auto steps = whole_steps(span, e.step_size);
+  require(steps.has_value(), ErrorCode::bad_scenario,
+          "stop - start = " + format_real(span) + " s is not a whole number of communication steps of " +
+              format_real(e.step_size) + " s (it is " + format_real(ratio) + " steps)");
+  return *steps;
 }
 
 Master::Master(System& system, Experiment experiment)

@@ -38,8 +38,17 @@ struct Experiment {
 };
 
 /// Number of communication steps in [t0, t_stop]; throws bad_scenario when h is not
-/// positive and finite or t_stop - t0 is not a whole number of steps (1e-9 relative).
+/// positive and finite or t_stop - t0 is not a whole number of steps (whole_steps).
 std::int64_t step_count(const Experiment& experiment);
+
+/// The most communication steps a run may have (10^12: at 1 us of work per step, 11 days).
+inline constexpr double kMaxSteps = 1e12;
+
+/// span / step as a whole number of steps, or nullopt when it is not one: fewer than
+/// one, more than kMaxSteps, or off a whole number by more than 1e-6 of a step (judged
+/// against the step, so that a long run cannot hide a remainder in the count's
+/// round-off; the allowance grows only with the division's own rounding).
+std::optional<std::int64_t> whole_steps(double span, double step);
 
 /// Indices of the connections around one algebraic loop, in signal-flow order; empty
 /// when the direct-feedthrough connections form no cycle.

@@ -18,6 +18,7 @@
 #include <sstream>
 
 #include "components/error.hpp"
+#include "components/input_file.hpp"
 #include "components/random.hpp"
 #include "components/fmi/fmu_import.hpp"
 
@@ -121,28 +122,27 @@ bool is_element(xmlNode* node, const char* name) {
 
 int line_of(xmlNode* node) { return static_cast<int>(xmlGetLineNo(node)); }
 
-double parse_double(const std::string& text) {
-  // The schema has checked the lexical form (xs:double), which from_chars accepts
-  // except for the spellings INF/-INF/NaN handled here.
+/// An xs:double attribute: XSD whitespace collapse, its spellings INF, +INF, -INF and
+/// NaN, otherwise the project's strict parser (the whole token, within double range).
+std::optional<double> parse_double(std::string_view raw) {
+  const auto text = trim_xml_space(raw);
   if (text == "INF" || text == "+INF") return std::numeric_limits<double>::infinity();
   if (text == "-INF") return -std::numeric_limits<double>::infinity();
   if (text == "NaN") return std::numeric_limits<double>::quiet_NaN();
-  double v = 0;
-  const char* first = text.data();
-  if (!text.empty() && text[0] == '+') ++first;
-  std::from_chars(first, text.data() + text.size(), v);
-  return v;
+  if (text == "nan" || text == "inf" || text == "+inf" || text == "-inf") return std::nullopt;  // not XSD
+  // from_chars takes no '+'; XSD allows one, before a digit or '.'.
+  std::string_view body = text;
+  if (!body.empty() && body.front() == '+') {
+    body.remove_prefix(1);
+    if (!body.empty() && (body.front() == '+' || body.front() == '-')) return std::nullopt;
+  }
+  const auto v = parse_value(ValueType::real, body);
+  if (!v) return std::nullopt;
+  return std::get<double>(*v);
 }
 
 std::string read_file(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    throw Error(ErrorCode::bad_scenario,
-                "cannot read scenario file '" + path.string() + "': " + std::strerror(errno));
-  }
-  std::ostringstream content;
-  content << in.rdbuf();
-  return content.str();
+  return read_input_file(path, "scenario file", kMaxScenarioBytes, ErrorCode::bad_scenario);
 }
 
 // ----------------------------------------------------------------- building --------
@@ -323,6 +323,15 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
   ScenarioSpec spec;
   spec.path = file;
   xmlNode* root = xmlDocGetRootElement(doc.get());
+  // A numeric attribute, or NaN with a problem naming the line, the text and the range
+  // (1e999 does not fit a double; " 5" is 5, as XSD collapses whitespace).
+  auto number = [&](xmlNode* node, const char* name, const char* fallback) {
+    const auto text = attribute(node, name).value_or(fallback);
+    if (const auto v = parse_double(text)) return *v;
+    problems.add(line_of(node), std::string(reinterpret_cast<const char*>(node->name)) + " " + name + "=\"" + text +
+                                    "\": expected a number within the range of a double (about +-1.8e308)");
+    return std::numeric_limits<double>::quiet_NaN();
+  };
   spec.name = attribute(root, "name").value_or("");
   for (xmlNode* node = root->children; node != nullptr; node = node->next) {
     if (is_element(node, "description")) {
@@ -331,16 +340,26 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
       xmlFree(text);
     } else if (is_element(node, "experiment")) {
       spec.experiment_line = line_of(node);
-      spec.experiment.start_time = parse_double(attribute(node, "start").value_or("0"));
-      spec.experiment.stop_time = parse_double(*attribute(node, "stop"));
-      spec.experiment.step_size = parse_double(*attribute(node, "step"));
-      if (auto tol = attribute(node, "tolerance")) spec.experiment.tolerance = parse_double(*tol);
+      spec.experiment.start_time = number(node, "start", "0");
+      spec.experiment.stop_time = number(node, "stop", "");
+      spec.experiment.step_size = number(node, "step", "");
+      if (attribute(node, "tolerance")) {
+        spec.experiment.tolerance = number(node, "tolerance", "");
+        const double tol = *spec.experiment.tolerance;
+        if (!(tol > 0 && tol < 1)) {
+          problems.add(line_of(node), "experiment tolerance=\"" + *attribute(node, "tolerance") +
+                                          "\": expected a relative tolerance in (0, 1)");
+        }
+      }
       spec.experiment.coupling = attribute(node, "coupling").value_or("gauss_seidel") == "jacobi"
                                      ? CouplingScheme::jacobi
                                      : CouplingScheme::gauss_seidel;
       const auto seed_text = attribute(node, "seed").value_or("1");
-      const auto r = std::from_chars(seed_text.data(), seed_text.data() + seed_text.size(), spec.seed);
-      if (r.ec != std::errc{}) problems.add(line_of(node), "seed '" + seed_text + "' does not fit in 64 bits");
+      if (const auto seed = parse_unsigned(trim_xml_space(seed_text))) {
+        spec.seed = *seed;
+      } else {
+        problems.add(line_of(node), "seed=\"" + seed_text + "\": expected an unsigned integer from 0 to 18446744073709551615");
+      }
     } else if (is_element(node, "component")) {
       ComponentSpec c;
       c.line = line_of(node);
@@ -350,7 +369,7 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
       if (c.type.empty() == c.fmu.empty()) {
         problems.add(c.line, "component '" + c.name + "' needs exactly one of the attributes 'type' and 'fmu'");
       }
-      if (auto period = attribute(node, "period")) c.period = parse_double(*period);
+      if (attribute(node, "period")) c.period = number(node, "period", "");
       for (xmlNode* p = node->children; p != nullptr; p = p->next) {
         if (!is_element(p, "parameter")) continue;
         c.parameters.push_back({*attribute(p, "name"), *attribute(p, "value"), line_of(p)});
@@ -383,7 +402,7 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
       DatasetSpec d;
       d.name = *attribute(node, "name");
       d.line = line_of(node);
-      if (auto period = attribute(node, "period")) d.period = parse_double(*period);
+      if (attribute(node, "period")) d.period = number(node, "period", "");
       for (xmlNode* e = node->children; e != nullptr; e = e->next) {
         const bool state = is_element(e, "state");
         if (!state && !is_element(e, "control")) continue;
@@ -479,17 +498,15 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
     if (cs.period) {
       const double period = *cs.period;
       const double h = out.experiment.step_size;
-      const double ratio = period / h;
       if (!std::isfinite(period) || period <= 0) {
         problems.add(cs.line, "component '" + cs.name + "': period " + format_real(period) +
                                   " s must be positive");
-      } else if (std::isfinite(h) && h > 0 &&
-                 (ratio < 0.5 || std::abs(ratio - std::round(ratio)) > 1e-9 * ratio)) {
+      } else if (std::isfinite(h) && h > 0 && !whole_steps(period, h)) {
         problems.add(cs.line, "component '" + cs.name + "': period " + format_real(period) +
                                   " s is not a whole multiple of the communication step " +
                                   format_real(h) + " s");
-      } else {
-        period_steps = static_cast<std::int64_t>(std::round(ratio));
+      } else if (const auto whole = whole_steps(period, h)) {
+        period_steps = *whole;
       }
     }
     if (steps && *steps % period_steps != 0) {
@@ -662,15 +679,14 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
     dataset.name = d.name;
     const double h = out.experiment.step_size;
     const double period = d.period.value_or(h);
-    const double ratio = period / h;
-    if (!(std::isfinite(period) && period > 0) || ratio < 0.5 ||
-        std::abs(ratio - std::round(ratio)) > 1e-9 * ratio) {
+    const auto period_steps = whole_steps(period, h);
+    if (!period_steps) {
       problems.add(d.line, "dataset '" + d.name + "': period " + format_real(period) +
                                " s is not a positive whole multiple of the communication step " +
                                format_real(h) + " s");
       continue;
     }
-    dataset.period_steps = static_cast<std::int64_t>(std::round(ratio));
+    dataset.period_steps = *period_steps;
     bool ok = true;
     for (const auto* group : {&d.states, &d.controls}) {
       for (const auto& e : *group) {

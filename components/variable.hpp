@@ -52,4 +52,13 @@ std::string format_value(const Value& value);
 /// with a precise message).
 std::optional<Value> parse_value(ValueType type, std::string_view text);
 
+/// Parses `text` as an unsigned 64-bit integer: decimal digits only (a leading '+' as
+/// XSD allows), the whole token, no wrap-around. nullopt otherwise (also for "-1" and
+/// for values past 2^64 - 1). Every count, seed and index gpmpc reads goes through it.
+std::optional<std::uint64_t> parse_unsigned(std::string_view text);
+
+/// `text` without leading and trailing XML whitespace (space, tab, CR, LF): the XSD
+/// whiteSpace="collapse" of numeric attributes.
+std::string_view trim_xml_space(std::string_view text);
+
 }  // namespace gpmpc

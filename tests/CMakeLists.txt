@@ -29,6 +29,7 @@ gpmpc_add_test(test_gp_commands test_gp_commands.cpp LIBS gpmpc_gp_cli gpmpc_bui
 gpmpc_add_test(test_kernels test_kernels.cpp LIBS gpmpc_gp)
 gpmpc_add_test(test_output_files test_output_files.cpp LIBS gpmpc_cli gpmpc_gp_cli gpmpc_builtin)
 target_compile_definitions(test_output_files PRIVATE GPMPC_EXECUTABLE="$<TARGET_FILE:gpmpc>")
+gpmpc_add_test(test_strict_input test_strict_input.cpp LIBS gpmpc_cli gpmpc_gp_cli gpmpc_builtin)
 add_dependencies(test_output_files gpmpc)
 
 # A study under MPI gives the files of one process, byte for byte (CI runs as root, which

@@ -312,10 +312,12 @@ TEST(Study, BadArgumentsAreRefused) {
   const auto dir = test::scratch_dir("study_bad");
   const auto zero = test::cli({"run", scenario(), "--runs", "0", "-o", dir.string()});
   EXPECT_EQ(zero.code, kExitBadInput);
-  EXPECT_NE(zero.err.find("--runs 0: expected at least 1 run"), std::string::npos) << zero.err;
+  EXPECT_NE(zero.err.find("--runs: expected a whole number from 1 to 1000000000, got '0'"), std::string::npos) << zero.err;
+  const auto negative = test::cli({"run", scenario(), "--runs", "-3", "-o", dir.string()});
+  EXPECT_EQ(negative.code, kExitBadInput);
   const auto jobs = test::cli({"run", scenario(), "--runs", "2", "--jobs", "0", "-o", dir.string()});
   EXPECT_EQ(jobs.code, kExitBadInput);
-  EXPECT_NE(jobs.err.find("--jobs 0: expected at least 1 job"), std::string::npos) << jobs.err;
+  EXPECT_NE(jobs.err.find("--jobs: expected a whole number from 1 to 4096, got '0'"), std::string::npos) << jobs.err;
   const auto no_dir = test::cli({"run", scenario(), "--runs", "2"});
   EXPECT_EQ(no_dir.code, kExitBadInput);
   EXPECT_NE(no_dir.err.find("--runs needs -o DIRECTORY"), std::string::npos) << no_dir.err;

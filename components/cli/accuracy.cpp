@@ -78,6 +78,7 @@ RunResult run_once(const ScenarioSpec& spec, const Registry& registry, LoadOptio
 
 int run_accuracy(const AccuracyOptions& options, const Registry& registry, std::ostream& out,
                  std::ostream& /*err*/) {
+  require(!options.methods.empty(), ErrorCode::bad_argument, "--method: expected at least one of bdf, adams");
   for (const auto& m : options.methods) {
     require(m == "bdf" || m == "adams", ErrorCode::bad_argument,
             "--method: '" + m + "' is not a CVODE method; valid methods are: bdf, adams");

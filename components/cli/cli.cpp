@@ -1,4 +1,5 @@
 #include "components/cli/cli.hpp"
+#include "components/cli/cli_checks.hpp"
 
 #include <unistd.h>
 
@@ -226,12 +227,13 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   run->add_option("scenario", scenario, "scenario XML file")->required();
   run->add_option("-o,--output", output, "CSV file (default: the scenario's <output file>)");
   run->add_option("--set", sets, "override a parameter: component.variable=value (repeatable)");
-  run->add_option("--seed", seed, "run seed; components' seeds derive from it");
+  run->add_option("--seed", seed, "run seed; components' seeds derive from it")->check(seed_check());
   run->add_flag("-q,--quiet", quiet, "no progress display and no scenario banner");
   std::optional<long> runs;
   long jobs = std::max(1u, std::thread::hardware_concurrency());
-  run->add_option("--runs", runs, "a study: N runs with seeds S, S+1, ...; -o names its results directory");
-  run->add_option("--jobs", jobs, "threads for a study (default: the number of cores)");
+  run->add_option("--runs", runs, "a study: N runs with seeds S, S+1, ...; -o names its results directory")
+      ->check(unsigned_in(1, 1'000'000'000));
+  run->add_option("--jobs", jobs, "threads for a study (default: the number of cores)")->check(unsigned_in(1, 4096));
   std::vector<std::string> sweeps;
   run->add_option("--sweep", sweeps,
                   "a study over component.variable=v1,v2,... (repeatable: the Cartesian product), each point "
@@ -243,9 +245,11 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   compare_options.jobs = jobs;
   auto* compare = app.add_subcommand("compare", "fly scenarios under the same seeds and print their metrics side by side");
   compare->add_option("scenarios", compare_options.scenarios, "two or more scenario XML files")->required();
-  compare->add_option("--runs", compare_options.runs, "seeds per scenario")->capture_default_str();
-  compare->add_option("--jobs", compare_options.jobs, "threads (default: the number of cores)");
-  compare->add_option("--seed", compare_options.seed, "first seed (default: the first scenario's)");
+  compare->add_option("--runs", compare_options.runs, "seeds per scenario")
+      ->capture_default_str()
+      ->check(unsigned_in(1, 1'000'000'000));
+  compare->add_option("--jobs", compare_options.jobs, "threads (default: the number of cores)")->check(unsigned_in(1, 4096));
+  compare->add_option("--seed", compare_options.seed, "first seed (default: the first scenario's)")->check(seed_check());
   compare->add_option("--set", compare_options.sets, "override a parameter in every scenario: component.variable=value");
   compare->add_flag("--markdown", compare_options.markdown, "print the table as Markdown");
 
@@ -291,14 +295,14 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   accuracy->add_option("--rtol", rtols, "comma-separated relative tolerances")->capture_default_str();
   accuracy->add_option("--method", methods, "comma-separated CVODE methods (bdf, adams)")->capture_default_str();
   accuracy->add_option("--set", sets, "override a parameter: component.variable=value");
-  accuracy->add_option("--seed", seed, "run seed");
+  accuracy->add_option("--seed", seed, "run seed")->check(seed_check());
 
   std::string directory;
   auto* collect = app.add_subcommand("collect", "run a scenario and write its <dataset> transition CSVs");
   collect->add_option("scenario", scenario, "scenario XML file")->required();
   collect->add_option("-o,--output", directory, "directory for the dataset CSVs")->required();
   collect->add_option("--set", sets, "override a parameter: component.variable=value");
-  collect->add_option("--seed", seed, "run seed");
+  collect->add_option("--seed", seed, "run seed")->check(seed_check());
 
   std::vector<std::pair<CLI::App*, std::function<int(std::ostream&, std::ostream&)>>> extra;
   for (const auto& e : extensions) {

@@ -17,6 +17,7 @@
 
 #include "components/cli/study_mpi.hpp"
 #include "components/error.hpp"
+#include "components/input_file.hpp"
 #include "components/master.hpp"
 #include "components/recorders.hpp"
 #include "components/scenario.hpp"
@@ -209,10 +210,7 @@ constexpr const char* kLayoutFile = "study.txt";
 /// FNV-1a (64 bit) of the scenario file's bytes and the overrides, in hex: shards of
 /// one study share it; another scenario, or the same with another --set, does not.
 std::string fingerprint(const std::string& scenario, const std::vector<std::string>& sets) {
-  std::ifstream in(scenario, std::ios::binary);
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
-  std::string text = bytes.str();
+  std::string text = read_input_file(scenario, "scenario file", kMaxScenarioBytes, ErrorCode::bad_scenario);
   for (const auto& set : sets) text += "\n--set " + set;
   std::uint64_t h = 14695981039346656037ull;
   for (const unsigned char c : text) {
@@ -237,13 +235,8 @@ std::string layout_text(const StudyLayout& l) {
   return t + "shard\t" + std::to_string(l.shard) + "/" + std::to_string(l.shards) + "\n";
 }
 
-/// Strict whole-token unsigned integer, or nullopt.
-std::optional<std::uint64_t> parse_count(std::string_view text) {
-  std::uint64_t v = 0;
-  const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (text.empty() || r.ec != std::errc{} || r.ptr != text.data() + text.size()) return std::nullopt;
-  return v;
-}
+/// The project's one unsigned parser (components/variable.hpp), under the name used here.
+std::optional<std::uint64_t> parse_count(std::string_view text) { return parse_unsigned(text); }
 
 /// A row as bytes, for the MPI ranks: every number in the shortest text that reads
 /// back to the same double, so rank 0 writes exactly what a single process would.

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "components/csv.hpp"
+#include "components/cli/cli_checks.hpp"
 #include "components/error.hpp"
 #include "components/recorders.hpp"
 #include "controllers/gp/gp_model.hpp"
@@ -69,6 +70,9 @@ std::optional<double> data_period(const CsvTable& table, const TrainArgs& a) {
 }
 
 int train(const TrainArgs& a, std::ostream& out) {
+  require(std::isfinite(a.noise_floor) && a.noise_floor >= 0 && a.noise_floor < 1, ErrorCode::bad_argument,
+          "--noise-floor " + format_real(a.noise_floor) +
+              ": expected the smallest noise std relative to std(target), in [0, 1)");
   (void)check_output_path(a.output, "model file", {a.data});  // before the training, not after
   const auto table = read_csv(a.data);
   const auto period = data_period(table, a);
@@ -256,10 +260,13 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_option("data", args->data, "CSV with a header of column names")->required();
                         c.add_option("--inputs", args->inputs, "comma-separated input columns")->required();
                         c.add_option("--targets", args->targets, "comma-separated target columns")->required();
-                        c.add_option("--points", args->points, "use N rows, evenly spread; the rest is held out");
+                        c.add_option("--points", args->points, "use N rows, evenly spread; the rest is held out")
+                            ->check(unsigned_in(1, 10'000'000));
                         c.add_option("--scale", args->scale, "none, standard or minmax")->capture_default_str();
-                        c.add_option("--restarts", args->restarts, "optimiser starts per target")->capture_default_str();
-                        c.add_option("--seed", args->seed, "seed of the perturbed starts")->capture_default_str();
+                        c.add_option("--restarts", args->restarts, "optimiser starts per target")
+                            ->capture_default_str()
+                            ->check(unsigned_in(1, 1000));
+                        c.add_option("--seed", args->seed, "seed of the perturbed starts")->capture_default_str()->check(seed_check());
                         c.add_option("--noise-floor", args->noise_floor, "smallest noise std relative to std(target)")
                             ->capture_default_str();
                         c.add_option("--period", args->period,

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "components/error.hpp"
+#include "components/variable.hpp"
 #include "components/recorders.hpp"
 #include "controllers/gp/model_text.hpp"
 
@@ -149,6 +150,16 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
   std::vector<Hyperparameters> hyper;
   std::vector<double> X_values, Y_values;
   long X_rows = -1, Y_rows = -1;
+  // A row count: the project's unsigned parser, at most 10^7 rows (a GP of that many
+  // points would need 800 TB for its kernel matrix; any real model is far below).
+  auto rows_of = [&](xmlNode* n) {
+    const std::string rows = r.attribute(n, "rows");
+    const auto v = parse_unsigned(trim_xml_space(rows));
+    if (!v || *v == 0 || *v > 10'000'000) {
+      r.fail(n, "rows=\"" + rows + "\": expected a whole number of rows from 1 to 10000000");
+    }
+    return static_cast<long>(*v);
+  };
   xmlNode* X_node = nullptr;
   for (xmlNode* n = root->children; n != nullptr; n = n->next) {
     if (named(n, "input")) {
@@ -171,10 +182,10 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
       hyper.push_back(std::move(h));
     } else if (named(n, "training_inputs")) {
       X_node = n;
-      X_rows = std::stol(r.attribute(n, "rows"));
+      X_rows = rows_of(n);
       X_values = r.numbers(n);
     } else if (named(n, "training_targets")) {
-      Y_rows = std::stol(r.attribute(n, "rows"));
+      Y_rows = rows_of(n);
       Y_values = r.numbers(n);
     }
   }

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "components/error.hpp"
+#include "components/input_file.hpp"
 #include "components/variable.hpp"
 
 namespace gpmpc::gp {
@@ -214,13 +215,7 @@ GpModel parse_model_text(std::string_view text, const std::string& source) {
 }
 
 std::string read_model_bytes(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    throw Error(ErrorCode::bad_model_file, "cannot read model file '" + path.string() + "': " + std::strerror(errno));
-  }
-  std::ostringstream content;
-  content << in.rdbuf();
-  return content.str();
+  return read_input_file(path, "model file", kMaxModelBytes, ErrorCode::bad_model_file);
 }
 
 GpModel read_model_text(const std::filesystem::path& path) { return parse_model_text(read_model_bytes(path), path.string()); }

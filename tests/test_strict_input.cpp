@@ -1,0 +1,188 @@
+// Strict numbers through one parser, and inputs that are regular files of bounded size
+// (issue 10, section 2). Each case was seen accepted, misread or crashing on main.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <string>
+
+#include "cli_runner.hpp"
+#include "components/variable.hpp"
+#include "test_support.hpp"
+
+namespace gpmpc {
+namespace {
+
+using test::cli;
+
+std::filesystem::path scenario_with_experiment(const std::filesystem::path& dir, const std::string& attributes) {
+  const auto path = dir / "s.xml";
+  test::write_text(path, "<scenario name=\"s\">\n  <experiment " + attributes +
+                             "/>\n  <component name=\"c\" type=\"signal\"/>\n</scenario>\n");
+  return path;
+}
+
+TEST(StrictInput, TheUnsignedParserTakesWholeTokensAndNeverWraps) {
+  EXPECT_EQ(parse_unsigned("0"), 0u);
+  EXPECT_EQ(parse_unsigned("+5"), 5u);  // XSD allows the sign
+  EXPECT_EQ(parse_unsigned("18446744073709551615"), UINT64_MAX);
+  for (const char* bad : {"", "-1", "+", "+-1", "18446744073709551616", "40abc", "abc", " 5", "5 ", "0x10", "1e3"}) {
+    EXPECT_FALSE(parse_unsigned(bad).has_value()) << "'" << bad << "'";
+  }
+  EXPECT_EQ(trim_xml_space(" \t5\r\n"), "5");
+  EXPECT_EQ(trim_xml_space("   "), "");
+}
+
+TEST(StrictInput, ExperimentTimesAreReadAsXsdDoublesOrRefusedWithTheirLine) {
+  const auto dir = test::scratch_dir("strict_experiment");
+  struct Case {
+    const char* attributes;
+    const char* message;  // empty: valid
+  };
+  const Case cases[] = {
+      // Whitespace collapses: " 5" is 5 (it was read as 0, and the run went 0 -> 1).
+      {R"(start=" 5" stop="1" step="0.1")", "s.xml:2: stop time 1 must be after start time 5"},
+      {R"(start="0" stop=" 1 " step="0.1")", ""},
+      {R"(start="1e999" stop="2" step="1")", "s.xml:2: experiment start=\"1e999\": expected a number within the range"},
+      // More steps than an int64 holds was undefined behaviour, printed as a negative count.
+      {R"(stop="1e19" step="1")", "communication steps of 1 s; at most 1e12 are allowed"},
+      // A step longer than the run was a 0-step run with exit code 0.
+      {R"(stop="1" step="1e300")", "is less than one communication step"},
+      // Half a step over 1e9 steps: the old tolerance grew with the count and let it pass.
+      {R"(stop="10000000.005" step="0.01")", "is not a whole number of communication steps of 0.01 s"},
+      {R"(stop="1" step="0.1" tolerance="0")", "experiment tolerance=\"0\": expected a relative tolerance in (0, 1)"},
+      {R"(stop="1" step="0.1" tolerance="NaN")", "experiment tolerance=\"NaN\""},
+      {R"(stop="1" step="0.1" tolerance="-1")", "experiment tolerance=\"-1\""},
+      // "+5" is a valid xs:nonNegativeInteger (it claimed not to fit in 64 bits).
+      {R"(stop="1" step="0.1" seed="+5")", ""},
+      {R"(stop="1" step="0.1" seed="18446744073709551616")",
+       "seed=\"18446744073709551616\": expected an unsigned integer from 0 to 18446744073709551615"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.attributes);
+    const auto path = scenario_with_experiment(dir, c.attributes);
+    const auto r = cli({"validate", path.string()});
+    if (std::string(c.message).empty()) {
+      EXPECT_EQ(r.code, 0) << r.err;
+    } else {
+      EXPECT_EQ(r.code, kExitBadInput) << r.out;
+      EXPECT_NE(r.err.find(c.message), std::string::npos) << r.err;
+      // run refuses it the same way, with no CSV.
+      EXPECT_EQ(cli({"run", path.string(), "-q", "-o", (dir / "x.csv").string()}).code, kExitBadInput);
+      EXPECT_FALSE(std::filesystem::exists(dir / "x.csv"));
+    }
+  }
+}
+
+TEST(StrictInput, CommandLineCountsAndSeedsAreCheckedWhole) {
+  const auto dir = test::scratch_dir("strict_cli");
+  const auto scenario = test::scenario_path("good_minimal.xml").string();
+  const auto out = (dir / "o.csv").string();
+  for (const char* seed : {"-1", "18446744073709551616", "5x", ""}) {
+    SCOPED_TRACE(seed);
+    const auto r = cli({"run", scenario, "-q", "-o", out, "--seed", seed});
+    EXPECT_EQ(r.code, kExitBadInput);
+    EXPECT_NE(r.err.find("--seed"), std::string::npos) << r.err;
+  }
+  EXPECT_EQ(cli({"run", scenario, "-q", "-o", out, "--seed", "18446744073709551615"}).code, 0);
+  // train's counts and its noise floor.
+  std::string data = "a,b,d_a\n";
+  for (int i = 0; i < 20; ++i) data += std::to_string(0.1 * i) + "," + std::to_string(0.3 * i) + "," + std::to_string(0.01 * i) + "\n";
+  test::write_text(dir / "d.csv", data);
+  const std::vector<std::string> base = {"train", (dir / "d.csv").string(), "--inputs", "a,b", "--targets", "d_a",
+                                         "--period", "0.01", "-o", (dir / "m.xml").string()};
+  const std::vector<std::pair<std::vector<std::string>, std::string>> bad = {
+      {{"--points", "-5"}, "--points: expected a whole number from 1"},  // wrapped to all rows: 9.5 GB
+      {{"--points", "0"}, "--points: expected a whole number from 1"},
+      {{"--restarts", "0"}, "--restarts: expected a whole number from 1 to 1000"},  // silently 1
+      {{"--restarts", "-5"}, "--restarts: expected a whole number from 1 to 1000"},
+      {{"--noise-floor", "-1"}, "--noise-floor -1: expected the smallest noise std relative to std(target), in [0, 1)"},
+      {{"--noise-floor", "nan"}, "--noise-floor nan"},
+      {{"--noise-floor", "inf"}, "--noise-floor inf"},  // NLopt's raw "bounds" text before
+      {{"--noise-floor", "2"}, "--noise-floor 2"},
+  };
+  for (const auto& [extra, message] : bad) {
+    SCOPED_TRACE(extra[0] + " " + extra[1]);
+    auto args = base;
+    args.insert(args.end(), extra.begin(), extra.end());
+    const auto r = cli(args);
+    EXPECT_EQ(r.code, kExitBadInput);
+    EXPECT_NE(r.err.find(message), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "m.xml"));
+  }
+  const auto none = cli({"accuracy", scenario, "--method", ""});  // exited 0 with no rows
+  EXPECT_EQ(none.code, kExitBadInput);
+  EXPECT_NE(none.err.find("--method: expected at least one of bdf, adams"), std::string::npos) << none.err;
+  const auto resource = cli({"export", "signal", "-o", (dir / "sig.fmu").string(), "--resource", dir.string()});
+  EXPECT_EQ(resource.code, kExitBadInput);  // a directory as a resource exited 0
+  EXPECT_NE(resource.err.find("is not a regular file"), std::string::npos) << resource.err;
+}
+
+TEST(StrictInput, ModelFileRowCountsAreWholeNumbersInRange) {
+  const auto dir = test::scratch_dir("strict_model");
+  std::string data = "a,d_a\n";
+  for (int i = 0; i < 12; ++i) data += std::to_string(0.1 * i) + "," + std::to_string(0.02 * i * i) + "\n";
+  test::write_text(dir / "d.csv", data);
+  ASSERT_EQ(cli({"train", (dir / "d.csv").string(), "--inputs", "a", "--targets", "d_a", "--period", "0.01", "-o",
+                 (dir / "m.xml").string()})
+                .code,
+            0);
+  const auto model = test::read_text(dir / "m.xml");
+  const auto at = model.find("rows=\"12\"");
+  ASSERT_NE(at, std::string::npos);
+  // "abc" printed "gpmpc: stol"; "40abc" was taken as 40; the huge count overflowed rows x D.
+  for (const char* rows : {"abc", "40abc", "4611686018427387944", "-12", "0"}) {
+    SCOPED_TRACE(rows);
+    auto text = model;
+    text.replace(at, std::string("rows=\"12\"").size(), std::string("rows=\"") + rows + "\"");
+    test::write_text(dir / "bad.xml", text);
+    const auto r = cli({"predict", (dir / "bad.xml").string(), (dir / "d.csv").string(), "-o", (dir / "p.csv").string()});
+    EXPECT_EQ(r.code, kExitBadInput) << r.out;
+    EXPECT_NE(r.err.find(std::string("rows=\"") + rows + "\": expected a whole number of rows from 1 to 10000000"),
+              std::string::npos)
+        << r.err;
+    EXPECT_NE(r.err.find("bad.xml:"), std::string::npos) << "names the file and line: " << r.err;
+  }
+}
+
+TEST(StrictInput, InputsMustBeRegularFiles) {
+  const auto dir = test::scratch_dir("strict_special");
+  // /dev/zero as a scenario hung while its memory grew; as a CSV or a model likewise.
+  const auto start = std::chrono::steady_clock::now();
+  auto r = cli({"validate", "/dev/zero"});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("scenario file '/dev/zero': it is not a regular file"), std::string::npos) << r.err;
+  r = cli({"train", "/dev/zero", "--inputs", "a", "--targets", "b", "-o", (dir / "m.xml").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("CSV file '/dev/zero': it is not a regular file"), std::string::npos) << r.err;
+  r = cli({"predict", "/dev/zero", "/dev/null", "-o", (dir / "p.csv").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("model file '/dev/zero': it is not a regular file"), std::string::npos) << r.err;
+  r = cli({"validate", dir.string()});
+  EXPECT_NE(r.err.find("it is a directory"), std::string::npos) << r.err;
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(10)) << "refused, not read";
+}
+
+TEST(StrictInput, AByteOrderMarkIsNotPartOfTheFirstColumnsName) {
+  const auto dir = test::scratch_dir("strict_bom");
+  std::string data = "\xEF\xBB\xBF" "a,d_a\n";
+  for (int i = 0; i < 12; ++i) data += std::to_string(0.1 * i) + "," + std::to_string(0.02 * i) + "\n";
+  test::write_text(dir / "d.csv", data);
+  const auto r = cli({"train", (dir / "d.csv").string(), "--inputs", "a", "--targets", "d_a", "--period", "0.01", "-o",
+                      (dir / "m.xml").string()});
+  EXPECT_EQ(r.code, 0) << r.err;  // "no column named 'a'" before
+}
+
+TEST(StrictInput, AVariableRecordedTwiceIsRefusedWithItsLine) {
+  const auto dir = test::scratch_dir("strict_record");
+  test::write_text(dir / "s.xml",
+                   "<scenario name=\"s\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n"
+                   "  <component name=\"c\" type=\"signal\"/>\n"
+                   "  <output file=\"s.csv\">\n    <record variable=\"c.y\"/>\n    <record component=\"c\"/>\n"
+                   "  </output>\n</scenario>\n");
+  const auto r = cli({"validate", (dir / "s.xml").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("s.xml:6: 'c.y' is already recorded (line 5)"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace gpmpc

@@ -144,6 +144,86 @@ TEST(StrictInput, ModelFileRowCountsAreWholeNumbersInRange) {
   }
 }
 
+// Values that overflow when used made every prediction NaN with exit code 0.
+TEST(StrictInput, ModelValuesThatWouldOverflowAreRefusedAtLoad) {
+  const auto dir = test::scratch_dir("strict_model_values");
+  std::string data = "a,d_a\n";
+  for (int i = 0; i < 12; ++i) data += std::to_string(0.1 * i) + "," + std::to_string(0.02 * i * i) + "\n";
+  test::write_text(dir / "d.csv", data);
+  ASSERT_EQ(cli({"train", (dir / "d.csv").string(), "--inputs", "a", "--targets", "d_a", "--period", "0.01", "-o",
+                 (dir / "m.xml").string()})
+                .code,
+            0);
+  const auto model = test::read_text(dir / "m.xml");
+  auto with = [&](const std::string& attribute, const std::string& value) {
+    auto text = model;
+    const auto at = text.find(attribute + "=\"", text.find("<target"));
+    EXPECT_NE(at, std::string::npos) << attribute;
+    const auto start = at + attribute.size() + 2, stop = text.find('"', start);
+    text.replace(start, stop - start, value);
+    return text;
+  };
+  auto lengthscale = [&](const std::string& value) {
+    auto text = model;
+    const auto start = text.find("<log_lengthscale>") + std::string("<log_lengthscale>").size();
+    text.replace(start, text.find("</log_lengthscale>") - start, value);
+    return text;
+  };
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {with("log_signal_std", "800"), "target 'd_a': log_signal_std = 800 is outside [-30, 30]"},
+      {with("log_noise_std", "-800"), "target 'd_a': log_noise_std = -800 is outside [-30, 30]"},
+      {lengthscale("-800"), "target 'd_a': the log lengthscale of input 'a' = -800 is outside [-30, 30]"},
+      {with("scale", "0"), "target 'd_a': scale 0 must be finite and non-zero"},
+  };
+  for (const auto& [text, message] : cases) {
+    SCOPED_TRACE(message);
+    test::write_text(dir / "bad.xml", text);
+    const auto r = cli({"predict", (dir / "bad.xml").string(), (dir / "d.csv").string(), "-o", (dir / "p.csv").string()});
+    EXPECT_EQ(r.code, kExitBadInput) << r.out;
+    EXPECT_NE(r.err.find((dir / "bad.xml").string() + ": " + message), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "p.csv"));
+  }
+}
+
+TEST(StrictInput, PredictRefusesANonCovarianceAndDuplicateColumns) {
+  const auto dir = test::scratch_dir("strict_predict");
+  std::string data = "a,b,d_a\n";
+  for (int i = 0; i < 15; ++i) data += std::to_string(0.1 * i) + "," + std::to_string(0.07 * i * i) + "," + std::to_string(0.01 * i) + "\n";
+  test::write_text(dir / "d.csv", data);
+  ASSERT_EQ(cli({"train", (dir / "d.csv").string(), "--inputs", "a,b", "--targets", "d_a", "--period", "0.01", "-o",
+                 (dir / "m.xml").string()})
+                .code,
+            0);
+  test::write_text(dir / "points.csv", "a,b\n0.3,0.2\n");
+  // Symmetric but indefinite (eigenvalues 3 and -1): negative variances with exit 0 before.
+  test::write_text(dir / "cov.csv", "a,b\n1,2\n2,1\n");
+  auto r = cli({"predict", (dir / "m.xml").string(), (dir / "points.csv").string(), "--input-cov",
+                (dir / "cov.csv").string(), "-o", (dir / "p.csv").string()});
+  EXPECT_EQ(r.code, kExitBadInput) << r.out;
+  EXPECT_NE(r.err.find("cov.csv: the matrix is not positive semi-definite (its smallest eigenvalue is -0.99"),
+            std::string::npos)
+      << r.err;
+  // A valid one is accepted.
+  test::write_text(dir / "cov.csv", "a,b\n0.01,0.002\n0.002,0.01\n");
+  r = cli({"predict", (dir / "m.xml").string(), (dir / "points.csv").string(), "--input-cov",
+           (dir / "cov.csv").string(), "-o", (dir / "p.csv").string()});
+  EXPECT_EQ(r.code, 0) << r.err;
+  // Duplicate names in the points, the covariance or the training data.
+  test::write_text(dir / "dup.csv", "a,b,a\n0.3,0.2,0.1\n");
+  r = cli({"predict", (dir / "m.xml").string(), (dir / "dup.csv").string(), "-o", (dir / "q.csv").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("dup.csv:1: the column name 'a' appears twice (columns 1 and 3)"), std::string::npos) << r.err;
+  test::write_text(dir / "dupcov.csv", "a,a\n1,0\n0,1\n");
+  r = cli({"predict", (dir / "m.xml").string(), (dir / "points.csv").string(), "--input-cov",
+           (dir / "dupcov.csv").string(), "-o", (dir / "q.csv").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("dupcov.csv:1: the column name 'a' appears twice"), std::string::npos) << r.err;
+  r = cli({"train", (dir / "dup.csv").string(), "--inputs", "a,b", "--targets", "a", "--period", "0.01", "-o",
+           (dir / "n.xml").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_FALSE(std::filesystem::exists(dir / "q.csv"));
+}
+
 TEST(StrictInput, InputsMustBeRegularFiles) {
   const auto dir = test::scratch_dir("strict_special");
   // /dev/zero as a scenario hung while its memory grew; as a CSV or a model likewise.

@@ -10,6 +10,8 @@
 #include <sstream>
 
 #include "components/csv.hpp"
+#include <Eigen/Eigenvalues>
+
 #include "components/cli/cli_checks.hpp"
 #include "components/error.hpp"
 #include "components/recorders.hpp"
@@ -69,12 +71,32 @@ std::optional<double> data_period(const CsvTable& table, const TrainArgs& a) {
   return p;
 }
 
+/// Two columns of one name: which one a reader takes is a guess, so it is an error.
+void refuse_duplicate_names(const CsvTable& table) {
+  for (std::size_t j = 0; j < table.header.size(); ++j) {
+    for (std::size_t k = 0; k < j; ++k) {
+      require(table.header[j] != table.header[k], ErrorCode::bad_model_file,
+              table.path + ":1: the column name '" + table.header[j] + "' appears twice (columns " +
+                  std::to_string(k + 1) + " and " + std::to_string(j + 1) + ")");
+    }
+  }
+}
+
+/// No prediction that is not a finite number is written: it is an error naming the row.
+std::string finite_or_throw(double v, Eigen::Index row, const std::string& what, const std::string& points) {
+  require(std::isfinite(v), ErrorCode::solver_error,
+          points + ":" + std::to_string(row + 2) + ": the prediction of " + what + " is " + format_real(v) +
+              ", not a finite number");
+  return format_real(v);
+}
+
 int train(const TrainArgs& a, std::ostream& out) {
   require(std::isfinite(a.noise_floor) && a.noise_floor >= 0 && a.noise_floor < 1, ErrorCode::bad_argument,
           "--noise-floor " + format_real(a.noise_floor) +
               ": expected the smallest noise std relative to std(target), in [0, 1)");
   (void)check_output_path(a.output, "model file", {a.data});  // before the training, not after
   const auto table = read_csv(a.data);
+  refuse_duplicate_names(table);
   const auto period = data_period(table, a);
   const auto inputs = split_names(a.inputs);
   const auto targets = split_names(a.targets);
@@ -179,6 +201,7 @@ int predict(const PredictArgs& a, std::ostream& out) {
   (void)check_output_path(a.output, "predictions", {a.model, a.points, a.covariance});
   const auto model = read_model_file(a.model);
   const auto table = read_csv(a.points);
+  refuse_duplicate_names(table);
   const auto& inputs = model.input_names();
   const auto& targets = model.target_names();
   std::vector<std::size_t> rows(table.rows.size());
@@ -196,6 +219,7 @@ int predict(const PredictArgs& a, std::ostream& out) {
   std::optional<Matrix> Sigma;
   if (!a.covariance.empty()) {
     const auto cov = read_csv(a.covariance);
+    refuse_duplicate_names(cov);
     require(cov.rows.size() == cov.header.size(), ErrorCode::bad_model_file,
             a.covariance + ": a covariance needs as many rows (" + std::to_string(cov.rows.size()) +
                 ") as named columns (" + std::to_string(cov.header.size()) + ")");
@@ -216,6 +240,14 @@ int predict(const PredictArgs& a, std::ostream& out) {
         (*Sigma)(index[i], index[j]) = v;
       }
     }
+    // Positive semi-definite up to round-off: a matrix with a clearly negative
+    // eigenvalue is no covariance, and gives negative variances.
+    const Eigen::SelfAdjointEigenSolver<Matrix> eigen(*Sigma, Eigen::EigenvaluesOnly);
+    const double largest = eigen.eigenvalues().cwiseAbs().maxCoeff();
+    const double smallest = eigen.eigenvalues().minCoeff();
+    require(smallest >= -1e-12 * std::max(largest, 1e-300), ErrorCode::bad_model_file,
+            a.covariance + ": the matrix is not positive semi-definite (its smallest eigenvalue is " +
+                format_real(smallest) + ", below -1e-12 of its largest, " + format_real(largest) + ")");
   }
   const auto parsed_mode = parse_propagation_mode(a.mode);
   require(parsed_mode.has_value(), ErrorCode::bad_argument,
@@ -235,13 +267,21 @@ int predict(const PredictArgs& a, std::ostream& out) {
     line.clear();
     if (Sigma) {
       const auto g = model.predict(x, *Sigma, mode, a.noise);
-      for (Eigen::Index t = 0; t < E; ++t) line += (t ? "," : "") + format_real(g.mean(t)) + "," + format_real(g.covariance(t, t));
+      for (Eigen::Index t = 0; t < E; ++t) {
+        const auto& name = targets[static_cast<std::size_t>(t)];
+        line += (t ? "," : "") + finite_or_throw(g.mean(t), r, name + " (mean)", a.points) + "," +
+                finite_or_throw(g.covariance(t, t), r, name + " (variance)", a.points);
+      }
       for (Eigen::Index i = 0; i < E; ++i) {
-        for (Eigen::Index j = i + 1; j < E; ++j) line += "," + format_real(g.covariance(i, j));
+        for (Eigen::Index j = i + 1; j < E; ++j) line += "," + finite_or_throw(g.covariance(i, j), r, "a covariance", a.points);
       }
     } else {
       const auto p = model.predict(x, a.noise);
-      for (Eigen::Index t = 0; t < E; ++t) line += (t ? "," : "") + format_real(p.mean(t)) + "," + format_real(p.variance(t));
+      for (Eigen::Index t = 0; t < E; ++t) {
+        const auto& name = targets[static_cast<std::size_t>(t)];
+        line += (t ? "," : "") + finite_or_throw(p.mean(t), r, name + " (mean)", a.points) + "," +
+                finite_or_throw(p.variance(t), r, name + " (variance)", a.points);
+      }
     }
     file.write(line + "\n");
   }

@@ -31,6 +31,9 @@ Matrix kernel_matrix(const Matrix& A, const Matrix& B, const Hyperparameters& hy
 
 CholeskyResult factorise_with_jitter(Matrix K) {
   const auto n = K.rows();
+  require(K.allFinite(), ErrorCode::bad_model_file,
+          "the kernel matrix (" + std::to_string(n) + " x " + std::to_string(n) +
+              ") has entries that are not finite numbers; the hyperparameters or data are out of range");
   const double scale = n > 0 ? K.diagonal().mean() : 1.0;
   CholeskyResult result;
   result.llt.compute(K);

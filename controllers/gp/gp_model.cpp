@@ -70,6 +70,42 @@ GpModel::GpModel(std::vector<std::string> input_names, std::vector<std::string> 
               static_cast<Eigen::Index>(target_names_.size()) == Y_.cols() && X_.rows() == Y_.rows() &&
               hyperparameters.size() == target_names_.size(),
           ErrorCode::bad_model_file, "GP model: inconsistent sizes of names, data and hyperparameters");
+  // Every number a prediction uses must be finite, and the logarithms small enough that
+  // their exponentials neither overflow nor vanish (|log| <= 30: exp(60) is 1e26).
+  auto check = [](bool ok, const std::string& what) {
+    require(ok, ErrorCode::bad_model_file, what);
+  };
+  auto check_scaling = [&](const AffineScaling& s, const std::vector<std::string>& names, const char* kind) {
+    require(s.offset.size() == static_cast<Eigen::Index>(names.size()) && s.scale.size() == s.offset.size(),
+            ErrorCode::bad_model_file, std::string("GP model: one ") + kind + " scaling per " + kind + " is needed");
+    for (Eigen::Index j = 0; j < s.scale.size(); ++j) {
+      const auto& name = names[static_cast<std::size_t>(j)];
+      check(std::isfinite(s.offset(j)), std::string(kind) + " '" + name + "': offset " + format_real(s.offset(j)) +
+                                            " is not a finite number");
+      check(std::isfinite(s.scale(j)) && s.scale(j) != 0,
+            std::string(kind) + " '" + name + "': scale " + format_real(s.scale(j)) + " must be finite and non-zero");
+    }
+  };
+  check_scaling(input_scaling_, input_names_, "input");
+  check_scaling(target_scaling_, target_names_, "target");
+  check(X_.allFinite(), "the training inputs hold a value that is not a finite number");
+  check(Y_.allFinite(), "the training targets hold a value that is not a finite number");
+  constexpr double kMaxLog = 30;
+  for (std::size_t a = 0; a < hyperparameters.size(); ++a) {
+    const auto& h = hyperparameters[a];
+    const std::string target = "target '" + target_names_[a] + "': ";
+    auto in_range = [&](double v) { return std::isfinite(v) && std::abs(v) <= kMaxLog; };
+    check(in_range(h.log_signal_std), target + "log_signal_std = " + format_real(h.log_signal_std) +
+                                          " is outside [-30, 30] (its exponential would overflow or vanish)");
+    check(in_range(h.log_noise_std), target + "log_noise_std = " + format_real(h.log_noise_std) +
+                                         " is outside [-30, 30] (its exponential would overflow or vanish)");
+    for (Eigen::Index d = 0; d < h.log_lengthscale.size(); ++d) {
+      check(in_range(h.log_lengthscale(d)),
+            target + "the log lengthscale of input '" +
+                (d < static_cast<Eigen::Index>(input_names_.size()) ? input_names_[static_cast<std::size_t>(d)] : "?") +
+                "' = " + format_real(h.log_lengthscale(d)) + " is outside [-30, 30]");
+    }
+  }
   const Matrix Xs = input_scaling_.to_scaled(X_);
   const Matrix Ys = target_scaling_.to_scaled(Y_);
   gps_.reserve(target_names_.size());

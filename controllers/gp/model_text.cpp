@@ -208,10 +208,16 @@ GpModel parse_model_text(std::string_view text, const std::string& source) {
   auto vec = [](const std::vector<double>& v) {
     return Vector(Eigen::Map<const Vector>(v.data(), static_cast<Eigen::Index>(v.size())));
   };
-  GpModel model(std::move(inputs), std::move(targets), scaling, {vec(in_off), vec(in_scale)},
-                {vec(out_off), vec(out_scale)}, std::move(X), std::move(Y), std::move(hyper));
-  model.set_sample_period(period);
-  return model;
+  // The model's own checks (finite values, exponents in range) name the variable; the
+  // file is named here.
+  try {
+    GpModel model(std::move(inputs), std::move(targets), scaling, {vec(in_off), vec(in_scale)},
+                  {vec(out_off), vec(out_scale)}, std::move(X), std::move(Y), std::move(hyper));
+    model.set_sample_period(period);
+    return model;
+  } catch (const Error& e) {
+    throw Error(ErrorCode::bad_model_file, source + ": " + e.what());
+  }
 }
 
 std::string read_model_bytes(const std::filesystem::path& path) {

@@ -3,8 +3,10 @@
 /// A small, fully specified random source, so that the same seed gives the same
 /// numbers with any standard library (std::normal_distribution is not portable).
 
+#include <array>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <string_view>
 
 namespace gpmpc {
@@ -37,6 +39,23 @@ constexpr std::int32_t derive_seed(std::uint64_t run_seed, std::string_view inst
 /// xoshiro256** generator with Box–Muller normal deviates.
 class Random {
  public:
+  /// The generator's whole state, for saving and restoring it field by field.
+  struct State {
+    std::array<std::uint64_t, 4> words{};
+    double spare = 0;
+    bool has_spare = false;
+  };
+  [[nodiscard]] State state() const noexcept { return {{s_[0], s_[1], s_[2], s_[3]}, spare_, has_spare_}; }
+  /// Nullopt for the all-zero words, from which xoshiro256** gives only zeros.
+  static std::optional<Random> from_state(const State& state) noexcept {
+    if (state.words == std::array<std::uint64_t, 4>{}) return std::nullopt;
+    Random r(0);
+    for (int i = 0; i < 4; ++i) r.s_[i] = state.words[static_cast<std::size_t>(i)];
+    r.spare_ = state.spare;
+    r.has_spare_ = state.has_spare;
+    return r;
+  }
+
   explicit Random(std::uint64_t seed) noexcept {
     for (auto& s : s_) s = splitmix64(seed);
   }

@@ -389,6 +389,10 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
     } else if (is_element(node, "output")) {
       spec.output_file = *attribute(node, "file");
       spec.output_line = line_of(node);
+      if (trim_xml_space(spec.output_file).empty()) {
+        problems.add(line_of(node), "<output file=\"" + spec.output_file +
+                                        "\">: expected a file name (it wrote nothing before); leave out <output> for no CSV");
+      }
       for (xmlNode* r = node->children; r != nullptr; r = r->next) {
         if (!is_element(r, "record")) continue;
         RecordSpec record{attribute(r, "variable").value_or(""), attribute(r, "component").value_or(""),

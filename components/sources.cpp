@@ -79,12 +79,24 @@ void SignalSource::validate(std::vector<ParameterProblem>& problems) const {
 void GaussianNoise::save_internal(StateWriter& out) const {
   static_assert(std::is_trivially_copyable_v<Random>);
   out.pod(random_.has_value());
-  if (random_) out.pod(*random_);
+  if (random_) {
+    const auto state = random_->state();
+    out.pod(state.words);
+    out.pod(state.spare);
+    out.pod(state.has_spare);
+  }
 }
 
 void GaussianNoise::restore_internal(StateReader& in) {
   std::optional<Random> random;
-  if (in.pod<bool>()) random = in.pod<Random>();
+  if (in.pod<bool>()) {
+    Random::State state;
+    state.words = in.pod<decltype(state.words)>();
+    state.spare = in.pod<double>();
+    state.has_spare = in.pod<bool>();
+    random = Random::from_state(state);
+    if (!random) in.fail("a random generator state of all zeros");
+  }
   in.expect_end();
   random_ = random;
 }

@@ -18,10 +18,16 @@ namespace gpmpc {
 
 class StateWriter {
  public:
+  /// A scalar or an array of scalars (no struct: its padding bytes would be
+  /// indeterminate, and a bool inside one would escape the reader's check).
   template <class T>
   void pod(const T& value) {
     static_assert(std::is_trivially_copyable_v<T>);
-    bytes_.append(reinterpret_cast<const char*>(&value), sizeof(T));
+    if constexpr (std::is_same_v<T, bool>) {
+      bytes_.push_back(value ? '\1' : '\0');
+    } else {
+      bytes_.append(reinterpret_cast<const char*>(&value), sizeof(T));
+    }
   }
   void text(std::string_view s) {
     pod(static_cast<std::uint64_t>(s.size()));
@@ -40,6 +46,13 @@ class StateReader {
   template <class T>
   T pod() {
     static_assert(std::is_trivially_copyable_v<T>);
+    if constexpr (std::is_same_v<T, bool>) {
+      // A bool's byte must be 0 or 1: any other bit pattern is no bool (undefined
+      // behaviour to use), so a corrupted state is refused here.
+      const auto byte = pod<unsigned char>();
+      if (byte > 1) fail("a Boolean stored as " + std::to_string(byte));
+      return byte == 1;
+    }
     need(sizeof(T));
     alignas(T) unsigned char raw[sizeof(T)];
     std::memcpy(raw, bytes_.data() + pos_, sizeof(T));

@@ -202,19 +202,38 @@ std::vector<Statistic> QuadrotorComponent::statistics() const {
 }
 
 void QuadrotorComponent::save_internal(StateWriter& out) const {
-  out.pod(rotors_);
+  // Field by field: a struct's padding bytes would make the state differ from save to save.
+  out.pod(rotors_.Omega);
+  out.pod(rotors_.applied);
+  out.pod(rotors_.Omega_R);
+  out.pod(rotors_.saturated);
   out.pod(held_applied_);
   out.pod(held_eps_);
   out.pod(integrator_.has_value());
-  if (integrator_) out.pod(integrator_->restart_hint());
+  if (integrator_) {
+    const auto hint = integrator_->restart_hint();
+    out.pod(hint.first_step);
+    out.pod(hint.error_test_failures);
+    out.pod(hint.last_interval);
+  }
 }
 
 void QuadrotorComponent::restore_internal(StateReader& in) {
-  const auto rotors = in.pod<RotorOutput>();
+  RotorOutput rotors;
+  rotors.Omega = in.pod<decltype(rotors.Omega)>();
+  rotors.applied = in.pod<Controls>();
+  rotors.Omega_R = in.pod<double>();
+  rotors.saturated = in.pod<bool>();
   const auto held_applied = in.pod<Controls>();
   const auto held_eps = in.pod<Disturbance>();
   std::optional<CvodeIntegrator::RestartHint> hint;
-  if (in.pod<bool>()) hint = in.pod<CvodeIntegrator::RestartHint>();
+  if (in.pod<bool>()) {
+    CvodeIntegrator::RestartHint h;
+    h.first_step = in.pod<double>();
+    h.error_test_failures = in.pod<long>();
+    h.last_interval = in.pod<double>();
+    hint = h;
+  }
   in.expect_end();
   if (hint && !integrator_) in.fail("a running plant's state needs an initialised plant to restore into");
   rotors_ = rotors;

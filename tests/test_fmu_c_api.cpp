@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdarg>
+#include <cstring>
 #include <functional>
 #include <memory>
 
@@ -135,6 +136,14 @@ TEST(FmiCApi2, EveryOutOfOrderCallReturnsAnErrorAndTheInstanceSurvives) {
   const fmi2ValueReference vr_saturated = 65;
   expect_error("GetBoolean with a NULL array", F2(fmi2GetBoolean)(c, &vr_saturated, 1, nullptr));
   expect_error("GetStringStatus (no such status)", F2(fmi2GetStringStatus)(c, fmi2PendingStatus, nullptr));
+  // A status kind outside the enumeration: an error, without loading it as the enum.
+  fmi2StatusKind bogus{};
+  const int ninety_nine = 99;
+  std::memcpy(&bogus, &ninety_nine, sizeof bogus);
+  fmi2Status status_value = fmi2OK;
+  fmi2Real real_value = 0;
+  expect_error("GetStatus of kind 99", F2(fmi2GetStatus)(c, bogus, &status_value));
+  expect_error("GetRealStatus of kind 99", F2(fmi2GetRealStatus)(c, bogus, &real_value));
   // Still usable after all that: a hover step keeps it at rest.
   ASSERT_EQ(F2(fmi2DoStep)(c, 0, 0.01, fmi2True), fmi2OK) << log.all();
   ASSERT_EQ(F2(fmi2GetReal)(c, &vr_x, 1, &value), fmi2OK);

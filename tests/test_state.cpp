@@ -6,6 +6,8 @@
 #include <cstring>
 
 #include "components/error.hpp"
+#include "components/random.hpp"
+#include "components/state_bytes.hpp"
 #include "controllers/builtin_components.hpp"
 #include "test_support.hpp"
 
@@ -128,6 +130,40 @@ TEST(StateCopy, BytesOfAnotherTypeOrTruncatedAreRejectedAndChangeNothing) {
   // A running plant's state cannot go into a plant that has not been initialised.
   auto fresh = registry.get("quadrotor").create("c");
   EXPECT_THROW(fresh->restore_state(plant_state), Error);
+}
+
+// A corrupted state fails cleanly: every byte of a saved plant and noise state set to 2
+// in turn (a bool's byte among them, which was bit-cast into a bool: undefined
+// behaviour, flagged by UBSan) is either a valid state or refused, never used.
+TEST(StateCopy, EveryCorruptedByteIsRefusedOrHarmless) {
+  Registry registry;
+  register_builtin_components(registry);
+  for (const char* type : {"quadrotor", "gaussian_noise"}) {
+    SCOPED_TRACE(type);
+    auto component = started(registry, type);
+    run(*component, 0, 3, true);
+    const std::string state = component->save_state();
+    // The same state saves to the same bytes (no padding bytes of a struct in it).
+    EXPECT_EQ(component->save_state(), state);
+    std::size_t refused = 0;
+    for (std::size_t k = 0; k < state.size(); ++k) {
+      std::string corrupt = state;
+      corrupt[k] = '\2';
+      auto target = started(registry, type);
+      try {
+        target->restore_state(corrupt);
+      } catch (const Error&) {
+        ++refused;
+      }
+    }
+    EXPECT_GT(refused, 0u);  // the header, the counts and the Booleans at least
+  }
+  StateReader reader(std::string_view("\2\1", 2), "test");
+  EXPECT_THROW((void)reader.pod<bool>(), Error);
+  StateReader good(std::string_view("\1\0", 2), "test");
+  EXPECT_TRUE(good.pod<bool>());
+  EXPECT_FALSE(good.pod<bool>());
+  EXPECT_FALSE(Random::from_state({}).has_value());  // xoshiro's all-zero state gives only zeros
 }
 
 }  // namespace

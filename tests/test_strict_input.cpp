@@ -252,6 +252,17 @@ TEST(StrictInput, AByteOrderMarkIsNotPartOfTheFirstColumnsName) {
   EXPECT_EQ(r.code, 0) << r.err;  // "no column named 'a'" before
 }
 
+TEST(StrictInput, AnEmptyOutputFileNameIsRefused) {
+  const auto dir = test::scratch_dir("strict_output");
+  test::write_text(dir / "s.xml",
+                   "<scenario name=\"s\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n"
+                   "  <component name=\"c\" type=\"signal\"/>\n"
+                   "  <output file=\"\">\n    <record variable=\"c.y\"/>\n  </output>\n</scenario>\n");
+  const auto r = cli({"validate", (dir / "s.xml").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("s.xml:4: <output file=\"\">: expected a file name"), std::string::npos) << r.err;
+}
+
 TEST(StrictInput, AVariableRecordedTwiceIsRefusedWithItsLine) {
   const auto dir = test::scratch_dir("strict_record");
   test::write_text(dir / "s.xml",

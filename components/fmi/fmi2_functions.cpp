@@ -3,6 +3,7 @@
 /// A NULL instance returns fmi2Error (there is no logger to tell).
 
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <new>
 #include <string>
@@ -215,11 +216,21 @@ GPMPC_FMI_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunic
   return with(c, [&](ExportedInstance& i) { return i.do_step(currentCommunicationPoint, communicationStepSize); });
 }
 
-// Status queries: doStep is synchronous, so only these kinds are meaningful.
+// Status queries: doStep is synchronous, so only these kinds are meaningful. The kind is
+// read as its bytes: an importer may pass any int, and loading a value outside the
+// enumeration as an fmi2StatusKind would be undefined behaviour.
+namespace {
+int status_kind(const fmi2StatusKind& kind) {
+  static_assert(sizeof(fmi2StatusKind) == sizeof(int));
+  int value = 0;
+  std::memcpy(&value, &kind, sizeof value);
+  return value;
+}
+}  // namespace
 GPMPC_FMI_EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value) {
   return with(c, [&](ExportedInstance& i) {
     if (value == nullptr) return i.fail("fmi2GetStatus", "NULL value");
-    if (s != fmi2DoStepStatus) return i.fail("fmi2GetStatus", "only fmi2DoStepStatus is available");
+    if (status_kind(s) != fmi2DoStepStatus) return i.fail("fmi2GetStatus", "only fmi2DoStepStatus is available");
     *value = i.mode() == gpmpc::fmi::Mode::error ? fmi2Error : fmi2OK;
     return Status::ok;
   });
@@ -227,7 +238,9 @@ GPMPC_FMI_EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind 
 GPMPC_FMI_EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
   return with(c, [&](ExportedInstance& i) {
     if (value == nullptr) return i.fail("fmi2GetRealStatus", "NULL value");
-    if (s != fmi2LastSuccessfulTime) return i.fail("fmi2GetRealStatus", "only fmi2LastSuccessfulTime is available");
+    if (status_kind(s) != fmi2LastSuccessfulTime) {
+      return i.fail("fmi2GetRealStatus", "only fmi2LastSuccessfulTime is available");
+    }
     *value = i.time();
     return Status::ok;
   });
@@ -238,7 +251,7 @@ GPMPC_FMI_EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2Stat
 GPMPC_FMI_EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value) {
   return with(c, [&](ExportedInstance& i) {
     if (value == nullptr) return i.fail("fmi2GetBooleanStatus", "NULL value");
-    if (s != fmi2Terminated) return i.fail("fmi2GetBooleanStatus", "only fmi2Terminated is available");
+    if (status_kind(s) != fmi2Terminated) return i.fail("fmi2GetBooleanStatus", "only fmi2Terminated is available");
     *value = fmi2False;  // the FMU never asks to end the simulation
     return Status::ok;
   });

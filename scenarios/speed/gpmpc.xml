@@ -1,20 +1,22 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  speed/gpmpc.xml - what it shows: the speed study's GP-MPC, NOT YET WORKING. G-PMPC
-  (H = 1) flies a 5 m circle at 2 m height, ramping up to ref.speed (8 m/s; set 2 or 5)
-  over 4 s, on GP models trained on speed/collect.xml (the translation model on
-  velocities and controls only, models/translation_velocity.xml). The plant has its
-  drag; compare with nmpc.xml, whose model assumes none.
-  Measured (seed 1): the vehicle is LOST at 2, 5 and 8 m/s. At 2 m/s it sinks from the
-  start while U1 stays at the hover value: near hover the 170-point GP, spread over
-  speeds up to 9 m/s and thrusts up to 14 N, mispredicts the vertical acceleration,
-  and once the sink rate leaves the data (|z_dot| <= 0.3 m/s there) its U1 gradient
-  vanishes. The same happens with the position-dependent model, with 400 points, and
-  with nmpc_rotation in place of the GP rotation controller. What would fix it:
-  collection flights that hold each speed and excite the vertical axis.
+  speed/gpmpc.xml - what it shows: the speed study's GP-MPC. G-PMPC (H = 1) flies a 5 m
+  circle at 2 m height, ramping up to ref.speed (8 m/s; set 2 or 5) over 4 s, on GP
+  models trained on speed/collect.xml: the translation model on velocities and
+  controls only, 400 points (models/translation_velocity.xml). The plant has its drag;
+  compare with nmpc.xml, whose model assumes none.
+  Measured (seed 1), position RMS x / y / z: 7.0 / 7.0 / 0.5 cm at 2 m/s, 13.6 / 12.5 /
+  3.8 cm at 5 m/s, 15.5 / 15.7 / 14.9 cm at 8 m/s; nmpc.xml: 7.2 / 7.4 / 0.5, 13.6 /
+  12.7 / 4.1, 16.1 / 15.4 / 10.6 cm. The two track alike: at H = 1 the error is the
+  one-step controller's lag on the curving reference, which both share, more than the
+  drag the NMPC does not know. The target (GP-MPC <= 0.45 x NMPC at 8 m/s) is not met.
+  With 170 points the GP mispredicted the vertical acceleration near hover and the
+  vehicle sank at 2 and 5 m/s; 400 points cover the speeds. The attitude controller's
+  torque weights are 0.01 (not 1), as in nmpc.xml: with 1 it lagged the attitude
+  that 8 m/s asks for (0.92 rad of tilt turning at 1.6 rad/s) and lost the vehicle.
 -->
 <scenario name="speed_gpmpc">
-  <description>G-PMPC (H = 1) on GP models learned on the circle data, 5 m circle at 8 m/s (ref.speed sets 2 or 5).</description>
+  <description>G-PMPC (H = 1) on GP models learned on the circle data (400 points), 5 m circle at 8 m/s (ref.speed sets 2 or 5).</description>
   <experiment start="0" stop="20" step="0.01" seed="1"/>
 
   <component name="plant" type="quadrotor">
@@ -50,6 +52,9 @@
   <component name="actrl" type="gpmpc_rotation" period="0.01">
     <parameter name="horizon" value="1"/>
     <parameter name="solver" value="lbfgs"/>
+    <!-- cheap torques: the attitude must follow a tilt of 0.92 rad turning at 1.6 rad/s -->
+    <parameter name="R_U2" value="0.01"/>
+    <parameter name="R_U3" value="0.01"/>
   </component>
 
   <bus from="plant" to="tctrl" variables="x x_dot y y_dot z z_dot"/>

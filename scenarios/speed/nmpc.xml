@@ -3,9 +3,10 @@
   speed/nmpc.xml - what it shows: the speed study's nominal MPC. H = 1, a 5 m circle at
   2 m height, ramping up to ref.speed (8 m/s; set 2 or 5) over 4 s; the plant has its
   drag (0.1 N s/m, 0.1 N m s) and the MPC's model assumes none (Kt = Kr = 0).
-  Measured (seed 1), position RMS x / y / z: 7.2 / 7.4 / 0.6 cm at 2 m/s,
-  13.6 / 12.5 / 4.5 cm at 5 m/s; LOST at 8 m/s (the tilt it asks for reaches its
-  1.1 rad bound and the solver falls back).
+  Measured (seed 1), position RMS x / y / z: 7.2 / 7.4 / 0.5 cm at 2 m/s,
+  13.6 / 12.7 / 4.1 cm at 5 m/s, 16.1 / 15.4 / 10.6 cm at 8 m/s. The attitude
+  controller's torque weights are 0.01: with 1 it lagged the attitude 8 m/s asks for
+  and lost the vehicle.
 -->
 <scenario name="speed_nmpc">
   <description>Nominal MPC (H = 1) assuming no drag, 5 m circle at 8 m/s (ref.speed sets 2 or 5).</description>
@@ -47,6 +48,9 @@
   <component name="actrl" type="nmpc_rotation" period="0.01">
     <parameter name="horizon" value="1"/>
     <parameter name="solver" value="lbfgs"/>
+    <!-- cheap torques: the attitude must follow a tilt of 0.92 rad turning at 1.6 rad/s -->
+    <parameter name="R_U2" value="0.01"/>
+    <parameter name="R_U3" value="0.01"/>
     <parameter name="Kr_phi" value="0"/>
     <parameter name="Kr_theta" value="0"/>
     <parameter name="Kr_psi" value="0"/>

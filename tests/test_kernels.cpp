@@ -194,7 +194,10 @@ TEST(Kernels, PointMomentsOfEveryVariantMatchAPlainEvaluation) {
         EXPECT_NEAR(gv[c], gv_plain[c], 1e-12 * (1 + std::abs(gv_plain[c])));
       }
       std::vector<double> k_out(static_cast<std::size_t>(n));
-      available(variant).kernel_vector({n, d, X.data(), x.data(), inv_l2.data(), log_sf2, k_out.data()});
+      KernelVectorArgs kv;
+      static_cast<KernelPoint&>(kv) = a;
+      kv.out = k_out.data();
+      available(variant).kernel_vector(kv);
       for (std::ptrdiff_t i = 0; i < n; ++i) EXPECT_NEAR(k_out[i], k[i], 1e-14 * k[i]) << i;  // a few ulps of exp
       // Without gradients (the second pass skipped) the values are the same numbers.
       const auto bare = available(variant).point_moments(value_only);

@@ -21,6 +21,17 @@ std::filesystem::path scenario_with_experiment(const std::filesystem::path& dir,
   return path;
 }
 
+/// A one-input model trained on 12 points, as the text of its XML file (in dir/m.xml).
+std::string trained_model(const std::filesystem::path& dir) {
+  std::string data = "a,d_a\n";
+  for (int i = 0; i < 12; ++i) data += std::to_string(0.1 * i) + "," + std::to_string(0.02 * i * i) + "\n";
+  test::write_text(dir / "d.csv", data);
+  const auto r = cli({"train", (dir / "d.csv").string(), "--inputs", "a", "--targets", "d_a", "--period", "0.01", "-o",
+                      (dir / "m.xml").string()});
+  EXPECT_EQ(r.code, 0) << r.err;
+  return test::read_text(dir / "m.xml");
+}
+
 TEST(StrictInput, TheUnsignedParserTakesWholeTokensAndNeverWraps) {
   EXPECT_EQ(parse_unsigned("0"), 0u);
   EXPECT_EQ(parse_unsigned("+5"), 5u);  // XSD allows the sign
@@ -119,14 +130,8 @@ TEST(StrictInput, CommandLineCountsAndSeedsAreCheckedWhole) {
 
 TEST(StrictInput, ModelFileRowCountsAreWholeNumbersInRange) {
   const auto dir = test::scratch_dir("strict_model");
-  std::string data = "a,d_a\n";
-  for (int i = 0; i < 12; ++i) data += std::to_string(0.1 * i) + "," + std::to_string(0.02 * i * i) + "\n";
-  test::write_text(dir / "d.csv", data);
-  ASSERT_EQ(cli({"train", (dir / "d.csv").string(), "--inputs", "a", "--targets", "d_a", "--period", "0.01", "-o",
-                 (dir / "m.xml").string()})
-                .code,
-            0);
-  const auto model = test::read_text(dir / "m.xml");
+  const auto model = trained_model(dir);
+  ASSERT_FALSE(model.empty());
   const auto at = model.find("rows=\"12\"");
   ASSERT_NE(at, std::string::npos);
   // "abc" printed "gpmpc: stol"; "40abc" was taken as 40; the huge count overflowed rows x D.
@@ -147,14 +152,8 @@ TEST(StrictInput, ModelFileRowCountsAreWholeNumbersInRange) {
 // Values that overflow when used made every prediction NaN with exit code 0.
 TEST(StrictInput, ModelValuesThatWouldOverflowAreRefusedAtLoad) {
   const auto dir = test::scratch_dir("strict_model_values");
-  std::string data = "a,d_a\n";
-  for (int i = 0; i < 12; ++i) data += std::to_string(0.1 * i) + "," + std::to_string(0.02 * i * i) + "\n";
-  test::write_text(dir / "d.csv", data);
-  ASSERT_EQ(cli({"train", (dir / "d.csv").string(), "--inputs", "a", "--targets", "d_a", "--period", "0.01", "-o",
-                 (dir / "m.xml").string()})
-                .code,
-            0);
-  const auto model = test::read_text(dir / "m.xml");
+  const auto model = trained_model(dir);
+  ASSERT_FALSE(model.empty());
   auto with = [&](const std::string& attribute, const std::string& value) {
     auto text = model;
     const auto at = text.find(attribute + "=\"", text.find("<target"));

@@ -80,8 +80,15 @@ Vector GaussianProcess::kernel_vector(const Eigen::Ref<const Vector>& x) const {
   const Vector xv = x;
   const Vector inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
   Vector k(X_.rows());
-  kernels::active().kernel_vector({X_.rows(), X_.cols(), X_.data(), xv.data(), inv_l2.data(),
-                                   2 * hyper_.log_signal_std, k.data()});
+  kernels::KernelVectorArgs args;
+  args.n = X_.rows();
+  args.d = X_.cols();
+  args.X = X_.data();
+  args.x = xv.data();
+  args.inv_l2 = inv_l2.data();
+  args.log_sf2 = 2 * hyper_.log_signal_std;
+  args.out = k.data();
+  kernels::active().kernel_vector(args);
   return k;
 }
 

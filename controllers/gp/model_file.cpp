@@ -206,17 +206,10 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
   using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   Matrix Xm = Eigen::Map<const RowMajor>(X_values.data(), X_rows, D);
   Matrix Ym = Eigen::Map<const RowMajor>(Y_values.data(), Y_rows, E);
-  auto vec = [](const std::vector<double>& v) { return Vector(Eigen::Map<const Vector>(v.data(), static_cast<Eigen::Index>(v.size()))); };
-  // The model's own checks (finite values, exponents in range) name the variable; the
-  // file is named here.
-  try {
-    GpModel model(std::move(inputs), std::move(targets), scaling, {vec(in_off), vec(in_scale)},
-                  {vec(out_off), vec(out_scale)}, std::move(Xm), std::move(Ym), std::move(hyper));
-    model.set_sample_period(period);
-    return model;
-  } catch (const Error& e) {
-    throw Error(ErrorCode::bad_model_file, file + ": " + e.what());
-  }
+  return assemble_model({std::move(inputs), std::move(targets), scaling, std::move(in_off), std::move(in_scale),
+                         std::move(out_off), std::move(out_scale), std::move(Xm), std::move(Ym), std::move(hyper),
+                         period},
+                        file);
 }
 
 }  // namespace

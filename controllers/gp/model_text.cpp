@@ -205,15 +205,20 @@ GpModel parse_model_text(std::string_view text, const std::string& source) {
     for (Eigen::Index c = 0; c < E; ++c) Y(r, c) = p.real(f[D + c], "training target");
   }
   if (!p.next().empty()) p.fail("unexpected content after the " + std::to_string(n) + " training rows");
+  return assemble_model({std::move(inputs), std::move(targets), scaling, std::move(in_off), std::move(in_scale),
+                         std::move(out_off), std::move(out_scale), std::move(X), std::move(Y), std::move(hyper), period},
+                        source);
+}
+
+GpModel assemble_model(ModelParts parts, const std::string& source) {
   auto vec = [](const std::vector<double>& v) {
     return Vector(Eigen::Map<const Vector>(v.data(), static_cast<Eigen::Index>(v.size())));
   };
-  // The model's own checks (finite values, exponents in range) name the variable; the
-  // file is named here.
   try {
-    GpModel model(std::move(inputs), std::move(targets), scaling, {vec(in_off), vec(in_scale)},
-                  {vec(out_off), vec(out_scale)}, std::move(X), std::move(Y), std::move(hyper));
-    model.set_sample_period(period);
+    GpModel model(std::move(parts.inputs), std::move(parts.targets), parts.scaling,
+                  {vec(parts.input_offset), vec(parts.input_scale)}, {vec(parts.target_offset), vec(parts.target_scale)},
+                  std::move(parts.X), std::move(parts.Y), std::move(parts.hyper));
+    model.set_sample_period(parts.period);
     return model;
   } catch (const Error& e) {
     throw Error(ErrorCode::bad_model_file, source + ": " + e.what());

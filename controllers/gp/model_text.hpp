@@ -17,8 +17,10 @@
 /// Blank lines and lines starting with '#' are ignored.
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "controllers/gp/gp_model.hpp"
 
@@ -36,6 +38,18 @@ bool is_model_text(std::string_view text) noexcept;
 /// A model file's bytes; throws Error(bad_model_file) naming the file when it cannot
 /// be read.
 std::string read_model_bytes(const std::filesystem::path& path);
+
+/// The parts both model file forms read, put together as a GpModel; the model's own
+/// checks (finite values, exponents in range) are prefixed with `source`.
+struct ModelParts {
+  std::vector<std::string> inputs, targets;
+  Scaling scaling = Scaling::none;
+  std::vector<double> input_offset, input_scale, target_offset, target_scale;
+  Matrix X, Y;
+  std::vector<Hyperparameters> hyper;
+  std::optional<double> period;
+};
+GpModel assemble_model(ModelParts parts, const std::string& source);
 /// Reads the text form from a file; throws Error(bad_model_file) naming the file.
 GpModel read_model_text(const std::filesystem::path& path);
 

@@ -92,13 +92,16 @@ void pack_triangle_panels(std::ptrdiff_t n, const double* L, double* out);
 ///   k_i = exp(log_sf2 - 1/2 sum_d inv_l2_d (X_id - x_d)^2),  mean = k^T beta,
 ///   variance = exp(log_sf2) - |L_inv k|^2  (clamped at 0), L_inv lower triangular,
 ///   d variance / dx from K^-1 k = L_inv^T (L_inv k).
-struct PointArgs {
+/// The point x at which the kernel vector of an SE-ARD GP is taken.
+struct KernelPoint {
   std::ptrdiff_t n = 0;
   std::ptrdiff_t d = 0;
   const double* X = nullptr;       ///< n x d, column-major
   const double* x = nullptr;       ///< d
   const double* inv_l2 = nullptr;  ///< d: 1 / l^2
   double log_sf2 = 0;
+};
+struct PointArgs : KernelPoint {
   const double* beta = nullptr;          ///< n
   const double* L_inv_panels = nullptr;  ///< L_inv in the panel form of pack_triangle_panels
   double* mean_gradient = nullptr;      ///< d, or null
@@ -111,13 +114,7 @@ struct PointResult {
 };
 
 /// The kernel vector alone: out_i = k_i of PointArgs (n entries).
-struct KernelVectorArgs {
-  std::ptrdiff_t n = 0;
-  std::ptrdiff_t d = 0;
-  const double* X = nullptr;       ///< n x d, column-major
-  const double* x = nullptr;       ///< d
-  const double* inv_l2 = nullptr;  ///< d: 1 / l^2
-  double log_sf2 = 0;
+struct KernelVectorArgs : KernelPoint {
   double* out = nullptr;  ///< n
 };
 

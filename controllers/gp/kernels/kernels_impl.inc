@@ -171,7 +171,10 @@ PointResult point_moments(const PointArgs& a) {
   // k and K^-1 k padded with zeros to whole panels.
   Eigen::Map<Eigen::VectorXd> k_pad(a.work, np), v(a.work + np, np);
   auto k = k_pad.head(n);
-  kernel_vector({n, d, a.X, a.x, a.inv_l2, a.log_sf2, a.work});
+  KernelVectorArgs kv;
+  static_cast<KernelPoint&>(kv) = a;
+  kv.out = a.work;
+  kernel_vector(kv);
   k_pad.tail(np - n).setZero();
   PointResult r;
   r.mean = k.dot(beta);

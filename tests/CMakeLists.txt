@@ -33,13 +33,16 @@ gpmpc_add_test(test_strict_input test_strict_input.cpp LIBS gpmpc_cli gpmpc_gp_c
 add_dependencies(test_output_files gpmpc)
 
 # A study under MPI gives the files of one process, byte for byte (CI runs as root, which
-# Open MPI refuses unless told).
+# Open MPI refuses unless told). Under the asan preset this test alone runs without leak
+# detection: Open MPI leaves allocations at MPI_Finalize inside its plugins, which
+# LeakSanitizer cannot name (so no suppression matches them). The study code itself is
+# leak-checked in-process by test_study. Address and UB checks stay on.
 if(GPMPC_WITH_MPI AND MPIEXEC_EXECUTABLE)
   add_test(NAME Study.UnderMpiWritesWhatOneProcessWrites
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi_study.sh ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:gpmpc>
                    ${CMAKE_CURRENT_SOURCE_DIR}/data/scenarios)
   set_tests_properties(Study.UnderMpiWritesWhatOneProcessWrites PROPERTIES TIMEOUT 300
-                       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan_mpi.supp")
+                       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
 endif()
 
 # The kernel variants must share no code: apart from the C++ personality pointer, every

@@ -19,6 +19,7 @@
 
 #include "components/error.hpp"
 #include "components/input_file.hpp"
+#include "components/xml_line.hpp"
 #include "components/random.hpp"
 #include "components/fmi/fmu_import.hpp"
 
@@ -73,11 +74,17 @@ struct ErrorSink {
   Problems* problems;
 };
 
+int line_of(xmlNode* node) { return static_cast<int>(xml_line(node)); }
+
 void collect_xml_error(void* user, xmlErrorPtr error) {
   auto* sink = static_cast<ErrorSink*>(user);
   std::string message = error->message != nullptr ? error->message : "unknown XML error";
   while (!message.empty() && (message.back() == '\n' || message.back() == ' ')) message.pop_back();
-  std::string where = sink->file + ":" + std::to_string(error->line);
+  // Schema errors name a node: its line, counted as line_of counts (exact past 65535).
+  const int line = error->domain == XML_FROM_SCHEMASV && error->node != nullptr
+                       ? line_of(static_cast<xmlNode*>(error->node))
+                       : error->line;
+  std::string where = sink->file + ":" + std::to_string(line);
   if (error->domain == XML_FROM_PARSER && error->int2 > 0) where += ":" + std::to_string(error->int2);
   sink->problems->add_raw(where + ": " + message);
 }
@@ -119,8 +126,6 @@ bool is_element(xmlNode* node, const char* name) {
   return node->type == XML_ELEMENT_NODE &&
          std::strcmp(reinterpret_cast<const char*>(node->name), name) == 0;
 }
-
-int line_of(xmlNode* node) { return static_cast<int>(xmlGetLineNo(node)); }
 
 /// An xs:double attribute: XSD whitespace collapse, its spellings INF, +INF, -INF and
 /// NaN, otherwise the project's strict parser (the whole token, within double range).
@@ -287,11 +292,12 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
   ErrorSink sink{file, &problems};
   XmlScope scope(&sink);
 
-  // No XML_PARSE_NOENT (entities stay unexpanded), no DTD loading, no network.
+  // No XML_PARSE_NOENT (entities stay unexpanded), no DTD loading, no network; true line
+  // numbers past 65535 (XML_PARSE_BIG_LINES).
   std::unique_ptr<xmlParserCtxt, XmlParserCtxtDeleter> ctxt(xmlNewParserCtxt());
   require(ctxt != nullptr, ErrorCode::bad_scenario, file + ": cannot create an XML parser");
   XmlDoc doc(xmlCtxtReadMemory(ctxt.get(), content.data(), static_cast<int>(content.size()),
-                               file.c_str(), nullptr, XML_PARSE_NONET | XML_PARSE_NOCDATA));
+                               file.c_str(), nullptr, XML_PARSE_NONET | XML_PARSE_NOCDATA | XML_PARSE_BIG_LINES));
   if (doc == nullptr) {
     if (problems.empty()) problems.add(1, "not a well-formed XML document");
     problems.throw_if_any();

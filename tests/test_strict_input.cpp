@@ -251,6 +251,26 @@ TEST(StrictInput, AByteOrderMarkIsNotPartOfTheFirstColumnsName) {
   EXPECT_EQ(r.code, 0) << r.err;  // "no column named 'a'" before
 }
 
+// Messages past line 65535 gave 65535 (libxml2 caps line numbers unless told otherwise).
+TEST(StrictInput, MessagesPastLine65535ReportTheTrueLine) {
+  const auto dir = test::scratch_dir("strict_big_lines");
+  std::string text = "<scenario name=\"s\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n";
+  for (int i = 0; i < 70000; ++i) text += "  <!-- filler -->\n";
+  test::write_text(dir / "type.xml", text + "  <component name=\"c\" type=\"nosuchtype\"/>\n</scenario>\n");
+  auto r = cli({"validate", (dir / "type.xml").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("type.xml:70003: unknown component type 'nosuchtype'"), std::string::npos) << r.err.substr(0, 300);
+  // A schema error there, after a blank line.
+  test::write_text(dir / "schema.xml", text + "\n  <bogus/>\n</scenario>\n");  // line 70004
+  r = cli({"validate", (dir / "schema.xml").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("schema.xml:70004: Element 'bogus'"), std::string::npos) << r.err.substr(0, 300);
+  // A well-formedness error: libxml2's own line, exact with XML_PARSE_BIG_LINES.
+  test::write_text(dir / "tags.xml", text + "  <component name=\"c\" type=\"signal\">\n</scenario>\n");
+  r = cli({"validate", (dir / "tags.xml").string()});
+  EXPECT_NE(r.err.find("tags.xml:70004:"), std::string::npos) << r.err.substr(0, 300);
+}
+
 TEST(StrictInput, AnEmptyOutputFileNameIsRefused) {
   const auto dir = test::scratch_dir("strict_output");
   test::write_text(dir / "s.xml",

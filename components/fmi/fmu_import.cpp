@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "components/error.hpp"
+#include "components/xml_line.hpp"
 #include "components/fmi/fmi2_api.h"
 #include "components/fmi/fmi3_api.h"
 #include "components/fmi/fmu_archive.hpp"
@@ -71,7 +72,7 @@ class ModelParser {
   explicit ModelParser(std::string source) : source_(std::move(source)) {}
 
   [[noreturn]] void fail(xmlNode* node, const std::string& message) const {
-    const long line = node != nullptr ? xmlGetLineNo(node) : 0;
+    const long line = xml_line(node);
     throw Error(ErrorCode::fmi_error, source_ + ":" + std::to_string(line > 0 ? line : 1) + ": " + message);
   }
 
@@ -113,7 +114,7 @@ class ModelParser {
   ParsedModel parse(const std::string& text) {
     std::unique_ptr<xmlDoc, decltype(&xmlFreeDoc)> doc(
         xmlReadMemory(text.data(), static_cast<int>(text.size()), source_.c_str(), nullptr,
-                      XML_PARSE_NONET | XML_PARSE_NOERROR | XML_PARSE_NOWARNING),
+                      XML_PARSE_NONET | XML_PARSE_NOERROR | XML_PARSE_NOWARNING | XML_PARSE_BIG_LINES),
         &xmlFreeDoc);
     if (!doc) {
       const xmlError* e = xmlGetLastError();

@@ -11,6 +11,7 @@
 
 #include "components/error.hpp"
 #include "components/variable.hpp"
+#include "components/xml_line.hpp"
 #include "components/recorders.hpp"
 #include "controllers/gp/model_text.hpp"
 
@@ -44,7 +45,7 @@ class Reader {
   explicit Reader(std::string file) : file_(std::move(file)) {}
   [[noreturn]] void fail(xmlNode* node, const std::string& message) const {
     throw Error(ErrorCode::bad_model_file,
-                file_ + ":" + std::to_string(node != nullptr ? xmlGetLineNo(node) : 0) + ": " + message);
+                file_ + ":" + std::to_string(xml_line(node)) + ": " + message);
   }
   std::string attribute(xmlNode* node, const char* name) const {
     xmlChar* v = xmlGetProp(node, X(name));
@@ -121,7 +122,7 @@ namespace {
 
 GpModel parse_model_xml(const std::string& text, const std::string& file) {
   xmlSetStructuredErrorFunc(nullptr, [](void*, xmlErrorPtr) {});  // errors reported below
-  Doc doc(xmlReadMemory(text.data(), static_cast<int>(text.size()), file.c_str(), nullptr, XML_PARSE_NONET));
+  Doc doc(xmlReadMemory(text.data(), static_cast<int>(text.size()), file.c_str(), nullptr, XML_PARSE_NONET | XML_PARSE_BIG_LINES));
   xmlSetStructuredErrorFunc(nullptr, nullptr);
   if (doc == nullptr) {
     const xmlError* e = xmlGetLastError();

@@ -38,6 +38,10 @@ class Problems {
   }
   void add_raw(std::string text) { items_.push_back(std::move(text)); }
   [[nodiscard]] bool empty() const noexcept { return items_.empty(); }
+  /// A component that could not be made (its FMU does not load, its type is unknown):
+  /// its problem is reported once, and references to it add nothing more.
+  void mark_missing(std::string component) { missing_.insert(std::move(component)); }
+  [[nodiscard]] bool is_missing(std::string_view component) const { return missing_.count(component) != 0; }
   void throw_if_any() const {
     if (items_.empty()) return;
     std::string text;
@@ -48,6 +52,7 @@ class Problems {
  private:
   std::string file_;
   std::vector<std::string> items_;
+  std::set<std::string, std::less<>> missing_;
 };
 
 // ------------------------------------------------------------------- libxml2 -------
@@ -177,6 +182,7 @@ std::optional<VariableRef> resolve(const System& system, const std::string& text
                                    std::string_view role, Problems& problems) {
   const auto dot = text.find('.');
   const auto component = system.find_component(text.substr(0, dot));
+  if (!component && problems.is_missing(text.substr(0, dot))) return std::nullopt;  // said already
   if (!component) {
     problems.add(line, std::string(role) + " '" + text + "': no component named '" +
                            text.substr(0, dot) + "'; components are: " + component_names(system));
@@ -207,6 +213,7 @@ std::vector<ConnectionSpec> expand_bus_prefixes(const System& system, const std:
     }
     const auto dot_to = cs.to.find('.'), dot_from = cs.from.find('.');
     const auto target = system.find_component(cs.to.substr(0, dot_to));
+    if (!target && problems.is_missing(cs.to.substr(0, dot_to))) continue;  // said already
     if (!target) {
       problems.add(cs.line, "bus target '" + cs.to.substr(0, dot_to) + "': no component of that name; components are: " +
                                 component_names(system));
@@ -465,9 +472,11 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
         component = fmi::load_fmu(scenario_directory / cs.fmu, cs.name);
       } catch (const Error& e) {
         problems.add(cs.line, "component '" + cs.name + "': " + e.what());
+        problems.mark_missing(cs.name);
         continue;
       }
     } else if (!registry.contains(cs.type)) {
+      problems.mark_missing(cs.name);
       problems.add(cs.line, "unknown component type '" + cs.type + "' for component '" + cs.name +
                                 "'; known types are: " + registry.names_joined());
       continue;
@@ -500,6 +509,7 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
           if (std::string_view(e.what()).find("'" + name + "'") != std::string_view::npos) line = l;
         }
         problems.add(line, "component '" + cs.name + "': " + e.what());
+        problems.mark_missing(cs.name);
         continue;
       }
       component->set_resource_directory(scenario_directory);

@@ -2,6 +2,7 @@
 // (issue 10, section 2). Each case was seen accepted, misread or crashing on main.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <string>
 
@@ -269,6 +270,24 @@ TEST(StrictInput, MessagesPastLine65535ReportTheTrueLine) {
   test::write_text(dir / "tags.xml", text + "  <component name=\"c\" type=\"signal\">\n</scenario>\n");
   r = cli({"validate", (dir / "tags.xml").string()});
   EXPECT_NE(r.err.find("tags.xml:70004:"), std::string::npos) << r.err.substr(0, 300);
+}
+
+// After a component that could not be made, its references added empty lists
+// ("components are: ") to the one message that matters.
+TEST(StrictInput, AComponentThatFailsToLoadIsReportedOnce) {
+  const auto dir = test::scratch_dir("strict_follow_on");
+  test::write_text(dir / "bad.fmu", "not a zip archive");
+  test::write_text(dir / "s.xml",
+                   "<scenario name=\"s\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n"
+                   "  <component name=\"a\" fmu=\"bad.fmu\"/>\n  <component name=\"b\" type=\"nosuchtype\"/>\n"
+                   "  <connection from=\"a.y\" to=\"b.u\"/>\n  <bus from=\"b\" to=\"a\" variables=\"x*\"/>\n"
+                   "  <output file=\"o.csv\"><record variable=\"a.y\"/></output>\n</scenario>\n");
+  const auto r = cli({"validate", (dir / "s.xml").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("s.xml:3: component 'a': "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("s.xml:4: unknown component type 'nosuchtype'"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("components are: \n"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 2) << "two problems, two lines: " << r.err;
 }
 
 TEST(StrictInput, AnEmptyOutputFileNameIsRefused) {

@@ -49,6 +49,10 @@ bool names_standard_output(const std::filesystem::path& path) { return path == "
 
 std::string quoted(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
 
+std::filesystem::path directory_of(const std::filesystem::path& path) {
+  return path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+}
+
 }  // namespace
 
 OutputKind check_output_path(const std::filesystem::path& path, const std::string& what,
@@ -68,7 +72,7 @@ OutputKind check_output_path(const std::filesystem::path& path, const std::strin
   } else if (errno != ENOENT) {
     refuse(std::strerror(errno));
   }
-  const auto directory = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+  const auto directory = directory_of(path);
   struct stat dir {};
   if (::stat(directory.c_str(), &dir) != 0 || !S_ISDIR(dir.st_mode)) {
     refuse("the directory " + quoted(directory) + " does not exist");
@@ -86,15 +90,15 @@ OutputKind check_output_path(const std::filesystem::path& path, const std::strin
 }
 
 PartialFile::PartialFile(std::filesystem::path path, const std::string& what,
-                         const std::vector<std::filesystem::path>& inputs)
-    : path_(std::move(path)), what_(what) {
+                         const std::vector<std::filesystem::path>& inputs, OnFailure on_failure)
+    : path_(std::move(path)), what_(what), keep_(on_failure) {
   if (check_output_path(path_, what, inputs) == OutputKind::stream) {
     stream_ = true;
     partial_ = path_;
     file_ = stdout;
     return;
   }
-  const auto directory = path_.has_parent_path() ? path_.parent_path() : std::filesystem::path(".");
+  const auto directory = directory_of(path_);
   std::string pattern = (directory / (path_.filename().string() + ".partial-XXXXXX")).string();
   const int fd = ::mkstemp(pattern.data());
   if (fd < 0) {
@@ -112,7 +116,12 @@ PartialFile::PartialFile(std::filesystem::path path, const std::string& what,
 }
 
 PartialFile::~PartialFile() {
-  if (file_ != nullptr && !stream_) std::fclose(file_);
+  if (file_ == nullptr || stream_) return;
+  std::fclose(file_);  // never finished: the writing stopped
+  if (keep_ == OnFailure::remove) {
+    std::error_code ignored;
+    std::filesystem::remove(partial_, ignored);
+  }
 }
 
 void PartialFile::write(const std::string& text) {
@@ -135,37 +144,40 @@ void PartialFile::finish(bool completed) {
   // Every step of getting the bytes to disk is checked: a full disk or a file size limit
   // shows first at the flush or the close, not at the write.
   const char* step = nullptr;
-  if (std::fflush(file) != 0 || std::ferror(file) != 0) step = "flushing";
-  else if (::fsync(::fileno(file)) != 0) step = "syncing";
-  const int saved = errno;
-  if (std::fclose(file) != 0 && step == nullptr) step = "closing";
+  int error = 0;  // the errno of the step that failed, taken when it failed
+  auto failed = [&](const char* what) {
+    if (step == nullptr) {
+      step = what;
+      error = errno;
+    }
+  };
+  if (std::fflush(file) != 0 || std::ferror(file) != 0) failed("flushing");
+  else if (::fsync(::fileno(file)) != 0) failed("syncing");
+  if (std::fclose(file) != 0) failed("closing");
   if (!completed) return;
-  const int error = step == nullptr ? 0 : (saved != 0 ? saved : errno);
   if (step != nullptr) {
     throw Error(ErrorCode::io_error, "writing " + what_ + " " + quoted(path_) + " failed while " + step + " (" +
-                                         std::strerror(error) + "); what was written is in " + quoted(partial_));
+                                         std::strerror(error) + ")" + after_failure());
   }
   if (::rename(partial_.c_str(), path_.c_str()) != 0) {
     throw Error(ErrorCode::io_error, "cannot write " + what_ + " " + quoted(path_) + ": renaming " + quoted(partial_) +
-                                         " onto it failed (" + std::strerror(errno) + ")");
+                                         " onto it failed (" + std::strerror(errno) + ")" + after_failure());
   }
+}
+
+std::string PartialFile::after_failure() const {
+  if (keep_ == OnFailure::keep) return "; what was written is in " + quoted(partial_);
+  std::error_code ignored;
+  std::filesystem::remove(partial_, ignored);
+  return {};
 }
 
 void write_output_file(const std::filesystem::path& path, const std::string& what, const std::string& bytes,
                        const std::vector<std::filesystem::path>& inputs) {
-  PartialFile file(path, what, inputs);
-  try {
-    file.write(bytes);
-    file.finish(true);
-  } catch (const Error& e) {
-    // A file written at once is no use in part: remove it, and say nothing of it.
-    file.finish(false);
-    std::error_code ignored;
-    std::filesystem::remove(file.partial_path(), ignored);
-    std::string message = e.what();
-    message = message.substr(0, message.find("; what was written is in"));
-    throw Error(ErrorCode::io_error, message);
-  }
+  // A file written at once is no use in part: on failure nothing of it is left.
+  PartialFile file(path, what, inputs, PartialFile::OnFailure::remove);
+  file.write(bytes);
+  file.finish(true);
 }
 
 CsvWriter::CsvWriter(std::filesystem::path path, std::vector<VariableRef> variables,

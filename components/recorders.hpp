@@ -40,10 +40,13 @@ OutputKind check_output_path(const std::filesystem::path& path, const std::strin
 /// /dev/stdout is written in place.
 class PartialFile {
  public:
+  /// What becomes of the partial file when the writing fails: kept and named (a run's
+  /// rows up to a failure), or removed (a file that is no use in part).
+  enum class OnFailure { keep, remove };
   /// Checks the path (check_output_path with `inputs`) and creates the partial file;
   /// throws io_error naming `what` and the path.
   PartialFile(std::filesystem::path path, const std::string& what,
-              const std::vector<std::filesystem::path>& inputs = {});
+              const std::vector<std::filesystem::path>& inputs = {}, OnFailure on_failure = OnFailure::keep);
   ~PartialFile();
   PartialFile(const PartialFile&) = delete;
   PartialFile& operator=(const PartialFile&) = delete;
@@ -51,8 +54,8 @@ class PartialFile {
   /// Throws io_error when the write fails (disk full, file size limit, ...).
   void write(const std::string& text);
   /// Closes the file. With `completed`, every error of the flush, sync, close and rename
-  /// throws io_error (the partial file is then kept and named); without, the file is
-  /// closed and kept as partial_path().
+  /// throws io_error (the partial file is then kept and named, or removed); without,
+  /// the file is closed and kept as partial_path().
   void finish(bool completed);
 
   [[nodiscard]] const std::filesystem::path& path() const noexcept { return path_; }
@@ -63,8 +66,13 @@ class PartialFile {
   std::filesystem::path path_;
   std::filesystem::path partial_;
   std::string what_;
+  /// After a failed finish: removes the partial file under OnFailure::remove, or returns
+  /// the message's tail that names it under OnFailure::keep.
+  [[nodiscard]] std::string after_failure() const;
+
   std::FILE* file_ = nullptr;
   bool stream_ = false;
+  OnFailure keep_ = OnFailure::keep;
 };
 
 /// A whole output at once through PartialFile: check, write, finish(true).

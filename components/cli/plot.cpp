@@ -9,13 +9,14 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <sstream>
 #include <vector>
 
 #include "components/cli/cli.hpp"
+#include "components/cli/study.hpp"
 #include "components/error.hpp"
+#include "components/input_file.hpp"
 #include "components/recorders.hpp"
 #include "components/scenario.hpp"
 
@@ -128,69 +129,41 @@ std::string script_preamble(const std::string& what) {
          "set key outside right top\nset termoption noenhanced\nset xyplane relative 0\n";
 }
 
-std::vector<std::string> split(const std::string& line, char separator) {
-  std::vector<std::string> fields;
-  std::istringstream in(line);
-  for (std::string f; std::getline(in, f, separator);) {
-    if (!f.empty() && f.back() == '\r') f.pop_back();
-    fields.push_back(f);
-  }
-  return fields;
-}
-
 /// A study directory: box plots of each metric's MSE over the runs, one box per sweep
 /// point, into boxplots.png; the data behind them into study.dat.
 int plot_study(const PlotOptions& o, const std::string& gnuplot, std::ostream& out) {
-  const std::filesystem::path study = o.csv;
-  std::ifstream layout(study / "study.txt");
-  require(static_cast<bool>(layout), ErrorCode::bad_argument,
+  const std::filesystem::path study_dir = o.csv;
+  require(std::filesystem::exists(study_dir / "study.txt"), ErrorCode::bad_argument,
           o.csv + ": a directory to plot must be a study's results (gpmpc run --runs N -o DIR), with study.txt");
-  std::vector<std::string> swept;
-  for (std::string line; std::getline(layout, line);) {
-    auto f = split(line, '\t');
-    if (!f.empty() && f[0] == "swept") swept.assign(f.begin() + 1, f.end());
+  const auto study = read_study(study_dir);
+  std::vector<std::string> metrics;  // each metric's MSE column
+  for (const auto& n : study.columns) {
+    if (n.size() > 4 && n.compare(n.size() - 4, 4, "_mse") == 0) metrics.push_back(n);
   }
-  std::ifstream runs(study / "runs.csv");
-  require(static_cast<bool>(runs), ErrorCode::io_error, o.csv + ": cannot read runs.csv");
-  std::string header_line;
-  std::getline(runs, header_line);
-  const auto header = split(header_line, ',');
-  std::vector<std::size_t> swept_columns, metric_columns;
-  for (const auto& name : swept) {
-    const auto it = std::find(header.begin(), header.end(), name);
-    require(it != header.end(), ErrorCode::bad_argument,
-            (study / "runs.csv").string() + ":1: the swept variable '" + name + "' has no column");
-    swept_columns.push_back(static_cast<std::size_t>(it - header.begin()));
-  }
-  for (std::size_t c = 0; c < header.size(); ++c) {
-    const auto& n = header[c];
-    if (n.size() > 4 && n.compare(n.size() - 4, 4, "_mse") == 0) metric_columns.push_back(c);
-  }
-  require(!metric_columns.empty(), ErrorCode::bad_argument,
-          (study / "runs.csv").string() + ":1: no metric columns (NAME_mse) to plot");
+  require(!metrics.empty(), ErrorCode::bad_argument,
+          (study_dir / "runs.csv").string() + ":1: no metric columns (NAME_mse) to plot");
+  require(!study.runs.empty(), ErrorCode::bad_argument, (study_dir / "runs.csv").string() + ": no completed runs to plot");
   // study.dat: the sweep point's label, then each metric's MSE, one row per run.
   std::string data = "point";
-  for (const auto c : metric_columns) data += "," + header[c];
+  for (const auto& m : metrics) data += "," + m;
   data += "\n";
-  std::size_t rows = 0;
-  for (std::string line; std::getline(runs, line);) {
-    const auto f = split(line, ',');
-    if (f.size() != header.size()) continue;
-    std::string label;
-    for (std::size_t k = 0; k < swept.size(); ++k) label += (k ? " " : "") + swept[k] + "=" + f[swept_columns[k]];
-    data += label.empty() ? "all runs" : label;
-    for (const auto c : metric_columns) data += "," + f[c];
+  for (const auto& run : study.runs) {
+    data += run.point.empty() ? "all runs" : run.point;
+    for (const auto& m : metrics) {
+      data += ",";
+      const auto it = std::find_if(run.values.begin(), run.values.end(), [&](const auto& v) { return v.first == m; });
+      if (it != run.values.end()) append_real(data, it->second);
+    }
     data += "\n";
-    ++rows;
   }
-  require(rows > 0, ErrorCode::bad_argument, (study / "runs.csv").string() + ": no completed runs to plot");
+  const std::size_t rows = study.runs.size();
 
   std::filesystem::create_directories(o.directory);
   const auto dir = std::filesystem::absolute(o.directory);
   write_output_file(dir / "study.dat", "box plot data", data);
   Drawing drawing(dir);
   std::string gp = script_preamble(o.csv);
-  const auto panels = metric_columns.size();
+  const auto panels = metrics.size();
   const auto columns = panels > 3 ? std::size_t{2} : std::size_t{1};
   const auto lines = (panels + columns - 1) / columns;
   gp += drawing.output("boxplots.png");
@@ -199,7 +172,7 @@ int plot_study(const PlotOptions& o, const std::string& gnuplot, std::ostream& o
   gp += "set multiplot layout " + std::to_string(lines) + "," + std::to_string(columns) + " title " +
         quoted("MSE over " + std::to_string(rows) + " runs: " + o.csv) + "\n";
   for (std::size_t m = 0; m < panels; ++m) {
-    const auto& name = header[metric_columns[m]];
+    const auto& name = metrics[m];
     const std::string label = name.substr(0, name.size() - 4);
     gp += "set ylabel " + quoted(label + " MSE [" + unit_of(label) + "^2]") + "\n";
     gp += "plot " + quoted((dir / "study.dat").string()) + " skip 1 using (1):" + std::to_string(m + 2) +
@@ -218,8 +191,7 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
   require(!gnuplot.empty(), ErrorCode::bad_argument,
           "plot: gnuplot is not on PATH; install it (Debian: apt-get install gnuplot-nox; bootstrap.sh does)");
   if (std::filesystem::is_directory(o.csv)) return plot_study(o, gnuplot, out);
-  std::ifstream in(o.csv, std::ios::binary);
-  require(static_cast<bool>(in), ErrorCode::io_error, "plot: cannot read '" + o.csv + "'");
+  std::istringstream in(read_input_file(o.csv, "CSV file", kMaxCsvBytes, ErrorCode::io_error));
   std::string header;
   std::getline(in, header);
   std::map<std::string, std::size_t> column;

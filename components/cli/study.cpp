@@ -294,9 +294,10 @@ RunRow deserialise(const std::string& text) {
 }
 
 StudyLayout parse_layout(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  require(static_cast<bool>(in), ErrorCode::io_error,
+  std::error_code ec;
+  require(std::filesystem::exists(file, ec), ErrorCode::bad_argument,
           "cannot read '" + file.string() + "' (is this a directory written by gpmpc run --runs?)");
+  std::istringstream in(read_input_file(file, "study description", kMaxScenarioBytes, ErrorCode::io_error));
   StudyLayout l;
   l.runs_per_point = 0;
   int line_number = 0;
@@ -435,8 +436,7 @@ std::vector<RunRow> read_rows(const std::filesystem::path& dir, const StudyLayou
   std::vector<RunRow> rows;
   if (!std::filesystem::exists(dir / "runs.csv")) return rows;  // a shard whose every run failed
   auto read_file = [&](const char* name, bool timing) {
-    std::ifstream in(dir / name, std::ios::binary);
-    require(static_cast<bool>(in), ErrorCode::io_error, "cannot read '" + (dir / name).string() + "'");
+    std::istringstream in(read_input_file(dir / name, "study results file", kMaxCsvBytes, ErrorCode::io_error));
     std::string line;
     std::getline(in, line);
     std::vector<std::string> head;
@@ -576,6 +576,16 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
     report_progress(rows[i].completed);
   });
   return write_results(layout, rows, o.directory, threads, out, err);
+}
+
+StudyRuns read_study(const std::filesystem::path& dir) {
+  const auto layout = parse_layout(dir / kLayoutFile);
+  const auto rows = read_rows(dir, layout);
+  StudyRuns study;
+  study.swept = layout.swept;
+  study.columns = column_names(rows, false);
+  for (const auto& row : rows) study.runs.push_back({layout.point_text(row.point), row.values});
+  return study;
 }
 
 int merge_studies(const std::vector<std::string>& directories, const std::string& output, std::ostream& out,

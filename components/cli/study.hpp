@@ -27,9 +27,11 @@
 /// and left out of the tables; the exit code is then 2.
 
 #include <cstdint>
+#include <filesystem>
 #include <optional>
 #include <ostream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "components/cli/cli.hpp"
@@ -74,6 +76,20 @@ int run_compare(const CompareOptions& options, const Registry& registry, std::os
 /// the exact distribution of the signed-rank sum over the 2^n sign patterns. 1 when no
 /// difference is non-zero. Throws bad_argument for samples of different sizes.
 double wilcoxon_signed_rank_p(const std::vector<double>& a, const std::vector<double>& b);
+
+/// A study directory's completed runs, read as merge reads them: the swept variables,
+/// the runs.csv columns in their order, and per run its sweep point ("v=1 w=a", empty
+/// without sweeps) and its values by column name (a run may lack some).
+struct StudyRuns {
+  struct Run {
+    std::string point;
+    std::vector<std::pair<std::string, double>> values;
+  };
+  std::vector<std::string> swept;
+  std::vector<std::string> columns;
+  std::vector<Run> runs;
+};
+StudyRuns read_study(const std::filesystem::path& dir);
 
 /// `gpmpc merge DIR... -o OUT`: the shards of one study (each directory written by
 /// `run --shard K/M`, with its study.txt) into the files the whole study writes in one

@@ -21,4 +21,12 @@ set +e
 code=$?
 set -e
 [ "$code" -eq 2 ] || { echo "a study whose runs all fail exited $code under MPI, expected 2"; exit 1; }
+# --shard under MPI is refused: the ranks share the runs already.
+set +e
+"$mpiexec" -n 2 --oversubscribe "$gpmpc" run "$scenarios/good_study.xml" --runs 2 --shard 0/2 -o "$dir/shard" \
+  > "$dir/shard.out" 2>&1
+code=$?
+set -e
+[ "$code" -eq 1 ] || { echo "--shard under MPI exited $code, expected 1"; exit 1; }
+grep -q "under MPI the ranks share the runs already" "$dir/shard.out" || { echo "no --shard message:"; cat "$dir/shard.out"; exit 1; }
 echo "MPI study identical to one process"

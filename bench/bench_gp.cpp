@@ -129,6 +129,7 @@ void BM_TrainAllTwelveGps(benchmark::State& state) {
   const auto n = static_cast<std::size_t>(state.range(0));
   TrainingOptions options;
   options.restarts = static_cast<int>(state.range(1));
+  options.threads = static_cast<int>(state.range(2));
   std::vector<std::string> in(9), out(6);
   double log_ml = 0;
   for (auto _ : state) {
@@ -140,8 +141,15 @@ void BM_TrainAllTwelveGps(benchmark::State& state) {
     }
   }
   state.counters["sum_log_ML"] = log_ml;
-  state.SetLabel("restarts = " + std::to_string(state.range(1)));
+  state.SetLabel("restarts = " + std::to_string(state.range(1)) + ", threads = " + std::to_string(state.range(2)));
 }
-BENCHMARK(BM_TrainAllTwelveGps)->Args({170, 2})->Args({170, 8})->Unit(benchmark::kMillisecond)->Iterations(3);
+// Args: points, restarts (3 is the default), threads (one target each).
+BENCHMARK(BM_TrainAllTwelveGps)
+    ->Args({170, 3, 1})
+    ->Args({170, 3, 2})
+    ->Args({170, 8, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3)
+    ->UseRealTime();
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <iomanip>
 #include <map>
 #include <sstream>
+#include <thread>
 
 #include "components/csv.hpp"
 #include <Eigen/Eigenvalues>
@@ -45,7 +46,8 @@ Matrix columns(const CsvTable& table, const std::vector<std::string>& names, con
 struct TrainArgs {
   std::string data, output, inputs, targets, scale = "minmax";
   std::optional<std::size_t> points;
-  int restarts = 2;
+  int restarts = TrainingOptions{}.restarts;
+  int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::uint64_t seed = 1;
   double noise_floor = 1e-6;
   std::optional<double> period;
@@ -136,6 +138,7 @@ int train(const TrainArgs& a, std::ostream& out) {
   }
   TrainingOptions options;
   options.restarts = a.restarts;
+  options.threads = a.jobs;
   options.seed = a.seed;
   options.noise_floor = a.noise_floor;
   std::vector<TrainingResult> results;
@@ -177,7 +180,13 @@ int train(const TrainArgs& a, std::ostream& out) {
         << ", hold-out MSE = ";
     if (Xh.rows() > 0) out << hold_se / static_cast<double>(Xh.rows());
     else out << "(no rows held out)";
-    out << ", " << results[t].evaluations << " evaluations" << std::fixed << "\n    lengthscales:";
+    const auto& report = model.training_reports()[t];
+    out << ", " << results[t].evaluations << " evaluations, " << report.converged_starts << " of " << report.starts
+        << " starts converged, |projected gradient| = " << std::setprecision(2) << report.gradient_norm
+        << ", on a bound: ";
+    if (report.active_bounds.empty()) out << "none";
+    for (std::size_t b = 0; b < report.active_bounds.size(); ++b) out << (b ? " " : "") << report.active_bounds[b];
+    out << std::fixed << "\n    lengthscales:";
     for (std::size_t d = 0; d < inputs.size(); ++d) {
       out << " " << inputs[d] << "=" << std::scientific << std::setprecision(3)
           << std::exp(h.log_lengthscale(static_cast<Eigen::Index>(d))) * model.input_scaling().scale(static_cast<Eigen::Index>(d));
@@ -306,7 +315,10 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_option("--restarts", args->restarts, "optimiser starts per target")
                             ->capture_default_str()
                             ->check(unsigned_in(1, 1000));
-                        c.add_option("--seed", args->seed, "seed of the perturbed starts")->capture_default_str()->check(seed_check());
+                        c.add_option("--jobs", args->jobs, "threads, one target each (default: the number of cores); "
+                                                           "the model does not depend on it")
+                            ->check(unsigned_in(1, 4096));
+                        c.add_option("--seed", args->seed, "seed of the spread starts")->capture_default_str()->check(seed_check());
                         c.add_option("--noise-floor", args->noise_floor, "smallest noise std relative to std(target)")
                             ->capture_default_str();
                         c.add_option("--period", args->period,

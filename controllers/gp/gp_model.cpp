@@ -1,6 +1,10 @@
 #include "controllers/gp/gp_model.hpp"
 
+#include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <exception>
+#include <thread>
 
 #include "components/error.hpp"
 
@@ -121,17 +125,61 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
   auto target_scaling = AffineScaling::fit(Y, scaling, target_names);
   const Matrix Xs = input_scaling.to_scaled(X);
   const Matrix Ys = target_scaling.to_scaled(Y);
-  const PairwiseDifferences differences(Xs);  // shared by every target
-  std::vector<Hyperparameters> hyper;
-  for (Eigen::Index a = 0; a < Y.cols(); ++a) {
-    TrainingOptions o = options;
-    o.seed = options.seed + static_cast<std::uint64_t>(a);
-    auto r = train_hyperparameters(differences, Xs, Ys.col(a), o);
-    hyper.push_back(r.hyper);
-    if (results != nullptr) results->push_back(std::move(r));
+  const PairwiseDifferences differences(Xs);  // shared by every target, read only
+  const auto E = static_cast<std::size_t>(Y.cols());
+  std::vector<TrainingResult> trained(E);
+  std::vector<std::exception_ptr> errors(E);
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t a; (a = next.fetch_add(1)) < E;) {
+      try {
+        TrainingOptions o = options;
+        o.seed = options.seed + static_cast<std::uint64_t>(a);
+        trained[a] = train_hyperparameters(differences, Xs, Ys.col(static_cast<Eigen::Index>(a)), o);
+      } catch (...) {
+        errors[a] = std::current_exception();
+      }
+    }
+  };
+  const auto threads = std::min<std::size_t>(E, static_cast<std::size_t>(std::max(1, options.threads)));
+  {
+    std::vector<std::jthread> pool;
+    for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(work);
+    work();
   }
-  return GpModel(std::move(input_names), std::move(target_names), scaling, std::move(input_scaling),
-                 std::move(target_scaling), X, Y, std::move(hyper));
+  for (const auto& e : errors) {
+    if (e) std::rethrow_exception(e);  // the first target's error, whatever the thread count
+  }
+  std::vector<Hyperparameters> hyper;
+  std::vector<TrainingReport> reports;
+  for (const auto& r : trained) {
+    hyper.push_back(r.hyper);
+    TrainingReport report;
+    report.log_evidence = r.log_marginal_likelihood;
+    report.gradient_norm = r.projected_gradient_norm;
+    report.starts = static_cast<int>(r.starts.size());
+    report.converged_starts = static_cast<int>(std::count_if(r.starts.begin(), r.starts.end(),
+                                                             [](const StartRecord& s) { return s.converged; }));
+    const auto Di = static_cast<std::size_t>(X.cols());
+    for (std::size_t i = 0; i < r.bounds.size(); ++i) {
+      if (r.bounds[i] == BoundState::inside) continue;
+      const std::string name = i < Di ? "l[" + input_names[i] + "]" : (i == Di ? "sf" : "sn");
+      report.active_bounds.push_back(name + (r.bounds[i] == BoundState::lower ? "=lower" : "=upper"));
+    }
+    reports.push_back(std::move(report));
+  }
+  if (results != nullptr) *results = std::move(trained);
+  GpModel model(std::move(input_names), std::move(target_names), scaling, std::move(input_scaling),
+                std::move(target_scaling), X, Y, std::move(hyper));
+  model.set_training_reports(std::move(reports));
+  return model;
+}
+
+void GpModel::set_training_reports(std::vector<TrainingReport> reports) {
+  require(reports.empty() || reports.size() == target_names_.size(), ErrorCode::bad_argument,
+          "training reports: " + std::to_string(reports.size()) + " for " + std::to_string(target_names_.size()) +
+              " targets");
+  training_reports_ = std::move(reports);
 }
 
 GpModel::PointPrediction GpModel::predict(const Vector& x, bool with_noise, bool derivatives) const {

@@ -59,6 +59,19 @@ class GpModel {
   [[nodiscard]] std::optional<double> sample_period() const noexcept { return sample_period_; }
   void set_sample_period(std::optional<double> seconds) noexcept { sample_period_ = seconds; }
 
+  /// How each target's training ended, when known (train sets it, the XML model file
+  /// keeps it); empty otherwise. One per target.
+  struct TrainingReport {
+    double log_evidence = 0;   ///< log p(y | X, theta) of the scaled targets
+    double gradient_norm = 0;  ///< TrainingResult::projected_gradient_norm
+    int starts = 0, converged_starts = 0;
+    /// The hyperparameters on a bound, as "l[NAME]=lower", "sf=upper", "sn=lower".
+    std::vector<std::string> active_bounds;
+  };
+  [[nodiscard]] const std::vector<TrainingReport>& training_reports() const noexcept { return training_reports_; }
+  /// Throws bad_argument unless there is one report per target (or none).
+  void set_training_reports(std::vector<TrainingReport> reports);
+
   struct PointPrediction {
     Vector mean;
     Vector variance;
@@ -89,6 +102,7 @@ class GpModel {
   Matrix Y_;
   std::vector<GaussianProcess> gps_;
   std::optional<double> sample_period_;
+  std::vector<TrainingReport> training_reports_;
 };
 
 /// One step of state propagation through a model whose first E inputs are the state,

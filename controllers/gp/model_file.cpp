@@ -80,6 +80,28 @@ bool named(xmlNode* n, const char* name) {
   return n->type == XML_ELEMENT_NODE && std::strcmp(reinterpret_cast<const char*>(n->name), name) == 0;
 }
 
+// A target's <training> report: metadata only, but read as strictly as the rest.
+GpModel::TrainingReport read_report(const Reader& r, xmlNode* n) {
+  GpModel::TrainingReport report;
+  report.log_evidence = r.real(n, "log_evidence");
+  report.gradient_norm = r.real(n, "gradient_norm");
+  if (report.gradient_norm < 0) r.fail(n, "gradient_norm: " + format_real(report.gradient_norm) + " must not be negative");
+  auto count = [&](const char* name) {
+    const std::string text = r.attribute(n, name);
+    const auto v = parse_unsigned(trim_xml_space(text));
+    if (!v || *v > 1'000'000) r.fail(n, std::string(name) + "=\"" + text + "\": expected a whole number from 0 to 1000000");
+    return static_cast<int>(*v);
+  };
+  report.starts = count("starts");
+  report.converged_starts = count("converged_starts");
+  if (report.converged_starts > report.starts) {
+    r.fail(n, "converged_starts=" + std::to_string(report.converged_starts) + " exceeds starts=" + std::to_string(report.starts));
+  }
+  std::istringstream in(r.attribute(n, "active_bounds"));
+  for (std::string token; in >> token;) report.active_bounds.push_back(token);
+  return report;
+}
+
 }  // namespace
 
 void write_model(const GpModel& model, const std::filesystem::path& path) {
@@ -104,6 +126,17 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
     set(n, "log_signal_std", format_real(h.log_signal_std));
     set(n, "log_noise_std", format_real(h.log_noise_std));
     xmlNewTextChild(n, nullptr, X("log_lengthscale"), X(join(h.log_lengthscale).c_str()));
+    if (!model.training_reports().empty()) {
+      const auto& report = model.training_reports()[a];
+      xmlNode* t = xmlNewChild(n, nullptr, X("training"), nullptr);
+      set(t, "log_evidence", format_real(report.log_evidence));
+      set(t, "gradient_norm", format_real(report.gradient_norm));
+      set(t, "starts", std::to_string(report.starts));
+      set(t, "converged_starts", std::to_string(report.converged_starts));
+      std::string bounds;
+      for (const auto& b : report.active_bounds) bounds += (bounds.empty() ? "" : " ") + b;
+      set(t, "active_bounds", bounds);
+    }
   }
   xmlNode* xi = xmlNewTextChild(root, nullptr, X("training_inputs"), X(rows_text(model.training_inputs()).c_str()));
   set(xi, "rows", std::to_string(model.training_inputs().rows()));
@@ -149,6 +182,8 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
   std::vector<std::string> inputs, targets;
   std::vector<double> in_off, in_scale, out_off, out_scale;
   std::vector<Hyperparameters> hyper;
+  std::vector<GpModel::TrainingReport> reports;
+  std::size_t reported = 0;  // targets with a <training> report
   std::vector<double> X_values, Y_values;
   long X_rows = -1, Y_rows = -1;
   // A row count: the project's unsigned parser, at most 10^7 rows (a GP of that many
@@ -178,6 +213,11 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
         if (named(c, "log_lengthscale")) {
           const auto v = r.numbers(c);
           h.log_lengthscale = Eigen::Map<const Vector>(v.data(), static_cast<Eigen::Index>(v.size()));
+        } else if (named(c, "training")) {
+          if (reports.size() > hyper.size()) r.fail(c, "a <target> has one <training> report at most");
+          reports.resize(hyper.size());  // placeholders for targets without one: refused below
+          reports.push_back(read_report(r, c));
+          ++reported;
         }
       }
       hyper.push_back(std::move(h));
@@ -204,13 +244,16 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
   if (Y_rows != X_rows || static_cast<long>(Y_values.size()) != Y_rows * E) {
     r.fail(root, "<training_targets> must hold " + std::to_string(X_rows) + " x " + std::to_string(E) + " values");
   }
+  if (reported != 0 && reported != hyper.size()) r.fail(root, "either every <target> or none has a <training> report");
   using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   Matrix Xm = Eigen::Map<const RowMajor>(X_values.data(), X_rows, D);
   Matrix Ym = Eigen::Map<const RowMajor>(Y_values.data(), Y_rows, E);
-  return assemble_model({std::move(inputs), std::move(targets), scaling, std::move(in_off), std::move(in_scale),
-                         std::move(out_off), std::move(out_scale), std::move(Xm), std::move(Ym), std::move(hyper),
-                         period},
-                        file);
+  GpModel model = assemble_model({std::move(inputs), std::move(targets), scaling, std::move(in_off), std::move(in_scale),
+                                  std::move(out_off), std::move(out_scale), std::move(Xm), std::move(Ym), std::move(hyper),
+                                  period},
+                                 file);
+  model.set_training_reports(std::move(reports));
+  return model;
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include "controllers/gp/training.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <exception>
 #include <limits>
@@ -86,7 +87,17 @@ struct Objective {
   EvidenceWorkspace* workspace;
   int evaluations = 0;
   std::exception_ptr error;
+  // Per run: its evaluations so far, and the best value among its first `checkpoint`.
+  int run_evaluations = 0;
+  int checkpoint = 0;
+  double best_by_checkpoint = std::numeric_limits<double>::infinity();
 };
+
+double penalised(Objective& o, const Vector& theta, Vector* gradient) {
+  double value = o.workspace->evaluate(*o.differences, *o.y, theta, gradient);
+  value += training_penalty(theta, *o.log_spread, *o.options, gradient);
+  return value;
+}
 
 double objective(unsigned n, const double* x, double* grad, void* data) {
   auto* o = static_cast<Objective*>(data);
@@ -94,9 +105,9 @@ double objective(unsigned n, const double* x, double* grad, void* data) {
   try {
     const Vector theta = Eigen::Map<const Vector>(x, n);
     Vector g;
-    double value = o->workspace->evaluate(*o->differences, *o->y, theta, grad != nullptr ? &g : nullptr);
-    value += training_penalty(theta, *o->log_spread, *o->options, grad != nullptr ? &g : nullptr);
+    const double value = penalised(*o, theta, grad != nullptr ? &g : nullptr);
     if (grad != nullptr) Eigen::Map<Vector>(grad, n) = g;
+    if (++o->run_evaluations <= o->checkpoint && value < o->best_by_checkpoint) o->best_by_checkpoint = value;
     return value;
   } catch (...) {
     o->error = std::current_exception();
@@ -137,7 +148,8 @@ TrainingResult train_hyperparameters(const PairwiseDifferences& differences, con
   guess[D + 1] = std::max(std::log(1e-2 * y_sd), lower[D + 1]);
 
   EvidenceWorkspace workspace(differences.size());
-  Objective data{&differences, &y, &log_spread, &options, &workspace, 0, nullptr};
+  Objective data{&differences, &y, &log_spread, &options, &workspace, 0, nullptr, 0, 0,
+                 std::numeric_limits<double>::infinity()};
   Random random(options.seed);
   // One L-BFGS run from x, at most `evaluations` objective calls; returns the value
   // reached (x is updated), +inf when the start failed outright.
@@ -150,6 +162,8 @@ TrainingResult train_hyperparameters(const PairwiseDifferences& differences, con
     // Measured on the quadrotor data: tighter tolerances change log ML by < 1e-3.
     opt.set_ftol_rel(1e-8);
     opt.set_xtol_rel(1e-6);
+    data.run_evaluations = 0;
+    data.best_by_checkpoint = std::numeric_limits<double>::infinity();
     double value = std::numeric_limits<double>::infinity();
     try {
       opt.optimize(x, value);
@@ -161,37 +175,87 @@ TrainingResult train_hyperparameters(const PairwiseDifferences& differences, con
       // and its value; keep it if it is finite.
       value = opt.last_optimum_value();
     }
-    return value;
+    return std::isfinite(value) ? value : std::numeric_limits<double>::infinity();
   };
-  // Multi-start with screening: every start gets a short budget; only the best one is
-  // then run to convergence (with a single start, it simply runs to convergence).
+  // The multi-start (see TrainingOptions::converged_candidates). Start 0 is the
+  // data-driven guess, run straight to convergence; its best value within the first
+  // `screening_evaluations` is what a capped run of it would have returned, and ranks
+  // it beside the other starts' screened values.
   TrainingResult best;
-  double best_value = std::numeric_limits<double>::infinity();
-  std::vector<double> best_x;
   const int starts = std::max(1, options.restarts);
+  const int screen = std::max(1, options.screening_evaluations);
+  const auto keep = static_cast<std::size_t>(std::max(1, options.converged_candidates));
+  double best_value = std::numeric_limits<double>::infinity();
+  double best_evidence = -std::numeric_limits<double>::infinity();
+  std::vector<double> best_x;
+  std::vector<double> screened;  // the screened values so far, for the ranking
   for (int start = 0; start < starts; ++start) {
     std::vector<double> x = guess;
-    if (start > 0) {
-      // Perturbed starts, deterministic from the seed: +-1.5 in log space, clipped.
-      for (unsigned i = 0; i < P; ++i) {
-        x[i] = std::clamp(guess[i] + 3.0 * (random.uniform() - 0.5), lower[i], upper[i]);
+    StartRecord record;
+    if (start == 0) {
+      data.checkpoint = screen;
+      record.final_objective = run(x, options.max_evaluations);
+      record.screened_objective = std::min(data.best_by_checkpoint, record.final_objective);
+      record.converged = true;
+      data.checkpoint = 0;
+    } else {
+      if (start == 1) {
+        // The short start: every lengthscale at 1/10 of its input's spread. Evidence
+        // landscapes have two typical basins, smooth-and-noisy (where the data-driven
+        // guess leads) and wiggly-and-precise; this start aims at the second.
+        for (Eigen::Index d = 0; d < D; ++d) x[static_cast<std::size_t>(d)] = std::max(guess[d] + std::log(0.1), lower[d]);
+      } else {
+        // Spread starts, deterministic from the seed: each lengthscale log-uniform over
+        // its whole box (the basins of an evidence landscape differ mostly in the
+        // lengthscales), sf and sn within +-1.5 of the guess in log space, clipped.
+        for (unsigned i = 0; i < P; ++i) {
+          const double u = random.uniform();
+          x[i] = i < static_cast<unsigned>(D) ? lower[i] + (upper[i] - lower[i]) * u
+                                              : std::clamp(guess[i] + 3.0 * (u - 0.5), lower[i], upper[i]);
+        }
+      }
+      record.screened_objective = run(x, screen);
+      record.final_objective = record.screened_objective;
+      // Converged when fewer than `keep` earlier starts screened as well or better
+      // (a tie goes to the earlier start).
+      const auto better = static_cast<std::size_t>(std::count_if(
+          screened.begin(), screened.end(), [&](double v) { return v <= record.screened_objective; }));
+      if (better < keep && std::isfinite(record.screened_objective)) {
+        record.final_objective = std::min(record.final_objective, run(x, options.max_evaluations));
+        record.converged = true;
       }
     }
-    const double value = run(x, starts > 1 ? options.screening_evaluations : options.max_evaluations);
-    if (value < best_value) {
-      best_value = value;
-      best_x = x;
+    screened.push_back(record.screened_objective);
+    // The result is the converged start of highest evidence. Each converged start is an
+    // optimum of the penalised objective, so each respects the curbs; choosing by the
+    // evidence itself makes the reported evidence, not just the objective, monotone in R.
+    if (record.converged && std::isfinite(record.final_objective)) {
+      record.log_evidence = -workspace.evaluate(differences, y, Eigen::Map<const Vector>(x.data(), P), nullptr);
+      if (best_x.empty() || record.log_evidence > best_evidence) {
+        best_evidence = record.log_evidence;
+        best_value = record.final_objective;
+        best_x = x;
+      }
     }
+    best.starts.push_back(record);
   }
-  if (starts > 1 && !best_x.empty()) {
-    const double value = run(best_x, options.max_evaluations);
-    if (value < best_value) best_value = value;
-  }
-  if (!best_x.empty()) best.hyper = Hyperparameters::unpack(Eigen::Map<const Vector>(best_x.data(), P));
-  require(std::isfinite(best_value), ErrorCode::solver_error,
+  require(std::isfinite(best_value) && !best_x.empty(), ErrorCode::solver_error,
           "hyperparameter optimisation failed from every start");
-  best.log_marginal_likelihood = -workspace.evaluate(differences, y, best.hyper.pack(), nullptr);
+  best.hyper = Hyperparameters::unpack(Eigen::Map<const Vector>(best_x.data(), P));
+  best.log_marginal_likelihood = best_evidence;
   best.evaluations = data.evaluations;
+  // The end point's gradient, projected onto the box.
+  Vector g;
+  (void)penalised(data, best.hyper.pack(), &g);
+  constexpr double on_bound = 1e-6;  // log space: a relative 1e-6 of the parameter
+  for (unsigned i = 0; i < P; ++i) {
+    BoundState b = BoundState::inside;
+    if (best_x[i] <= lower[i] + on_bound) b = BoundState::lower;
+    else if (best_x[i] >= upper[i] - on_bound) b = BoundState::upper;
+    best.bounds.push_back(b);
+    if ((b == BoundState::lower && g(i) > 0) || (b == BoundState::upper && g(i) < 0)) g(i) = 0;
+  }
+  best.projected_gradient_norm = g.norm();
   return best;
 }
 

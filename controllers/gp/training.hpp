@@ -42,13 +42,23 @@ class EvidenceWorkspace {
 };
 
 struct TrainingOptions {
-  int restarts = 2;             ///< optimiser starts: the data-driven guess, then perturbed ones
-  std::uint64_t seed = 1;       ///< for the perturbed starts
+  /// Optimiser starts: the data-driven guess, a short-lengthscale start, then starts
+  /// spread over the lengthscale box (see train_hyperparameters).
+  int restarts = 3;
+  std::uint64_t seed = 1;       ///< for the spread starts
   double noise_floor = 1e-6;    ///< smallest sn, relative to the target's standard deviation
-  int max_evaluations = 400;    ///< for the start that is run to convergence
-  /// With several starts, each first gets this many objective evaluations; only the
-  /// best is then run to convergence.
+  int max_evaluations = 400;    ///< for each start that is run to convergence
+  /// Screening: every start but the first gets this many objective evaluations. It
+  /// is then run to convergence when its screened value ranks among the best
+  /// `converged_candidates` of the starts screened so far, the default start's value
+  /// after as many evaluations included. The default start always converges. Because
+  /// the decision for start r looks only at starts 0..r, the starts converged with R
+  /// restarts include those converged with R - 1, so the evidence never falls as R grows.
   int screening_evaluations = 25;
+  int converged_candidates = 2;
+  /// Threads for GpModel::train, one target each at a time. The targets are independent
+  /// (each has its own seed, workspace and optimiser), so the result does not depend on it.
+  int threads = 1;
   /// Soft limits, as smooth penalties ((log ratio) / log limit)^30 added to the
   /// objective (PILCO's curb): sf / sn beyond max_signal_to_noise makes beta and the
   /// moment-matching second moment lose their digits; l / std(x) beyond
@@ -61,15 +71,34 @@ struct TrainingOptions {
 double training_penalty(const Vector& theta, const Vector& log_input_spread, const TrainingOptions& options,
                         Vector* gradient);
 
+/// Where a packed hyperparameter ended: inside its box, or on a bound.
+enum class BoundState : signed char { lower = -1, inside = 0, upper = 1 };
+
+/// One optimiser start, as the multi-start saw it.
+struct StartRecord {
+  double screened_objective = 0;  ///< penalised -log evidence after the screening budget
+  bool converged = false;         ///< run on to convergence
+  double final_objective = 0;     ///< after convergence (the screened value otherwise)
+  double log_evidence = 0;        ///< at the end point, without the penalty; converged starts only
+};
+
 struct TrainingResult {
   Hyperparameters hyper;
+  /// Log evidence at `hyper`, without the penalty: the highest of the converged starts.
   double log_marginal_likelihood = 0;
-  int evaluations = 0;  ///< over all starts
+  int evaluations = 0;                 ///< over all starts
+  /// Norm of the optimised objective's gradient (-log evidence plus penalty, w.r.t. the
+  /// log hyperparameters), with the components that push against an active bound
+  /// removed: near 0 at a converged optimum.
+  double projected_gradient_norm = 0;
+  std::vector<BoundState> bounds;  ///< per packed hyperparameter [log l.., log sf, log sn]
+  std::vector<StartRecord> starts;
 };
 
 /// Maximises the evidence of one target. Bounds, in the units of X and y:
 /// l in [1e-2, 1e2] x the input's standard deviation, sf in [1e-3, 10] x std(y),
-/// sn in [noise_floor, 1] x std(y).
+/// sn in [noise_floor, 1] x std(y). A parameter within 1e-6 (in log space) of a bound
+/// counts as on it.
 TrainingResult train_hyperparameters(const PairwiseDifferences& differences, const Matrix& X,
                                      const Vector& y, const TrainingOptions& options);
 

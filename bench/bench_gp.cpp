@@ -12,6 +12,7 @@
 #include "components/scenario.hpp"
 #include "controllers/builtin_components.hpp"
 #include "controllers/gp/gp_model.hpp"
+#include "controllers/gp/training.hpp"
 
 namespace {
 
@@ -123,6 +124,41 @@ Matrix take(const CsvTable& t, std::size_t first_column, std::size_t count, std:
   }
   return m;
 }
+
+// One evidence evaluation with its gradient, as training makes it. Arg 1 = 0: every
+// lengthscale 1 (of standard-normal inputs); 1: input 0's lengthscale at 0.05, as a noisy
+// target drives it to the lower bound, which puts a few percent of the kernel entries in
+// the subnormal range (counter `subnormal_share`). The kernels flush subnormals to zero.
+// Without the flush, a training at D = 1000 was reported 30x slower on a CPU with a
+// subnormal penalty; on this project's AMD EPYC both builds time the same.
+void BM_EvidenceWithSubnormalEntries(benchmark::State& state) {
+  const auto n = static_cast<Eigen::Index>(state.range(0));
+  Random r(8);
+  Matrix X(n, kInputs);
+  Vector y(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (int d = 0; d < kInputs; ++d) X(i, d) = r.normal();
+    y(i) = std::sin(X(i, 0)) + 0.3 * r.normal();
+  }
+  Hyperparameters h{Vector::Zero(kInputs), 0.0, std::log(0.3)};
+  if (state.range(1) == 1) h.log_lengthscale(0) = std::log(0.05);
+  const PairwiseDifferences differences(X);
+  const Vector theta = h.pack();
+  double subnormal = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (Eigen::Index j = 0; j < n; ++j) {
+      double e = 0;
+      for (int d = 0; d < kInputs; ++d) e -= 0.5 * differences.squared(d)(i, j) * std::exp(-2 * theta(d));
+      subnormal += std::fpclassify(std::exp(e)) == FP_SUBNORMAL ? 1 : 0;
+    }
+  }
+  EvidenceWorkspace workspace(n);
+  Vector gradient;
+  for (auto _ : state) benchmark::DoNotOptimize(workspace.evaluate(differences, y, theta, &gradient));
+  state.counters["subnormal_share"] = subnormal / static_cast<double>(n * n);
+}
+BENCHMARK(BM_EvidenceWithSubnormalEntries)->Args({1000, 0})->Args({1000, 1})->Args({170, 0})->Args({170, 1})
+    ->Unit(benchmark::kMillisecond);
 
 void BM_TrainAllTwelveGps(benchmark::State& state) {
   static const LorenzData data;

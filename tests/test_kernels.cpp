@@ -2,8 +2,13 @@
 // x86-64 variant's results, and the point kernel gives a plain evaluation's.
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
 #include <cmath>
+#include <numbers>
 #include <vector>
+#if defined(__x86_64__)
+#include <xmmintrin.h>
+#endif
 
 #include "components/random.hpp"
 #include "controllers/gp/kernels/kernels.hpp"
@@ -101,6 +106,63 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
     for (std::size_t i = 0; i < AGB.size(); ++i) EXPECT_NEAR(AGB[i], AGB0[i], 1e-11 * (1 + std::abs(AGB0[i])));
   }
 }
+
+#if defined(__x86_64__)
+TEST(Kernels, SubnormalsAreFlushedInsideAndTheCallersFloatingPointStateIsKept) {
+  // One input on [0, 1] with l = 0.01: the exponents -1/2 (dx / l)^2 run to -5000, and the
+  // pairs with dx in about (0.376, 0.386) give kernel entries between 1e-324 and 1e-308,
+  // subnormal in double precision.
+  const std::ptrdiff_t n = 80;
+  const auto x = random_vector(n, 12, 0.5);
+  std::vector<double> S(n * n);
+  std::ptrdiff_t subnormal = 0;
+  const double l = 0.01;
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    for (std::ptrdiff_t j = 0; j < n; ++j) {
+      S[j * n + i] = (x[i] - x[j]) * (x[i] - x[j]);
+      const double k = std::exp(-0.5 * S[j * n + i] / (l * l));
+      if (k != 0 && std::fpclassify(k) == FP_SUBNORMAL) ++subnormal;
+    }
+  }
+  ASSERT_GT(subnormal, 0) << "the data must make subnormal kernel entries";
+  const double* Sp = S.data();
+  const auto y = random_vector(n, 13, 1.0);
+  std::vector<double> theta{std::log(l), 0.0, std::log(0.1)};
+  std::vector<double> Kf(n * n), K(n * n), W(n * n), scratch(n * n), alpha(n), gradient(3);
+  EvidenceArgs e{n, 1, &Sp, y.data(), theta.data(), gradient.data(), Kf.data(), K.data(), W.data(), scratch.data(), alpha.data()};
+  // A plain evaluation, subnormals and all (this test runs with the default MXCSR).
+  Eigen::MatrixXd Kd(n, n);
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    for (std::ptrdiff_t j = 0; j < n; ++j) Kd(i, j) = std::exp(-0.5 * S[j * n + i] / (l * l)) + (i == j ? 0.01 : 0.0);
+  }
+  const Eigen::LLT<Eigen::MatrixXd> llt(Kd);
+  const Eigen::Map<const Eigen::VectorXd> yv(y.data(), n);
+  const double plain = 0.5 * yv.dot(llt.solve(yv)) + Eigen::MatrixXd(llt.matrixL()).diagonal().array().log().sum() +
+                       0.5 * static_cast<double>(n) * std::log(2 * std::numbers::pi);
+  const unsigned caller = _mm_getcsr();
+  for (std::size_t v = 0; v < available_count(); ++v) {
+    SCOPED_TRACE(std::string(available(v).name));
+    const unsigned before = _mm_getcsr();
+    const auto r = available(v).evidence(e);
+    EXPECT_EQ(_mm_getcsr(), before);
+    ASSERT_TRUE(r.factorised);
+    // The kernel matrix it formed (Kf, lower triangle) holds no subnormal: flushed to 0.
+    std::ptrdiff_t left = 0;
+    for (std::ptrdiff_t j = 0; j < n; ++j) {
+      for (std::ptrdiff_t i = j; i < n; ++i) left += std::fpclassify(Kf[j * n + i]) == FP_SUBNORMAL ? 1 : 0;
+    }
+    EXPECT_EQ(left, 0);
+    // Entries below 1e-308 against a diagonal of 1.01: flushing them moves nothing a
+    // double can hold; 1e-12 relative covers the summation order.
+    EXPECT_NEAR(r.value, plain, 1e-12 * std::abs(plain));
+    // A caller that runs with flush-to-zero itself keeps it.
+    _mm_setcsr(caller | (1U << 15));
+    (void)available(v).evidence(e);
+    EXPECT_EQ(_mm_getcsr(), caller | (1U << 15));
+    _mm_setcsr(caller);
+  }
+}
+#endif
 
 TEST(Kernels, PanelFormHoldsTheLowerTriangleTileByTile) {
   // n = 11: two panels, the second one cut by the padding.

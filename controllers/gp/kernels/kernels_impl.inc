@@ -6,6 +6,9 @@
 #include <algorithm>
 #include <cmath>
 #include <vector>
+#if defined(__x86_64__) || defined(__SSE2__)
+#include <xmmintrin.h>
+#endif
 
 #include "controllers/gp/kernels/kernels.hpp"
 
@@ -17,6 +20,25 @@ using CMapM = Eigen::Map<const Mat>;
 using CMapV = Eigen::Map<const Eigen::VectorXd>;
 
 namespace {
+/// Subnormal floats out of the kernels: flush-to-zero and denormals-are-zero for the
+/// kernel's duration, then the caller's MXCSR exactly as it was (rounding, masks and
+/// flags). Kernel entries below 1e-308 are e^-709 and smaller, far below any digit the
+/// results keep, but on x86 every operation on them costs ~100 cycles: a training with
+/// lengthscales at their lower bound ran 30x slower.
+class FlushSubnormals {
+ public:
+#if defined(__x86_64__) || defined(__SSE2__)
+  FlushSubnormals() noexcept : saved_(_mm_getcsr()) { _mm_setcsr(saved_ | kFlushToZero | kDenormalsAreZero); }
+  ~FlushSubnormals() { _mm_setcsr(saved_); }
+  FlushSubnormals(const FlushSubnormals&) = delete;
+  FlushSubnormals& operator=(const FlushSubnormals&) = delete;
+
+ private:
+  static constexpr unsigned kFlushToZero = 1U << 15, kDenormalsAreZero = 1U << 6;
+  unsigned saved_;
+#endif
+};
+
 /// Q = exp(M) of a pair, into a.Q (full, mirrored for a diagonal pair).
 void pair_exponentials(const PairArgs& a) {
   const std::ptrdiff_t n = a.n, d = a.d;
@@ -47,6 +69,7 @@ void pair_exponentials(const PairArgs& a) {
 }  // namespace
 
 PairResult moment_pair(const PairArgs& a) {
+  const FlushSubnormals flush;
   pair_exponentials(a);
   const CMapM Q(a.Q, a.n, a.n);
   PairResult r;
@@ -56,6 +79,7 @@ PairResult moment_pair(const PairArgs& a) {
 }
 
 void moment_pair_vjp(const PairVjpArgs& v) {
+  const FlushSubnormals flush;
   const PairArgs& a = v.pair;
   const std::ptrdiff_t n = a.n, d = a.d;
   pair_exponentials(a);
@@ -76,6 +100,7 @@ void moment_pair_vjp(const PairVjpArgs& v) {
 }
 
 EvidenceResult evidence(const EvidenceArgs& a) {
+  const FlushSubnormals flush;
   const std::ptrdiff_t n = a.n, D = a.d;
   MapM Kf(a.Kf, n, n), K(a.K, n, n), W(a.W, n, n), scratch(a.scratch, n, n);
   Eigen::Map<Eigen::VectorXd> alpha(a.alpha, n);
@@ -157,6 +182,7 @@ EvidenceResult evidence(const EvidenceArgs& a) {
 }
 
 void kernel_vector(const KernelVectorArgs& a) {
+  const FlushSubnormals flush;
   const CMapM X(a.X, a.n, a.d);
   Eigen::Map<Eigen::VectorXd> k(a.out, a.n);
   k.setZero();
@@ -165,6 +191,7 @@ void kernel_vector(const KernelVectorArgs& a) {
 }
 
 PointResult point_moments(const PointArgs& a) {
+  const FlushSubnormals flush;
   const std::ptrdiff_t n = a.n, d = a.d, np = panel_padded(n);
   const CMapM X(a.X, n, d);
   const CMapV x(a.x, d), inv_l2(a.inv_l2, d), beta(a.beta, n);

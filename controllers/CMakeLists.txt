@@ -66,6 +66,7 @@ add_library(gpmpc_gp_core STATIC
   gp/training.cpp
   gp/moment_matching.cpp
   gp/gp_model.cpp
+  gp/evaluation.cpp
   gp/model_text.cpp)
 target_link_libraries(gpmpc_gp_core PUBLIC gpmpc_core Eigen3::Eigen PRIVATE NLopt::nlopt)
 gpmpc_set_warnings(gpmpc_gp_core)

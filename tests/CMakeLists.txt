@@ -25,7 +25,7 @@ gpmpc_add_test(test_study test_study.cpp LIBS gpmpc_cli gpmpc_gp_cli gpmpc_built
 find_package(ZLIB REQUIRED)
 gpmpc_add_test(test_plot test_plot.cpp LIBS gpmpc_cli gpmpc_gp_cli gpmpc_builtin ZLIB::ZLIB)
 gpmpc_add_test(test_mpc_controllers test_mpc_controllers.cpp LIBS gpmpc_builtin gpmpc_components)
-gpmpc_add_test(test_gp_commands test_gp_commands.cpp LIBS gpmpc_gp_cli gpmpc_builtin)
+gpmpc_add_test(test_gp_commands test_gp_commands.cpp test_evaluate.cpp LIBS gpmpc_gp_cli gpmpc_builtin)
 gpmpc_add_test(test_kernels test_kernels.cpp LIBS gpmpc_gp)
 gpmpc_add_test(test_output_files test_output_files.cpp LIBS gpmpc_cli gpmpc_gp_cli gpmpc_builtin)
 target_compile_definitions(test_output_files PRIVATE GPMPC_EXECUTABLE="$<TARGET_FILE:gpmpc>")

@@ -16,6 +16,7 @@
 #include "components/cli/cli_checks.hpp"
 #include "components/error.hpp"
 #include "components/recorders.hpp"
+#include "controllers/gp/evaluation.hpp"
 #include "controllers/gp/gp_model.hpp"
 #include "controllers/gp/model_file.hpp"
 
@@ -299,6 +300,90 @@ int predict(const PredictArgs& a, std::ostream& out) {
   return 0;
 }
 
+struct EvaluateArgs {
+  std::string model, data, output;
+  bool noise = false;
+};
+
+/// Held-out columns of `model`'s inputs and targets from a CSV, naming what is missing.
+std::pair<Matrix, Matrix> held_out_columns(const GpModel& model, const CsvTable& table, const std::string& model_file) {
+  std::vector<std::size_t> rows(table.rows.size());
+  for (std::size_t i = 0; i < rows.size(); ++i) rows[i] = i;
+  try {
+    return {columns(table, model.input_names(), rows), columns(table, model.target_names(), rows)};
+  } catch (const Error& e) {
+    std::string names;
+    for (const auto& n : model.input_names()) names += (names.empty() ? "" : ", ") + n;
+    for (const auto& n : model.target_names()) names += ", " + n;
+    throw Error(ErrorCode::bad_model_file, std::string(e.what()) + " (the model " + model_file + " has the columns " + names + ")");
+  }
+}
+
+int evaluate(const EvaluateArgs& a, std::ostream& out) {
+  if (!a.output.empty()) (void)check_output_path(a.output, "evaluation report", {a.model, a.data});
+  const auto model = read_model_file(a.model);
+  const auto table = read_csv(a.data);
+  refuse_duplicate_names(table);
+  require(!table.rows.empty(), ErrorCode::bad_model_file, a.data + ": no data rows to evaluate on");
+  const auto [X, Y] = held_out_columns(model, table, a.model);
+  const auto r = evaluate_model(model, X, Y, a.noise);
+
+  // The table, each column as wide as its widest entry.
+  const std::vector<std::string> header = {"target", "RMSE", "MAE", "NLPD", "in 1 SD", "in 2 SD", "RMSE zero",
+                                           "RMSE mean", "RMSE linear", "vs mean", "vs linear"};
+  std::vector<std::vector<std::string>> cells;
+  auto fixed = [](double v, int digits) {
+    std::ostringstream s;
+    s << std::fixed << std::setprecision(digits) << v;
+    return s.str();
+  };
+  auto sci = [](double v) {
+    std::ostringstream s;
+    s << std::scientific << std::setprecision(3) << v;
+    return s.str();
+  };
+  for (const auto& t : r.targets) {
+    cells.push_back({t.target, sci(t.rmse), sci(t.mae), fixed(t.nlpd, 3), fixed(100 * t.coverage_1sd, 1) + " %",
+                     fixed(100 * t.coverage_2sd, 1) + " %", sci(t.rmse_zero), sci(t.rmse_mean), sci(t.rmse_linear),
+                     fixed(t.ratio_to_mean(), 3), fixed(t.ratio_to_linear(), 3)});
+  }
+  std::vector<std::size_t> width(header.size());
+  for (std::size_t c = 0; c < header.size(); ++c) {
+    width[c] = header[c].size();
+    for (const auto& row : cells) width[c] = std::max(width[c], row[c].size());
+  }
+  out << a.model << " on " << r.rows << " rows of " << a.data << ", variances "
+      << (r.with_noise ? "with" : "without (--noise adds)") << " the noise; baselines fitted on the model's "
+      << model.training_inputs().rows() << " training rows\n";
+  auto print_row = [&](const std::vector<std::string>& row) {
+    out << std::left << std::setw(static_cast<int>(width[0])) << row[0] << std::right;
+    for (std::size_t c = 1; c < row.size(); ++c) out << "  " << std::setw(static_cast<int>(width[c])) << row[c];
+    out << "\n";
+  };
+  print_row(header);
+  for (const auto& row : cells) print_row(row);
+  for (const auto& t : r.targets) {
+    if (t.rmse > t.rmse_linear) {
+      out << t.target << ": worse than the linear baseline (RMSE " << sci(t.rmse) << " against " << sci(t.rmse_linear)
+          << ")\n";
+    }
+  }
+  if (!a.output.empty()) {
+    std::string csv = "target,rows,rmse,mae,nlpd,coverage_1sd,coverage_2sd,rmse_zero,rmse_mean,rmse_linear,"
+                      "ratio_to_mean,ratio_to_linear,with_noise\n";
+    for (const auto& t : r.targets) {
+      csv += t.target + "," + std::to_string(r.rows) + "," + format_real(t.rmse) + "," + format_real(t.mae) + "," +
+             format_real(t.nlpd) + "," + format_real(t.coverage_1sd) + "," + format_real(t.coverage_2sd) + "," +
+             format_real(t.rmse_zero) + "," + format_real(t.rmse_mean) + "," + format_real(t.rmse_linear) + "," +
+             format_real(t.ratio_to_mean()) + "," + format_real(t.ratio_to_linear()) + "," + (r.with_noise ? "1" : "0") +
+             "\n";
+    }
+    write_output_file(a.output, "evaluation report", csv, {a.model, a.data});
+    out << "wrote " << a.output << "\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 std::vector<CommandExtension> gp_commands() {
@@ -336,6 +421,15 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_flag("--noise", args->noise, "include the noise variance");
                         c.add_option("-o,--output", args->output, "CSV to write")->required();
                         return [args](std::ostream& out, std::ostream&) { return predict(*args, out); };
+                      }});
+  commands.push_back({"evaluate", "judge a GP model on held-out data: errors, calibration and baselines",
+                      [](CLI::App& c) {
+                        auto args = std::make_shared<EvaluateArgs>();
+                        c.add_option("model", args->model, "model file")->required();
+                        c.add_option("data", args->data, "CSV with the model's input and target columns")->required();
+                        c.add_flag("--noise", args->noise, "include the noise variance (for noisy targets, as they are)");
+                        c.add_option("-o,--output", args->output, "CSV report to write");
+                        return [args](std::ostream& out, std::ostream&) { return evaluate(*args, out); };
                       }});
   return commands;
 }

@@ -79,6 +79,7 @@ endif()
 target_compile_definitions(test_fmu PRIVATE
   GPMPC_FMU_DIR="${PROJECT_BINARY_DIR}/fmu"
   GPMPC_TEST_FMU_DIR="${CMAKE_CURRENT_BINARY_DIR}/fmu"
+  GPMPC_CMAKE_COMMAND="${CMAKE_COMMAND}"
   GPMPC_SANITIZED=${sanitized})
 add_library(gpmpc_test_foreign_fmi2 SHARED fmu/foreign_fmi2.cpp)
 target_include_directories(gpmpc_test_foreign_fmi2 PRIVATE ${PROJECT_SOURCE_DIR})

@@ -3,11 +3,15 @@
 // independently of the generator), the exported symbols and the binaries' dependencies.
 
 #include <dlfcn.h>
+#include <sys/stat.h>
 #include <gtest/gtest.h>
 #include <libxml/parser.h>
 #include <libxml/tree.h>
 
 #include <array>
+#include <cstdint>
+#include <cstdlib>
+#include <functional>
 #include <cstdio>
 #include <cstring>
 #include <map>
@@ -80,6 +84,200 @@ INSTANTIATE_TEST_SUITE_P(Shipped, RoundTrip,
                          [](const auto& test_info) {
                            return std::get<0>(test_info.param) + "_fmi" + std::to_string(std::get<1>(test_info.param));
                          });
+
+// --- archives as other tools write them ------------------------------------------------
+
+/// The files of an FMU, by their path inside it.
+std::map<std::string, std::string> fmu_files(const std::filesystem::path& fmu, const std::filesystem::path& dir) {
+  fmi::unpack_archive(fmu, dir);
+  std::map<std::string, std::string> files;
+  for (const auto& f : std::filesystem::recursive_directory_iterator(dir)) {
+    if (f.is_regular_file()) files[std::filesystem::relative(f.path(), dir).generic_string()] = read_text(f.path());
+  }
+  return files;
+}
+
+/// The step scenario with every component an FMU made by `repack` from our export.
+std::string step_with_repacked_fmus(int version, const std::filesystem::path& dir,
+                                    const std::function<std::filesystem::path(const std::filesystem::path&, const std::string&)>& repack) {
+  const auto path = source_dir() / "scenarios" / "step.xml";
+  const std::string xml = read_text(path);
+  std::map<std::string, std::filesystem::path> fmus;
+  for (const auto& [name, type] : component_types(xml)) fmus[name] = repack(exported(type, version), name);
+  write_text(dir / "repacked.xml", with_fmus(xml, fmus));
+  return run_csv(dir / "repacked.xml", dir / "repacked.csv");
+}
+
+class ForeignArchive : public testing::TestWithParam<int> {};
+
+// `cmake -E tar cf X.fmu --format=zip` (libarchive underneath, as the FMI standard's
+// example FMUs are packed) sets the data-descriptor bit with the sizes in the local
+// headers too, and stores directory entries.
+TEST_P(ForeignArchive, RepackedByCmakeRunsLikeTheOriginal) {
+  const int version = GetParam();
+  const auto dir = scratch_dir("cmake_zip_" + std::to_string(version));
+  const std::string native = run_csv(source_dir() / "scenarios" / "step.xml", dir / "native.csv");
+  const std::string repacked = step_with_repacked_fmus(version, dir, [&](const std::filesystem::path& fmu, const std::string& name) {
+    const auto tree = dir / ("tree_" + name);
+    (void)fmu_files(fmu, tree);
+    const auto out = dir / (name + ".fmu");
+    const std::string command = "cd '" + tree.string() + "' && '" GPMPC_CMAKE_COMMAND "' -E tar cf '" + out.string() +
+                                "' --format=zip modelDescription.xml binaries resources documentation";
+    EXPECT_EQ(std::system(command.c_str()), 0) << command;
+    return out;
+  });
+  EXPECT_EQ(repacked, native);
+}
+
+/// CRC-32 (IEEE), bit by bit: the zip checksum, for the hand-written archives below.
+std::uint32_t crc32(const std::string& data) {
+  std::uint32_t c = 0xFFFFFFFFu;
+  for (const unsigned char byte : data) {
+    c ^= byte;
+    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1u)));
+  }
+  return ~c;
+}
+
+struct HandEntry {
+  std::string name, data;
+  unsigned mode = 0600;  ///< Unix mode in the external attributes: no file-type bits by default
+};
+
+/// A zip written byte by byte, stored (no compression), every entry with the
+/// data-descriptor bit and a descriptor after its data, as streaming writers make them.
+/// `sizes_in_local_header`: libarchive's form (sizes and CRC also in the local header);
+/// otherwise zeros there, the classic streaming form.
+std::string hand_zip(const std::vector<HandEntry>& entries, bool sizes_in_local_header) {
+  std::string zip, central;
+  auto u16 = [](std::string& s, unsigned v) {
+    s += static_cast<char>(v & 0xFF);
+    s += static_cast<char>((v >> 8) & 0xFF);
+  };
+  auto u32 = [&](std::string& s, std::uint32_t v) {
+    u16(s, v & 0xFFFF);
+    u16(s, v >> 16);
+  };
+  for (const auto& e : entries) {
+    const auto offset = static_cast<std::uint32_t>(zip.size());
+    const std::uint32_t crc = crc32(e.data), size = static_cast<std::uint32_t>(e.data.size());
+    u32(zip, 0x04034b50);  // local file header
+    u16(zip, 20);          // version needed: 2.0
+    u16(zip, 0x0008);      // flags: data descriptor
+    u16(zip, 0);           // stored
+    u16(zip, 0);           // time
+    u16(zip, 0x21);        // date: 1980-01-01
+    u32(zip, sizes_in_local_header ? crc : 0);
+    u32(zip, sizes_in_local_header ? size : 0);
+    u32(zip, sizes_in_local_header ? size : 0);
+    u16(zip, static_cast<unsigned>(e.name.size()));
+    u16(zip, 0);  // extra
+    zip += e.name + e.data;
+    u32(zip, 0x08074b50);  // data descriptor, with its optional signature
+    u32(zip, crc);
+    u32(zip, size);
+    u32(zip, size);
+    u32(central, 0x02014b50);  // central directory header
+    u16(central, 0x0314);      // made by: Unix, spec 2.0
+    u16(central, 20);
+    u16(central, 0x0008);
+    u16(central, 0);
+    u16(central, 0);
+    u16(central, 0x21);
+    u32(central, crc);
+    u32(central, size);
+    u32(central, size);
+    u16(central, static_cast<unsigned>(e.name.size()));
+    u16(central, 0);  // extra
+    u16(central, 0);  // comment
+    u16(central, 0);  // disk
+    u16(central, 0);  // internal attributes
+    u32(central, static_cast<std::uint32_t>(e.mode) << 16);
+    u32(central, offset);
+    central += e.name;
+  }
+  const auto central_offset = static_cast<std::uint32_t>(zip.size());
+  zip += central;
+  u32(zip, 0x06054b50);  // end of central directory
+  u16(zip, 0);
+  u16(zip, 0);
+  u16(zip, static_cast<unsigned>(entries.size()));
+  u16(zip, static_cast<unsigned>(entries.size()));
+  u32(zip, static_cast<std::uint32_t>(central.size()));
+  u32(zip, central_offset);
+  u16(zip, 0);
+  return zip;
+}
+
+// As Python's zipfile.writestr and other streaming writers make them: entries with a
+// data descriptor, in both local-header forms, and Unix modes without file-type bits.
+TEST_P(ForeignArchive, HandWrittenWithDataDescriptorsAndTypelessModesRunsLikeTheOriginal) {
+  const int version = GetParam();
+  const auto dir = scratch_dir("hand_zip_" + std::to_string(version));
+  const std::string native = run_csv(source_dir() / "scenarios" / "step.xml", dir / "native.csv");
+  for (const bool sizes : {true, false}) {
+    SCOPED_TRACE(sizes ? "sizes in the local headers" : "zeros in the local headers");
+    const std::string repacked = step_with_repacked_fmus(version, dir, [&](const std::filesystem::path& fmu, const std::string& name) {
+      std::vector<HandEntry> entries;
+      for (const auto& [path, data] : fmu_files(fmu, dir / ("tree_" + name + (sizes ? "_s" : "_z")))) entries.push_back({path, data});
+      const auto out = dir / (name + (sizes ? "_s" : "_z") + ".fmu");
+      write_text(out, hand_zip(entries, sizes));
+      return out;
+    });
+    EXPECT_EQ(repacked, native);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Fmi, ForeignArchive, testing::Values(2, 3),
+                         [](const auto& test_info) { return "fmi" + std::to_string(test_info.param); });
+
+TEST(ForeignArchiveBad, SpecialFilesDuplicatesAndLiesAreStillRefused) {
+  const auto dir = scratch_dir("hand_zip_bad");
+  auto files = fmu_files(exported("signal", 2), dir / "tree");
+  std::vector<HandEntry> good;
+  for (const auto& [path, data] : files) good.push_back({path, data});
+  auto error_of = [&](std::vector<HandEntry> entries, const std::string& name) {
+    const auto fmu = dir / name;
+    write_text(fmu, hand_zip(entries, true));
+    try {
+      fmi::unpack_archive(fmu, dir / ("unpacked_" + name));
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  auto with = [&](HandEntry extra) {
+    auto e = good;
+    e.insert(e.begin(), std::move(extra));
+    return e;
+  };
+  EXPECT_NE(error_of(with({"resources/pipe", "", S_IFIFO | 0600}), "fifo.fmu").find("not a regular file or directory"),
+            std::string::npos);
+  EXPECT_NE(error_of(with({"resources/dev", "", S_IFCHR | 0600}), "dev.fmu").find("not a regular file or directory"),
+            std::string::npos);
+  EXPECT_NE(error_of(with({"resources/link", "/etc/passwd", S_IFLNK | 0777}), "link.fmu").find("symbolic link"),
+            std::string::npos);
+  EXPECT_NE(error_of(with({"modelDescription.xml", "<x/>"}), "twice.fmu").find("a second entry of that name"),
+            std::string::npos);
+  EXPECT_NE(error_of(with({"resources/../../evil.txt", "x"}), "slip.fmu").find("'..' leaves the FMU directory"),
+            std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(dir / "evil.txt"));
+  // A CRC that does not match the data: libzip's check on reading.
+  auto bad_crc = hand_zip(good, true);
+  // In a local header the name is followed by the data (no extra field here).
+  const auto at = bad_crc.find("modelDescription.xml<?xml");
+  ASSERT_NE(at, std::string::npos);
+  bad_crc[at + 30] ^= 0x01;  // a byte inside the XML declaration
+  write_text(dir / "crc.fmu", bad_crc);
+  try {
+    fmi::unpack_archive(dir / "crc.fmu", dir / "unpacked_crc");
+    ADD_FAILURE() << "a corrupt entry was unpacked";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("entry 'modelDescription.xml' rejected: corrupt data: CRC error"),
+              std::string::npos)
+        << e.what();
+  }
+}
 
 // The MPC controllers of the shipped GP-MPC, PMPC and NMPC scenarios as FMUs: the GP
 // models travel in the FMU (converted to their text form at export), the binaries

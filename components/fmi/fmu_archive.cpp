@@ -14,6 +14,7 @@
 #include <mutex>
 #include <fstream>
 #include <memory>
+#include <set>
 #include <system_error>
 
 #include "components/error.hpp"
@@ -190,11 +191,18 @@ TemporaryDirectory::~TemporaryDirectory() {
 void unpack_archive(const std::filesystem::path& archive_path, const std::filesystem::path& directory) {
   const std::string name = archive_path.string();
   int code = 0;
-  std::unique_ptr<zip_t, ZipCloser> archive(zip_open(archive_path.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code));
+  // No ZIP_CHECKCONS: Debian's libzip then refuses local headers that set the
+  // data-descriptor bit and also carry the sizes, as libarchive (and so `cmake -E tar
+  // --format=zip`, which packs the FMI standard's own examples) writes them, while every
+  // other unzip accepts them. What that check guarded is checked below instead: names
+  // and types from the central directory (which is what libzip reads by), at most one
+  // entry per name, the sizes as stated, and libzip's CRC check on every read.
+  std::unique_ptr<zip_t, ZipCloser> archive(zip_open(archive_path.c_str(), ZIP_RDONLY, &code));
   require(archive != nullptr, ErrorCode::fmi_error,
           name + ": not a readable zip archive (" + zip_message(code) + ")");
   const zip_int64_t count = zip_get_num_entries(archive.get(), 0);
   zip_uint64_t total = 0;
+  std::set<std::string> names;
   for (zip_int64_t k = 0; k < count; ++k) {
     const auto i = static_cast<zip_uint64_t>(k);
     const char* raw = zip_get_name(archive.get(), i, ZIP_FL_ENC_GUESS);
@@ -210,12 +218,18 @@ void unpack_archive(const std::filesystem::path& archive_path, const std::filesy
     for (const auto& part : std::filesystem::path(entry)) {
       if (part == "..") reject("'..' leaves the FMU directory");
     }
+    if (!names.insert(std::filesystem::path(entry).lexically_normal().string()).second) {
+      reject("a second entry of that name (which one unpacks would be a guess)");
+    }
     zip_uint8_t opsys = 0;
     zip_uint32_t attributes = 0;
     if (zip_file_get_external_attributes(archive.get(), i, 0, &opsys, &attributes) == 0 && opsys == ZIP_OPSYS_UNIX) {
-      const auto mode = attributes >> 16;
-      if (S_ISLNK(mode)) reject("symbolic link");
-      if (mode != 0 && !S_ISREG(mode) && !S_ISDIR(mode)) reject("not a regular file or directory");
+      // Unix mode bits. An entry without file-type bits (Python's zipfile.writestr
+      // stores 0600 alone) is a plain file, or a directory when its name ends in '/'.
+      const auto mode = static_cast<mode_t>(attributes >> 16);
+      const auto type = mode & S_IFMT;
+      if (type == S_IFLNK) reject("symbolic link");
+      if (type != 0 && type != S_IFREG && type != S_IFDIR) reject("not a regular file or directory");
     }
     const auto target = directory / entry;
     std::error_code ec;
@@ -241,8 +255,9 @@ void unpack_archive(const std::filesystem::path& archive_path, const std::filesy
       const zip_int64_t n = zip_fread(file.get(), buffer, sizeof buffer);
       if (n < 0) reject(std::string("corrupt data: ") + zip_file_strerror(file.get()));
       if (n == 0) break;
-      out.write(buffer, static_cast<std::streamsize>(n));
       written += static_cast<zip_uint64_t>(n);
+      if (written > stat.size) reject("more data than its stated size (corrupt archive)");
+      out.write(buffer, static_cast<std::streamsize>(n));
     }
     if (written != stat.size) reject("size mismatch (corrupt archive)");
     if (!out) reject("cannot write '" + target.string() + "'");

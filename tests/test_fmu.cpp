@@ -257,8 +257,11 @@ TEST(ForeignArchiveBad, SpecialFilesDuplicatesAndLiesAreStillRefused) {
             std::string::npos);
   EXPECT_NE(error_of(with({"resources/link", "/etc/passwd", S_IFLNK | 0777}), "link.fmu").find("symbolic link"),
             std::string::npos);
-  EXPECT_NE(error_of(with({"modelDescription.xml", "<x/>"}), "twice.fmu").find("a second entry of that name"),
+  EXPECT_NE(error_of(with({"modelDescription.xml", "<x/>"}), "twice.fmu").find("a second entry of that name with other contents"),
             std::string::npos);
+  // The same entry twice with the same contents is no guess (the FMI standard's own
+  // Roberts.fmu repeats its extra/ files): accepted.
+  EXPECT_EQ(error_of(with(good.back()), "same_twice.fmu"), "(accepted)");
   EXPECT_NE(error_of(with({"resources/../../evil.txt", "x"}), "slip.fmu").find("'..' leaves the FMU directory"),
             std::string::npos);
   EXPECT_FALSE(std::filesystem::exists(dir / "evil.txt"));

@@ -14,7 +14,7 @@
 #include <mutex>
 #include <fstream>
 #include <memory>
-#include <set>
+#include <map>
 #include <system_error>
 
 #include "components/error.hpp"
@@ -202,7 +202,7 @@ void unpack_archive(const std::filesystem::path& archive_path, const std::filesy
           name + ": not a readable zip archive (" + zip_message(code) + ")");
   const zip_int64_t count = zip_get_num_entries(archive.get(), 0);
   zip_uint64_t total = 0;
-  std::set<std::string> names;
+  std::map<std::string, std::pair<zip_uint64_t, zip_uint32_t>> contents;  // name -> size, CRC
   for (zip_int64_t k = 0; k < count; ++k) {
     const auto i = static_cast<zip_uint64_t>(k);
     const char* raw = zip_get_name(archive.get(), i, ZIP_FL_ENC_GUESS);
@@ -217,9 +217,6 @@ void unpack_archive(const std::filesystem::path& archive_path, const std::filesy
     const bool is_directory = entry.back() == '/';
     for (const auto& part : std::filesystem::path(entry)) {
       if (part == "..") reject("'..' leaves the FMU directory");
-    }
-    if (!names.insert(std::filesystem::path(entry).lexically_normal().string()).second) {
-      reject("a second entry of that name (which one unpacks would be a guess)");
     }
     zip_uint8_t opsys = 0;
     zip_uint32_t attributes = 0;
@@ -241,6 +238,15 @@ void unpack_archive(const std::filesystem::path& archive_path, const std::filesy
     zip_stat_t stat;
     zip_stat_init(&stat);
     if (zip_stat_index(archive.get(), i, 0, &stat) != 0 || (stat.valid & ZIP_STAT_SIZE) == 0) reject("no size");
+    // A name twice: the same contents again (the FMI standard's own Roberts.fmu repeats
+    // its extra/ files) is skipped; other contents would make the unpacked file a guess.
+    const auto known = contents.try_emplace(std::filesystem::path(entry).lexically_normal().string(), stat.size, stat.crc);
+    if (!known.second) {
+      if (known.first->second != std::pair<zip_uint64_t, zip_uint32_t>{stat.size, stat.crc} || (stat.valid & ZIP_STAT_CRC) == 0) {
+        reject("a second entry of that name with other contents (which one unpacks would be a guess)");
+      }
+      continue;
+    }
     total += stat.size;
     if (total > kMaxTotalBytes) reject("the archive unpacks to more than 2 GiB");
     std::filesystem::create_directories(target.parent_path(), ec);

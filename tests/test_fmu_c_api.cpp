@@ -94,6 +94,9 @@ TEST(FmiCApi2, EveryOutOfOrderCallReturnsAnErrorAndTheInstanceSurvives) {
     log.messages.clear();
   };
   // instantiated
+  // FMI 2.0 4.2.4 allows the FMU state calls from instantiation on.
+  EXPECT_EQ(F2(fmi2GetFMUstate)(c, &state), fmi2OK) << log.all();
+  EXPECT_EQ(F2(fmi2FreeFMUstate)(c, &state), fmi2OK) << log.all();
   expect_error("DoStep before initialisation", F2(fmi2DoStep)(c, 0, 0.01, fmi2True));
   expect_error("ExitInitializationMode before Enter", F2(fmi2ExitInitializationMode)(c));
   expect_error("Terminate before initialisation", F2(fmi2Terminate)(c));
@@ -101,7 +104,6 @@ TEST(FmiCApi2, EveryOutOfOrderCallReturnsAnErrorAndTheInstanceSurvives) {
   expect_error("SetReal of an output", F2(fmi2SetReal)(c, &vr_x, 1, &value));
   expect_error("SetReal of an unknown reference", F2(fmi2SetReal)(c, &vr_bad, 1, &value));
   expect_error("SetInteger of a Real", F2(fmi2SetInteger)(c, &vr_m, 1, &integer));
-  expect_error("GetFMUstate before initialisation", F2(fmi2GetFMUstate)(c, &state));
   expect_error("SetRealInputDerivatives (not supported)",
                F2(fmi2SetRealInputDerivatives)(c, &vr_u1, 1, &integer, &value));
   expect_error("CancelStep (not asynchronous)", F2(fmi2CancelStep)(c));
@@ -420,6 +422,160 @@ TEST(FmiCApi3, FmuStateRollsBackAndSerializes) {
   EXPECT_EQ(draws(5, 10), original);
   F3(fmi3FreeFMUState)(c, &restored);
   F3(fmi3FreeInstance)(c);
+}
+
+// A tool's resume (fmusim's): run to t = 1 and serialize, then in a new instance, still
+// instantiated, deserialize and set that state and run 1 -> 2. The result is the
+// uninterrupted 0 -> 2 run's, bit for bit: the plant's inputs change at every step, so
+// CVODE restarts there in both runs (README, "Using the controllers in other tools").
+std::vector<double> plant_steps2(const Unpacked& u, fmi2Component c, int from, int count) {
+  const fmi2ValueReference vr_u1 = 34, vr_u2 = 35, vrs[3] = {44, 48, 50};  // U1, U2; x, z, phi
+  std::vector<double> out;
+  for (int n = from; n < from + count; ++n) {
+    const double thrust = 6.5 + 0.1 * std::sin(n), torque = 1e-4 * std::cos(n);
+    F2(fmi2SetReal)(c, &vr_u1, 1, &thrust);
+    F2(fmi2SetReal)(c, &vr_u2, 1, &torque);
+    EXPECT_EQ(F2(fmi2DoStep)(c, n * 0.01, 0.01, fmi2True), fmi2OK);
+    double v[3];
+    F2(fmi2GetReal)(c, vrs, 3, v);
+    out.insert(out.end(), v, v + 3);
+  }
+  return out;
+}
+
+TEST(FmiCApi2, AStateSavedInStepModeResumesInANewInstance) {
+  const auto u = unpack("quadrotor", 2);
+  Log log;
+  const fmi2CallbackFunctions callbacks{&logger2, &std::calloc, &std::free, nullptr, &log};
+  const std::string uri = "file://" + (u.dir / "x" / "resources").string();
+  auto started = [&](const char* name) {
+    fmi2Component c = F2(fmi2Instantiate)(name, fmi2CoSimulation, u.token.c_str(), uri.c_str(), &callbacks, fmi2False,
+                                          fmi2False);
+    EXPECT_NE(c, nullptr) << log.all();
+    EXPECT_EQ(F2(fmi2SetupExperiment)(c, fmi2False, 0, 0, fmi2False, 0), fmi2OK);
+    EXPECT_EQ(F2(fmi2EnterInitializationMode)(c), fmi2OK);
+    EXPECT_EQ(F2(fmi2ExitInitializationMode)(c), fmi2OK);
+    return c;
+  };
+  fmi2Component whole = started("whole");
+  (void)plant_steps2(u, whole, 0, 100);
+  const auto reference = plant_steps2(u, whole, 100, 100);
+  F2(fmi2FreeInstance)(whole);
+
+  fmi2Component first = started("first");
+  (void)plant_steps2(u, first, 0, 100);
+  fmi2FMUstate state = nullptr;
+  ASSERT_EQ(F2(fmi2GetFMUstate)(first, &state), fmi2OK) << log.all();
+  size_t size = 0;
+  ASSERT_EQ(F2(fmi2SerializedFMUstateSize)(first, state, &size), fmi2OK);
+  std::vector<fmi2Byte> bytes(size);
+  ASSERT_EQ(F2(fmi2SerializeFMUstate)(first, state, bytes.data(), size), fmi2OK);
+  F2(fmi2FreeFMUstate)(first, &state);
+  F2(fmi2FreeInstance)(first);
+
+  fmi2Component second = F2(fmi2Instantiate)("second", fmi2CoSimulation, u.token.c_str(), uri.c_str(), &callbacks,
+                                             fmi2False, fmi2False);
+  ASSERT_NE(second, nullptr);
+  fmi2FMUstate restored = nullptr;
+  ASSERT_EQ(F2(fmi2DeSerializeFMUstate)(second, bytes.data(), size, &restored), fmi2OK) << log.all();
+  ASSERT_EQ(F2(fmi2SetFMUstate)(second, restored), fmi2OK) << log.all();
+  EXPECT_EQ(plant_steps2(u, second, 100, 100), reference);
+  F2(fmi2FreeFMUstate)(second, &restored);
+  F2(fmi2FreeInstance)(second);
+}
+
+TEST(FmiCApi2, StatesOfEveryModeRoundTripAndRestoreTheirMode) {
+  const auto u = unpack("quadrotor", 2);
+  Log log;
+  const fmi2CallbackFunctions callbacks{&logger2, &std::calloc, &std::free, nullptr, &log};
+  const std::string uri = "file://" + (u.dir / "x" / "resources").string();
+  fmi2Component c = F2(fmi2Instantiate)("p", fmi2CoSimulation, u.token.c_str(), uri.c_str(), &callbacks, fmi2False,
+                                        fmi2False);
+  ASSERT_NE(c, nullptr);
+  const fmi2ValueReference vr_m = 0;
+  const double mass = 0.8;
+  ASSERT_EQ(F2(fmi2SetReal)(c, &vr_m, 1, &mass), fmi2OK) << log.all();
+  // Saved while instantiated (with the mass set) and in initialisation mode.
+  fmi2FMUstate instantiated = nullptr, initialising = nullptr;
+  ASSERT_EQ(F2(fmi2GetFMUstate)(c, &instantiated), fmi2OK) << log.all();
+  ASSERT_EQ(F2(fmi2SetupExperiment)(c, fmi2False, 0, 0, fmi2False, 0), fmi2OK);
+  ASSERT_EQ(F2(fmi2EnterInitializationMode)(c), fmi2OK);
+  ASSERT_EQ(F2(fmi2GetFMUstate)(c, &initialising), fmi2OK) << log.all();
+  ASSERT_EQ(F2(fmi2ExitInitializationMode)(c), fmi2OK);
+  const auto run = plant_steps2(u, c, 0, 30);
+  // Back to initialisation mode: exit, then the same run.
+  ASSERT_EQ(F2(fmi2SetFMUstate)(c, initialising), fmi2OK) << log.all();
+  EXPECT_EQ(F2(fmi2DoStep)(c, 0, 0.01, fmi2True), fmi2Error) << "in initialisation mode again";
+  ASSERT_EQ(F2(fmi2ExitInitializationMode)(c), fmi2OK) << log.all();
+  EXPECT_EQ(plant_steps2(u, c, 0, 30), run);
+  // Back to instantiated: the whole lifecycle again, with the mass that was set.
+  ASSERT_EQ(F2(fmi2SetFMUstate)(c, instantiated), fmi2OK) << log.all();
+  double m = 0;
+  EXPECT_EQ(F2(fmi2GetReal)(c, &vr_m, 1, &m), fmi2Error) << "instantiated: no getting yet";
+  ASSERT_EQ(F2(fmi2SetupExperiment)(c, fmi2False, 0, 0, fmi2False, 0), fmi2OK);
+  ASSERT_EQ(F2(fmi2EnterInitializationMode)(c), fmi2OK);
+  ASSERT_EQ(F2(fmi2GetReal)(c, &vr_m, 1, &m), fmi2OK);
+  EXPECT_EQ(m, mass);
+  ASSERT_EQ(F2(fmi2ExitInitializationMode)(c), fmi2OK);
+  EXPECT_EQ(plant_steps2(u, c, 0, 30), run);
+  F2(fmi2FreeFMUstate)(c, &instantiated);
+  F2(fmi2FreeFMUstate)(c, &initialising);
+  F2(fmi2FreeInstance)(c);
+}
+
+TEST(FmiCApi3, AStateSavedInStepModeResumesInANewInstance) {
+  const auto u = unpack("quadrotor", 3);
+  Log log;
+  const std::string resources = (u.dir / "x" / "resources").string() + "/";
+  const fmi3ValueReference vr_u1 = 34, vr_u2 = 35, vrs[3] = {44, 48, 50};
+  auto instantiate = [&](const char* name) {
+    fmi3Instance c = F3(fmi3InstantiateCoSimulation)(name, u.token.c_str(), resources.c_str(), false, false, false,
+                                                     false, nullptr, 0, &log, &logger3, nullptr);
+    EXPECT_NE(c, nullptr) << log.all();
+    return c;
+  };
+  auto started = [&](const char* name) {
+    fmi3Instance c = instantiate(name);
+    EXPECT_EQ(F3(fmi3EnterInitializationMode)(c, false, 0, 0, false, 0), fmi3OK) << log.all();
+    EXPECT_EQ(F3(fmi3ExitInitializationMode)(c), fmi3OK) << log.all();
+    return c;
+  };
+  auto steps = [&](fmi3Instance c, int from, int count) {
+    fmi3Boolean event = false, terminate = false, early = false;
+    double last = 0;
+    std::vector<double> out;
+    for (int n = from; n < from + count; ++n) {
+      const double thrust = 6.5 + 0.1 * std::sin(n), torque = 1e-4 * std::cos(n);
+      F3(fmi3SetFloat64)(c, &vr_u1, 1, &thrust, 1);
+      F3(fmi3SetFloat64)(c, &vr_u2, 1, &torque, 1);
+      EXPECT_EQ(F3(fmi3DoStep)(c, n * 0.01, 0.01, true, &event, &terminate, &early, &last), fmi3OK) << log.all();
+      double v[3];
+      F3(fmi3GetFloat64)(c, vrs, 3, v, 3);
+      out.insert(out.end(), v, v + 3);
+    }
+    return out;
+  };
+  fmi3Instance whole = started("whole");
+  (void)steps(whole, 0, 100);
+  const auto reference = steps(whole, 100, 100);
+  F3(fmi3FreeInstance)(whole);
+  fmi3Instance first = started("first");
+  (void)steps(first, 0, 100);
+  fmi3FMUState state = nullptr;
+  ASSERT_EQ(F3(fmi3GetFMUState)(first, &state), fmi3OK) << log.all();
+  size_t size = 0;
+  ASSERT_EQ(F3(fmi3SerializedFMUStateSize)(first, state, &size), fmi3OK);
+  std::vector<fmi3Byte> bytes(size);
+  ASSERT_EQ(F3(fmi3SerializeFMUState)(first, state, bytes.data(), size), fmi3OK);
+  F3(fmi3FreeFMUState)(first, &state);
+  F3(fmi3FreeInstance)(first);
+  fmi3Instance second = instantiate("second");
+  fmi3FMUState restored = nullptr;
+  ASSERT_EQ(F3(fmi3DeserializeFMUState)(second, bytes.data(), size, &restored), fmi3OK) << log.all();
+  ASSERT_EQ(F3(fmi3SetFMUState)(second, restored), fmi3OK) << log.all();
+  EXPECT_EQ(steps(second, 100, 100), reference);
+  F3(fmi3FreeFMUState)(second, &restored);
+  F3(fmi3FreeInstance)(second);
 }
 
 }  // namespace

@@ -4,9 +4,11 @@
 #include <cmath>
 #include <fstream>
 #include <sstream>
+#include <variant>
 
 #include "components/error.hpp"
 #include "components/fmi/fmi_export.hpp"
+#include "components/state_bytes.hpp"
 
 namespace gpmpc::fmi {
 
@@ -345,11 +347,114 @@ constexpr auto kAnyMode = {Mode::instantiated, Mode::initialization, Mode::stepp
 std::string* bytes_of(void* handle) { return static_cast<std::string*>(handle); }
 }  // namespace
 
+// An FMU state is the instance's own state (its mode, the experiment set up, the sets
+// recorded before stepping) followed by the component's save_state(). FMI 2.0 (4.2.4)
+// and FMI 3.0 (FMU State Settable) allow getting and setting it from instantiation on,
+// so a tool can, for example, instantiate a new instance and set a state saved in step
+// mode by another (fmusim's resume).
+constexpr std::string_view kInstanceStateMagic = "gpmpc-fmu-instance-state/1";
+
+std::string ExportedInstance::save_instance_state() const {
+  StateWriter w;
+  w.text(kInstanceStateMagic);
+  w.pod(static_cast<std::int32_t>(mode_));
+  w.pod(entered_);
+  w.pod(start_time_);
+  w.pod(stop_time_.has_value());
+  w.pod(stop_time_.value_or(0.0));
+  w.pod(tolerance_.has_value());
+  w.pod(tolerance_.value_or(0.0));
+  w.pod(static_cast<std::uint64_t>(sets_.size()));
+  for (const auto& [vr, value] : sets_) {
+    w.pod(static_cast<std::uint64_t>(vr));
+    w.pod(static_cast<std::int32_t>(value.index()));
+    std::visit(
+        [&](const auto& v) {
+          if constexpr (std::is_same_v<std::decay_t<decltype(v)>, std::string>) w.text(v);
+          else w.pod(v);
+        },
+        value);
+  }
+  w.text(component_->save_state());
+  return w.take();
+}
+
+void ExportedInstance::restore_instance_state(std::string_view bytes) {
+  StateReader r(bytes, "instance '" + name_ + "'");
+  if (r.text() != kInstanceStateMagic) r.fail("no FMU state header");
+  const auto mode = r.pod<std::int32_t>();
+  if (mode < 0 || mode > static_cast<std::int32_t>(Mode::error)) r.fail("bad mode");
+  const bool entered = r.pod<bool>();
+  const double start = r.pod<double>();
+  const bool has_stop = r.pod<bool>();
+  const double stop = r.pod<double>();
+  const bool has_tolerance = r.pod<bool>();
+  const double tolerance = r.pod<double>();
+  const auto count = r.pod<std::uint64_t>();
+  std::vector<std::pair<ValueReference, Value>> sets;
+  for (std::uint64_t k = 0; k < count; ++k) {
+    const auto vr = r.pod<std::uint64_t>();
+    const auto kind = r.pod<std::int32_t>();
+    Value value;
+    switch (kind) {
+      case 0: value = r.pod<double>(); break;
+      case 1: value = r.pod<std::int32_t>(); break;
+      case 2: value = r.pod<bool>(); break;
+      case 3: value = r.text(); break;
+      default: r.fail("bad value kind");
+    }
+    if (vr >= component_->variables().size()) r.fail("a recorded set of an unknown variable");
+    sets.emplace_back(static_cast<ValueReference>(vr), std::move(value));
+  }
+  const std::string component_state = r.text();
+  r.expect_end();
+  const auto expected = static_cast<Mode>(mode);
+  std::unique_ptr<Component> previous;
+  if (expected == Mode::stepping && mode_ == Mode::stepping) {
+    component_->restore_state(component_state);  // a rollback: in place, as cheap as it gets
+  } else {
+    // Any other pair of modes: a fresh component, brought as far through its lifecycle
+    // as the saved one had come (a running plant restores only into an initialised
+    // one), then given the saved state. On failure the instance keeps its old one.
+    previous = std::move(component_);
+    try {
+      build_component();
+      for (const auto& [vr, value] : sets) component_->set_value(vr, value);
+      if (entered) {
+        component_->setup_experiment(start, has_stop ? std::optional<double>(stop) : std::nullopt,
+                                     has_tolerance ? std::optional<double>(tolerance) : std::nullopt);
+        component_->enter_initialization_mode();
+        if (expected != Mode::initialization) component_->exit_initialization_mode();
+      }
+      component_->restore_state(component_state);
+    } catch (...) {
+      component_ = std::move(previous);
+      throw;
+    }
+  }
+  const bool consistent =
+      (expected == Mode::instantiated && component_->state() == LifecycleState::instantiated) ||
+      (expected == Mode::initialization &&
+       component_->state() == (entered ? LifecycleState::initialization : LifecycleState::instantiated)) ||
+      (expected == Mode::stepping && component_->state() == LifecycleState::stepping) ||
+      (expected == Mode::terminated && component_->state() == LifecycleState::terminated) || expected == Mode::error;
+  if (!consistent) {
+    if (previous) component_ = std::move(previous);
+    r.fail("the instance's mode and the component's lifecycle state disagree");
+  }
+  mode_ = expected;
+  entered_ = entered;
+  start_time_ = start;
+  stop_time_ = has_stop ? std::optional<double>(stop) : std::nullopt;
+  tolerance_ = has_tolerance ? std::optional<double>(tolerance) : std::nullopt;
+  sets_ = std::move(sets);
+}
+
 Status ExportedInstance::get_state_handle(std::string_view function, void** handle) {
-  return guard(function, {Mode::stepping}, [&] {
+  return guard(function, kAnyMode, [&] {
     require_state_copies(function);
     require(handle != nullptr, ErrorCode::bad_argument, "NULL state pointer");
-    std::string bytes = component_->save_state();
+    std::string bytes = save_instance_state();
     if (*handle == nullptr) {
       *handle = new std::string(std::move(bytes));
     } else {
@@ -405,15 +510,10 @@ void ExportedInstance::require_state_copies(std::string_view function) const {
 }
 
 Status ExportedInstance::set_state_handle(std::string_view function, void* handle) {
-  return guard(function, {Mode::stepping, Mode::terminated, Mode::error}, [&] {
+  return guard(function, kAnyMode, [&] {
     require_state_copies(function);
     require(handle != nullptr, ErrorCode::bad_argument, "NULL state");
-    component_->restore_state(*bytes_of(handle));
-    if (component_->state() != LifecycleState::stepping) {
-      mode_ = Mode::error;
-      throw Error(ErrorCode::bad_argument, "the state was not saved in step mode");
-    }
-    mode_ = Mode::stepping;
+    restore_instance_state(*bytes_of(handle));
   });
 }
 

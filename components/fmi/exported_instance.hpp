@@ -124,6 +124,10 @@ class ExportedInstance {
   void record_set(ValueReference vr, Value value);
   void check_count(std::string_view function, std::size_t n, const void* vr, const void* values) const;
   void require_state_copies(std::string_view function) const;
+  [[nodiscard]] std::string save_instance_state() const;
+  /// Throws bad_argument for bytes that are no state of this instance's type, and
+  /// leaves the instance as it was.
+  void restore_instance_state(std::string_view bytes);
 
   std::string name_;
   FmuConfig config_;

@@ -91,13 +91,84 @@ TEST(Cli, ValidateListsUnconnectedInputsWithTheirStartValues) {
   EXPECT_NE(r.out.find("  plant.eps_x = 0 m/s2"), std::string::npos) << r.out;
 }
 
+/// The cells of an aligned table row: separated by two or more spaces (cells hold at
+/// most single spaces).
+std::vector<std::string> aligned_cells(const std::string& line) {
+  std::vector<std::string> cells;
+  std::size_t at = 0;
+  while (at < line.size()) {
+    auto end = line.find("  ", at);
+    if (end == std::string::npos) end = line.size();
+    cells.push_back(line.substr(at, end - at));
+    at = line.find_first_not_of(' ', end);
+    if (at == std::string::npos) break;
+  }
+  return cells;
+}
+
+/// One CSV record (RFC 4180 quoting, no line breaks inside cells).
+std::vector<std::string> csv_cells(const std::string& line) {
+  std::vector<std::string> cells(1);
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted && c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+      cells.back() += '"';
+      ++i;
+    } else if (c == '"') {
+      quoted = !quoted;
+    } else if (c == ',' && !quoted) {
+      cells.emplace_back();
+    } else {
+      cells.back() += c;
+    }
+  }
+  return cells;
+}
+
 TEST(Cli, DescribePrintsTheVariableTable) {
   auto r = cli({"describe", "quadrotor"});
   ASSERT_EQ(r.code, 0);
-  EXPECT_NE(r.out.find("m               0    parameter  fixed       Real     0.65          kg       mass"),
-            std::string::npos)
-      << r.out;
+  // Every column as wide as its widest cell, two spaces apart: each row splits into its
+  // cells, whatever their lengths ("calculatedParameter" is the longest causality).
+  std::istringstream lines(r.out);
+  std::string line;
+  std::getline(lines, line);  // the title
+  std::getline(lines, line);
+  EXPECT_EQ(aligned_cells(line),
+            (std::vector<std::string>{"name", "vr", "causality", "variability", "type", "start", "unit", "description"}));
+  const auto column = line.find("causality");
+  int rows = 0;
+  bool found_mass = false;
+  while (std::getline(lines, line)) {
+    ++rows;
+    const auto cells = aligned_cells(line);
+    ASSERT_GE(cells.size(), 7U) << line;
+    EXPECT_EQ(line.find(cells[2]), column) << "the causality column is aligned: " << line;
+    if (cells[0] == "m") {
+      found_mass = true;
+      EXPECT_EQ(cells, (std::vector<std::string>{"m", "0", "parameter", "fixed", "Real", "0.65", "kg", "mass"}));
+    }
+  }
+  EXPECT_TRUE(found_mass);
+  EXPECT_GT(rows, 40);
   EXPECT_NE(r.out.find("[depends directly on inputs]"), std::string::npos);
+  // --csv: a header and one record per variable, descriptions with commas quoted.
+  r = cli({"describe", "quadrotor", "--csv"});
+  ASSERT_EQ(r.code, 0);
+  std::istringstream records(r.out);
+  std::getline(records, line);
+  EXPECT_EQ(line, "name,vr,causality,variability,type,start,unit,description");
+  int records_seen = 0;
+  while (std::getline(records, line)) {
+    ++records_seen;
+    const auto cells = csv_cells(line);
+    ASSERT_EQ(cells.size(), 8U) << line;
+    if (cells[0] == "l") {
+      EXPECT_EQ(cells[7], "arm length, centre to rotor axis");
+    }
+  }
+  EXPECT_EQ(records_seen, rows);
   r = cli({"describe"});
   EXPECT_NE(r.out.find("lorenz_reference"), std::string::npos);
   r = cli({"describe", "hexacopter"});

@@ -118,40 +118,70 @@ int command_validate(const std::string& path, const std::vector<std::string>& se
   return kExitSuccess;
 }
 
-int command_describe(const std::string& type, const Registry& registry, std::ostream& out) {
-  if (type.empty()) {
-    out << "component types:\n";
-    for (const auto& name : registry.names()) {
-      out << "  " << std::left << std::setw(22) << name << registry.get(name).summary << "\n";
+/// A table: as aligned text, every column as wide as its widest cell and two spaces
+/// between columns; or as CSV (RFC 4180: a cell with a comma, quote or line break is
+/// quoted, its quotes doubled), for scripts.
+void print_table(const std::vector<std::string>& header, const std::vector<std::vector<std::string>>& rows, bool csv,
+                 std::ostream& out) {
+  if (csv) {
+    auto cell = [](const std::string& text) {
+      if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+      std::string quoted = "\"";
+      for (const char c : text) quoted += c == '"' ? std::string("\"\"") : std::string(1, c);
+      return quoted + "\"";
+    };
+    auto line = [&](const std::vector<std::string>& row) {
+      for (std::size_t c = 0; c < row.size(); ++c) out << (c ? "," : "") << cell(row[c]);
+      out << "\n";
+    };
+    line(header);
+    for (const auto& row : rows) line(row);
+    return;
+  }
+  std::vector<std::size_t> width(header.size());
+  for (std::size_t c = 0; c < header.size(); ++c) {
+    width[c] = header[c].size();
+    for (const auto& row : rows) width[c] = std::max(width[c], row[c].size());
+  }
+  auto line = [&](const std::vector<std::string>& row) {
+    std::string text;
+    for (std::size_t c = 0; c < row.size(); ++c) {
+      text += row[c];
+      if (c + 1 < row.size()) text += std::string(width[c] - row[c].size() + 2, ' ');
     }
+    while (!text.empty() && text.back() == ' ') text.pop_back();
+    out << text << "\n";
+  };
+  line(header);
+  for (const auto& row : rows) line(row);
+}
+
+int command_describe(const std::string& type, bool csv, const Registry& registry, std::ostream& out) {
+  if (type.empty()) {
+    std::vector<std::vector<std::string>> rows;
+    for (const auto& name : registry.names()) rows.push_back({name, registry.get(name).summary});
+    if (!csv) out << "component types:\n";
+    print_table({"type", "summary"}, rows, csv, out);
     return kExitSuccess;
   }
   std::unique_ptr<Component> component;
   if (type.size() > 4 && type.substr(type.size() - 4) == ".fmu") {
     component = fmi::load_fmu(type, std::filesystem::path(type).stem().string());
-    out << type << ": FMU (" << component->type_name() << ")\n";
+    if (!csv) out << type << ": FMU (" << component->type_name() << ")\n";
   } else {
     const auto& t = registry.get(type);
     component = t.create(type);
-    out << type << ": " << t.summary << "\n";
+    if (!csv) out << type << ": " << t.summary << "\n";
   }
-  // Columns at least as wide as their longest entry plus a space.
-  int name_width = 16, start_width = 14;
-  for (const auto& d : component->variables()) {
-    name_width = std::max(name_width, static_cast<int>(d.name.size()) + 1);
-    start_width = std::max(start_width, static_cast<int>(format_value(d.start).size()) + 1);
-  }
-  out << std::left << std::setw(name_width) << "name" << std::setw(5) << "vr" << std::setw(11) << "causality"
-      << std::setw(12) << "variability" << std::setw(9) << "type" << std::setw(start_width) << "start"
-      << std::setw(9) << "unit" << "description\n";
+  std::vector<std::vector<std::string>> rows;
   for (const auto& d : component->variables()) {
     std::string description = d.description;
     if (!d.dependencies.empty()) description += " [depends directly on inputs]";
-    out << std::left << std::setw(name_width) << d.name << std::setw(5) << d.value_reference << std::setw(11)
-        << to_string(d.causality) << std::setw(12) << to_string(d.variability) << std::setw(9)
-        << to_string(d.type) << std::setw(start_width) << format_value(d.start) << std::setw(9)
-        << (d.unit.empty() ? "-" : d.unit) << description << "\n";
+    rows.push_back({d.name, std::to_string(d.value_reference), std::string(to_string(d.causality)),
+                    std::string(to_string(d.variability)), std::string(to_string(d.type)), format_value(d.start),
+                    d.unit.empty() ? "-" : d.unit, description});
   }
+  print_table({"name", "vr", "causality", "variability", "type", "start", "unit", "description"}, rows, csv, out);
   return kExitSuccess;
 }
 
@@ -275,6 +305,8 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   auto* describe = app.add_subcommand(
       "describe", "print the variables of a component type or of an FMU file (no argument: list the types)");
   describe->add_option("type", type, "component type, or an .fmu file");
+  bool describe_csv = false;
+  describe->add_flag("--csv", describe_csv, "print the table as CSV, for scripts");
 
   ExportOptions export_options;
   auto* export_command = app.add_subcommand("export", "export a component type as an FMI 2.0 or 3.0 co-simulation FMU");
@@ -334,7 +366,7 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
     if (plot->parsed()) return run_plot(plot_options, out);
     if (run->parsed()) return command_run(scenario, output, sets, seed, quiet, registry, out, err);
     if (validate->parsed()) return command_validate(scenario, sets, registry, out);
-    if (describe->parsed()) return command_describe(type, registry, out);
+    if (describe->parsed()) return command_describe(type, describe_csv, registry, out);
     if (export_command->parsed()) return run_export(export_options, registry, out);
     if (collect->parsed()) return command_collect(scenario, directory, sets, seed, registry, out, err);
     for (auto& [command, runner] : extra) {

@@ -4,7 +4,13 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <map>
+#include <sstream>
+#ifdef GPMPC_FOREIGN_FMI2
+#include <zip.h>
+#endif
 
 #include "components/fmi/fmu_archive.hpp"
 #include "components/fmi/fmu_export.hpp"
@@ -150,5 +156,72 @@ void BM_LorenzCascadeRunAllFmu(benchmark::State& state) {
   state.SetLabel("all FMUs, FMI " + std::to_string(version) + ", no CSV");
 }
 BENCHMARK(BM_LorenzCascadeRunAllFmu)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond);
+
+// validate at scale: N components (N/2 signal sources each driving a PD attitude
+// controller), N/2 connections; loading, the step order and the unconnected inputs,
+// as `gpmpc validate` does. Linear in N: the system indexes names and drivers, and the
+// step order is a heap-based topological sort.
+void BM_ValidateScenario(benchmark::State& state) {
+  const auto pairs = state.range(0) / 2;
+  const auto path = std::filesystem::temp_directory_path() / ("gpmpc-bench-validate-" + std::to_string(pairs) + ".xml");
+  {
+    std::ofstream out(path);
+    out << "<scenario name=\"big\">\n  <experiment stop=\"0.1\" step=\"0.01\"/>\n";
+    for (long i = 0; i < pairs; ++i) {
+      out << "  <component name=\"s" << i << "\" type=\"signal\"/>\n  <component name=\"a" << i
+          << "\" type=\"baseline_attitude\" period=\"0.01\"/>\n";
+    }
+    for (long i = 0; i < pairs; ++i) out << "  <connection from=\"s" << i << ".y\" to=\"a" << i << ".phi_d\"/>\n";
+    out << "</scenario>\n";
+  }
+  Registry registry;
+  register_builtin_components(registry);
+  for (auto _ : state) {
+    auto scenario = load_scenario(path, registry, {});
+    Master master(scenario.system, scenario.experiment);
+    benchmark::DoNotOptimize(scenario.system.unconnected_inputs().size() + master.step_order().size());
+  }
+  std::filesystem::remove(path);
+  state.counters["components"] = static_cast<double>(2 * pairs);
+}
+BENCHMARK(BM_ValidateScenario)->Arg(1000)->Arg(10000)->Arg(100000)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+#ifdef GPMPC_FOREIGN_FMI2
+// Importing an FMU of N variables (N - 3 locals beside a parameter, an input and an
+// output): unpacking, parsing modelDescription.xml, declaring the variables and
+// instantiating. Linear in N: declaring a variable no longer walks the others.
+void BM_FmuLoadManyVariables(benchmark::State& state) {
+  const auto n = state.range(0);
+  std::ostringstream md;
+  md << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription fmiVersion=\"2.0\" modelName=\"integrator\" "
+        "guid=\"{f0f0f0f0-0000-0000-0000-000000000001}\">\n  <CoSimulation modelIdentifier=\"integrator\"/>\n"
+        "  <ModelVariables>\n"
+        "    <ScalarVariable name=\"gain\" valueReference=\"100\" causality=\"parameter\" variability=\"fixed\"><Real start=\"2\"/></ScalarVariable>\n"
+        "    <ScalarVariable name=\"u\" valueReference=\"7\" causality=\"input\"><Real start=\"0\"/></ScalarVariable>\n"
+        "    <ScalarVariable name=\"y\" valueReference=\"3\" causality=\"output\"><Real/></ScalarVariable>\n";
+  for (long i = 0; i + 3 < n; ++i) {
+    md << "    <ScalarVariable name=\"l" << i << "\" valueReference=\"" << 1000 + i
+       << "\" causality=\"local\"><Real start=\"0\"/></ScalarVariable>\n";
+  }
+  md << "  </ModelVariables>\n  <ModelStructure><Outputs><Unknown index=\"3\" dependencies=\"\"/></Outputs></ModelStructure>\n"
+        "</fmiModelDescription>\n";
+  const std::string text = md.str();
+  std::ifstream so(GPMPC_FOREIGN_FMI2, std::ios::binary);
+  const std::string binary((std::istreambuf_iterator<char>(so)), std::istreambuf_iterator<char>());
+  const auto path = std::filesystem::temp_directory_path() / ("gpmpc-bench-many-" + std::to_string(n) + ".fmu");
+  int error = 0;
+  zip_t* z = zip_open(path.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &error);
+  zip_file_add(z, "modelDescription.xml", zip_source_buffer(z, text.data(), text.size(), 0), 0);
+  zip_file_add(z, "binaries/linux64/integrator.so", zip_source_buffer(z, binary.data(), binary.size(), 0), 0);
+  zip_close(z);
+  for (auto _ : state) {
+    auto c = fmi::load_fmu(path, "big");
+    benchmark::DoNotOptimize(c->variables().size());
+  }
+  std::filesystem::remove(path);
+  state.counters["variables"] = static_cast<double>(n);
+}
+BENCHMARK(BM_FmuLoadManyVariables)->Arg(1000)->Arg(20000)->Arg(200000)->Unit(benchmark::kMillisecond)->Iterations(1);
+#endif
 
 }  // namespace

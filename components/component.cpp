@@ -272,19 +272,21 @@ std::vector<ParameterProblem> Component::check_parameters() const {
 
 void Component::set_state(LifecycleState state) {
   state_ = state;
-  for (std::size_t i = 0; i < descriptions_.size(); ++i) {
-    auto& f = fast_real_[i];
-    const auto& d = descriptions_[i];
-    f.gettable = f.storage != nullptr && state_in(state_, kGettableStates);
-    bool settable = false;
-    if (d.causality == Causality::input) {
-      settable = state_in(state_, kSettableInputStates);
-    } else if (d.causality == Causality::parameter) {
-      settable = state_in(state_, d.variability == Variability::tunable ? kSettableInputStates
-                                                                       : kSettableParameterStates);
-    }
-    f.settable = f.storage != nullptr && settable;
+  for (std::size_t i = 0; i < descriptions_.size(); ++i) update_permissions(i);
+}
+
+void Component::update_permissions(std::size_t i) {
+  auto& f = fast_real_[i];
+  const auto& d = descriptions_[i];
+  f.gettable = f.storage != nullptr && state_in(state_, kGettableStates);
+  bool settable = false;
+  if (d.causality == Causality::input) {
+    settable = state_in(state_, kSettableInputStates);
+  } else if (d.causality == Causality::parameter) {
+    settable = state_in(state_, d.variability == Variability::tunable ? kSettableInputStates
+                                                                     : kSettableParameterStates);
   }
+  f.settable = f.storage != nullptr && settable;
 }
 
 ValueReference Component::add(VariableDescription description, Storage storage) {
@@ -299,7 +301,7 @@ ValueReference Component::add(VariableDescription description, Storage storage) 
   storage_.push_back(storage);
   fast_real_.push_back({std::holds_alternative<double*>(storage) ? std::get<double*>(storage) : nullptr,
                         false, false});
-  set_state(state_);
+  update_permissions(vr);  // this variable only: declaring n variables stays O(n)
   return vr;
 }
 

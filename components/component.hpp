@@ -221,6 +221,8 @@ class Component {
   void set_real_checked(ValueReference vr, double value);
   [[nodiscard]] double get_real_checked(ValueReference vr) const;
   void set_state(LifecycleState state);
+  /// Variable i's entry of the fast-path permission table, for the current state.
+  void update_permissions(std::size_t i);
 
   /// Per variable, for the Real fast path: storage (null if not Real) and whether the
   /// current state allows set/get. Rebuilt by set_state().

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <queue>
 
 namespace gpmpc {
 
@@ -20,7 +22,8 @@ bool is_feedthrough(const System& system, const Connection& c) {
 }
 
 /// Kahn's algorithm over the feedthrough connections, ties broken by declaration
-/// order so that the order is deterministic. Components caught in a cycle are left out.
+/// order (the ready component of lowest index goes first) so that the order is
+/// deterministic. Components caught in a cycle are left out. O((n + c) log n).
 std::vector<std::size_t> topological_order(const System& system) {
   const std::size_t n = system.size();
   std::vector<std::vector<std::size_t>> successors(n);
@@ -30,20 +33,19 @@ std::vector<std::size_t> topological_order(const System& system) {
     successors[c.from.component].push_back(c.to.component);
     ++in_degree[c.to.component];
   }
+  std::priority_queue<std::size_t, std::vector<std::size_t>, std::greater<>> ready;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (in_degree[i] == 0) ready.push(i);
+  }
   std::vector<std::size_t> order;
-  std::vector<bool> done(n, false);
-  while (order.size() < n) {
-    std::size_t next = n;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!done[i] && in_degree[i] == 0) {
-        next = i;
-        break;
-      }
-    }
-    if (next == n) break;  // every remaining component waits on another: a cycle
-    done[next] = true;
+  order.reserve(n);
+  while (!ready.empty()) {
+    const std::size_t next = ready.top();
+    ready.pop();
     order.push_back(next);
-    for (auto s : successors[next]) --in_degree[s];
+    for (auto s : successors[next]) {
+      if (--in_degree[s] == 0) ready.push(s);
+    }
   }
   return order;
 }
@@ -58,29 +60,33 @@ std::vector<std::size_t> find_algebraic_loop(const System& system) {
   // Every component left out has a feedthrough predecessor that is also left out, so
   // walking predecessors from any of them must revisit one: that closes the loop.
   const auto& connections = system.connections();
+  // Each left-out component's first feedthrough connection from another left-out one.
+  std::vector<std::size_t> first_driver(system.size(), connections.size());
+  for (std::size_t c = 0; c < connections.size(); ++c) {
+    const auto to = connections[c].to.component;
+    if (first_driver[to] == connections.size() && !ordered[to] && !ordered[connections[c].from.component] &&
+        is_feedthrough(system, connections[c])) {
+      first_driver[to] = c;
+    }
+  }
   std::size_t here = 0;
   while (ordered[here]) ++here;
   std::vector<std::size_t> path_components{here};
+  std::vector<std::size_t> position(system.size(), system.size());  // in path_components
+  position[here] = 0;
   std::vector<std::size_t> path_edges;  // path_edges[i] drives path_components[i]
   while (true) {
-    std::size_t edge = connections.size();
-    for (std::size_t c = 0; c < connections.size(); ++c) {
-      if (connections[c].to.component == here && !ordered[connections[c].from.component] &&
-          is_feedthrough(system, connections[c])) {
-        edge = c;
-        break;
-      }
-    }
+    const std::size_t edge = first_driver[here];
     here = connections[edge].from.component;
     path_edges.push_back(edge);
-    const auto seen = std::find(path_components.begin(), path_components.end(), here);
-    if (seen != path_components.end()) {
-      const auto first = static_cast<std::size_t>(seen - path_components.begin());
+    if (position[here] != system.size()) {
+      const auto first = position[here];
       std::vector<std::size_t> loop(path_edges.begin() + static_cast<std::ptrdiff_t>(first),
                                     path_edges.end());
       std::reverse(loop.begin(), loop.end());  // in the direction of the signal flow
       return loop;
     }
+    position[here] = path_components.size();
     path_components.push_back(here);
   }
 }

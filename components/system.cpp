@@ -10,16 +10,16 @@ std::size_t System::add_component(std::unique_ptr<Component> component, std::int
           "duplicate component name '" + component->instance_name() + "'");
   require(period_steps >= 1, ErrorCode::bad_argument,
           component->instance_name() + ": period must be at least one communication step");
+  by_name_.emplace(component->instance_name(), components_.size());
   components_.push_back(std::move(component));
   periods_.push_back(period_steps);
   return components_.size() - 1;
 }
 
 std::optional<std::size_t> System::find_component(std::string_view name) const {
-  for (std::size_t i = 0; i < components_.size(); ++i) {
-    if (components_[i]->instance_name() == name) return i;
-  }
-  return std::nullopt;
+  const auto it = by_name_.find(std::string(name));
+  if (it == by_name_.end()) return std::nullopt;
+  return it->second;
 }
 
 VariableRef System::resolve(std::string_view qualified_name) const {
@@ -48,10 +48,8 @@ const VariableDescription& System::description(VariableRef ref) const {
 }
 
 const Connection* System::driver_of(VariableRef input) const {
-  for (const auto& c : connections_) {
-    if (c.to == input) return &c;
-  }
-  return nullptr;
+  const auto it = driver_.find(key(input));
+  return it == driver_.end() ? nullptr : &connections_[it->second];
 }
 
 void System::connect(VariableRef from, VariableRef to) {
@@ -86,6 +84,7 @@ void System::connect(VariableRef from, VariableRef to) {
                                                    "' is already connected (from '" +
                                                    name_of(existing->from) + "')");
   }
+  driver_.emplace(key(to), connections_.size());
   connections_.push_back({from, to});
 }
 

@@ -9,6 +9,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 #include <vector>
 
 #include "components/component.hpp"
@@ -60,6 +61,12 @@ class System {
   std::vector<std::unique_ptr<Component>> components_;
   std::vector<std::int64_t> periods_;
   std::vector<Connection> connections_;
+  // Indices, so that building and checking a system is linear in its size.
+  std::unordered_map<std::string, std::size_t> by_name_;    ///< instance name -> component
+  std::unordered_map<std::uint64_t, std::size_t> driver_;  ///< input key -> its connection
+  [[nodiscard]] static std::uint64_t key(VariableRef ref) noexcept {
+    return (static_cast<std::uint64_t>(ref.component) << 32) | ref.vr;
+  }
 };
 
 }  // namespace gpmpc

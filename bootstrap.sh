@@ -16,6 +16,7 @@ packages=(
   libzip-dev zlib1g-dev
   gnuplot-nox
   libopenmpi-dev openmpi-bin
+  clang libclang-rt-14-dev
 )
 
 missing=()

@@ -13,6 +13,11 @@
 # beside the binary through RUNPATH $ORIGIN; `gpmpc export` ships them in the FMU's
 # binaries/<platform>/ next to the binary.
 function(gpmpc_add_fmu_binaries prefix types_library output_directory)
+  if(GPMPC_BUILD_FUZZERS)
+    # The fuzz build (clang) needs no FMU binaries, and cannot link them: clang leaves
+    # the sanitizer runtime out of shared libraries, which --no-undefined then refuses.
+    return()
+  endif()
   cmake_parse_arguments(PARSE_ARGV 3 arg "" "" "SHIP")
   set(manifest "")
   foreach(library IN LISTS arg_SHIP)

@@ -41,7 +41,7 @@ void register_fmu_exportable_components(Registry& registry) {
         std::tuple{Curve::Shape::lemniscate, "lemniscate_reference", "figure-8 (Gerono lemniscate) at a top speed"},
         std::tuple{Curve::Shape::helix, "helix_reference", "climbing circle (helix) at a top speed"}}) {
     registry.add({name, summary,
-                  [shape](std::string instance, const StructuralValues& values) {
+                  [shape = shape](std::string instance, const StructuralValues& values) {  // clang 14: no binding captures
                     return std::make_unique<Curve>(shape, std::move(instance), values);
                   },
                   {"preview"}});

@@ -16,7 +16,8 @@ void register_mpc_components(Registry& registry, const ModelReader& reader) {
         std::tuple{Subsystem::rotation, MpcModelKind::nominal, "nmpc_rotation",
                    "nominal-model MPC rotation controller: U2, U3, U4"}}) {
     ComponentType type{name, summary,
-                       [subsystem, kind, reader](std::string instance, const StructuralValues& values) {
+                       // (init-captures: clang 14 cannot capture structured bindings)
+                       [subsystem = subsystem, kind = kind, reader](std::string instance, const StructuralValues& values) {
                          return std::make_unique<MpcController>(subsystem, kind, reader, std::move(instance), values);
                        },
                        {"horizon"}};

@@ -153,7 +153,9 @@ ExportResult export_fmu(const ExportRequest& request, const Registry& registry) 
               "type '" + request.type + "' adds the resource '" + name + "', which the FMU already has");
       resources.push_back({"resources/" + name, std::move(content)});
     }
-    for (const auto& [name, value] : additions.sets) {
+    for (const auto& set : additions.sets) {
+      const std::string& name = set.first;  // not a structured binding: clang 14 cannot capture those
+      const std::string& value = set.second;
       const auto v = apply_value(*component, name, value, [&](const std::string& m) {
         throw Error(ErrorCode::bad_argument, request.type + "." + name + "=" + value + ": " + m);
       });

@@ -795,6 +795,10 @@ class FmuComponent final : public Component {
 
 }  // namespace
 
+std::size_t parse_model_description(std::string_view text, const std::string& source) {
+  return ModelParser(source).parse(std::string(text)).variables.size();
+}
+
 std::unique_ptr<Component> load_fmu(const std::filesystem::path& fmu, const std::string& instance_name) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(fmu, ec)) {

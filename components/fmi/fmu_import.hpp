@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <string_view>
 
 #include "components/component.hpp"
 
@@ -25,5 +26,10 @@ namespace gpmpc::fmi {
 
 /// Throws Error(fmi_error) naming `fmu` and what is wrong with it.
 std::unique_ptr<Component> load_fmu(const std::filesystem::path& fmu, const std::string& instance_name);
+
+/// Parses the text of a modelDescription.xml as load_fmu does, without an archive or a
+/// binary (for the fuzz target and tests). Returns the number of variables the importer
+/// would declare; throws Error(fmi_error) naming `source` and the line.
+std::size_t parse_model_description(std::string_view text, const std::string& source);
 
 }  // namespace gpmpc::fmi

@@ -72,6 +72,12 @@ Unpacked unpack(const std::string& type, int version) {
 #define F2(name) u.fn<decltype(name)>(#name)
 #define F3(name) u.fn<decltype(name)>(#name)
 
+/// A co-simulation instance of the unpacked FMI 2 export `u` (resources in u.dir/x).
+fmi2Component instantiate2(const Unpacked& u, const char* name, const fmi2CallbackFunctions& callbacks) {
+  const std::string uri = "file://" + (u.dir / "x" / "resources").string();
+  return F2(fmi2Instantiate)(name, fmi2CoSimulation, u.token.c_str(), uri.c_str(), &callbacks, fmi2False, fmi2False);
+}
+
 TEST(FmiCApi2, EveryOutOfOrderCallReturnsAnErrorAndTheInstanceSurvives) {
   const auto u = unpack("quadrotor", 2);
   Log log;
@@ -313,9 +319,7 @@ TEST(FmiCApi2, FmuStateRollsBackAndSerializes) {
   const auto u = unpack("quadrotor", 2);
   Log log;
   const fmi2CallbackFunctions callbacks{&logger2, &std::calloc, &std::free, nullptr, &log};
-  const std::string uri = "file://" + (u.dir / "x" / "resources").string();
-  fmi2Component c = F2(fmi2Instantiate)("p", fmi2CoSimulation, u.token.c_str(), uri.c_str(), &callbacks, fmi2False,
-                                        fmi2False);
+  fmi2Component c = instantiate2(u, "p", callbacks);
   ASSERT_NE(c, nullptr) << log.all();
   const fmi2ValueReference vr_u1 = 34, vr_u2 = 35, vr_z = 48, vr_phi = 50;
   ASSERT_EQ(F2(fmi2SetupExperiment)(c, fmi2False, 0, 0, fmi2False, 0), fmi2OK);
@@ -367,9 +371,7 @@ TEST(FmiCApi2, FmuStateIsRefusedByATypeThatCannotCopyIt) {
   const auto u = unpack("lorenz_reference", 2);
   Log log;
   const fmi2CallbackFunctions callbacks{&logger2, &std::calloc, &std::free, nullptr, &log};
-  const std::string uri = "file://" + (u.dir / "x" / "resources").string();
-  fmi2Component c = F2(fmi2Instantiate)("r", fmi2CoSimulation, u.token.c_str(), uri.c_str(), &callbacks, fmi2False,
-                                        fmi2False);
+  fmi2Component c = instantiate2(u, "r", callbacks);
   ASSERT_NE(c, nullptr);
   F2(fmi2SetupExperiment)(c, fmi2False, 0, 0, fmi2False, 0);
   F2(fmi2EnterInitializationMode)(c);
@@ -447,10 +449,8 @@ TEST(FmiCApi2, AStateSavedInStepModeResumesInANewInstance) {
   const auto u = unpack("quadrotor", 2);
   Log log;
   const fmi2CallbackFunctions callbacks{&logger2, &std::calloc, &std::free, nullptr, &log};
-  const std::string uri = "file://" + (u.dir / "x" / "resources").string();
   auto started = [&](const char* name) {
-    fmi2Component c = F2(fmi2Instantiate)(name, fmi2CoSimulation, u.token.c_str(), uri.c_str(), &callbacks, fmi2False,
-                                          fmi2False);
+    fmi2Component c = instantiate2(u, name, callbacks);
     EXPECT_NE(c, nullptr) << log.all();
     EXPECT_EQ(F2(fmi2SetupExperiment)(c, fmi2False, 0, 0, fmi2False, 0), fmi2OK);
     EXPECT_EQ(F2(fmi2EnterInitializationMode)(c), fmi2OK);
@@ -473,8 +473,7 @@ TEST(FmiCApi2, AStateSavedInStepModeResumesInANewInstance) {
   F2(fmi2FreeFMUstate)(first, &state);
   F2(fmi2FreeInstance)(first);
 
-  fmi2Component second = F2(fmi2Instantiate)("second", fmi2CoSimulation, u.token.c_str(), uri.c_str(), &callbacks,
-                                             fmi2False, fmi2False);
+  fmi2Component second = instantiate2(u, "second", callbacks);
   ASSERT_NE(second, nullptr);
   fmi2FMUstate restored = nullptr;
   ASSERT_EQ(F2(fmi2DeSerializeFMUstate)(second, bytes.data(), size, &restored), fmi2OK) << log.all();
@@ -488,9 +487,7 @@ TEST(FmiCApi2, StatesOfEveryModeRoundTripAndRestoreTheirMode) {
   const auto u = unpack("quadrotor", 2);
   Log log;
   const fmi2CallbackFunctions callbacks{&logger2, &std::calloc, &std::free, nullptr, &log};
-  const std::string uri = "file://" + (u.dir / "x" / "resources").string();
-  fmi2Component c = F2(fmi2Instantiate)("p", fmi2CoSimulation, u.token.c_str(), uri.c_str(), &callbacks, fmi2False,
-                                        fmi2False);
+  fmi2Component c = instantiate2(u, "p", callbacks);
   ASSERT_NE(c, nullptr);
   const fmi2ValueReference vr_m = 0;
   const double mass = 0.8;

@@ -109,6 +109,58 @@ TEST(BadFmu, UnsupportedFmiVersion) {
   EXPECT_HAS(error, "modelDescription.xml:2");  // the line of the root element
 }
 
+// Causality/variability pairs the FMI tables forbid, and a malformed FMI 3 version, are
+// refused at load with the variable and its line; the checks parse modelDescription.xml
+// alone (parse_model_description), as the importer does before it loads a binary.
+TEST(BadFmu, IllegalCausalityVariabilityPairsAndVersionsAreRefused) {
+  auto md2 = [](const std::string& variable) {
+    return "<?xml version=\"1.0\"?>\n<fmiModelDescription fmiVersion=\"2.0\" modelName=\"m\" guid=\"{1}\">\n"
+           "  <CoSimulation modelIdentifier=\"m\"/>\n  <ModelVariables>\n    " + variable +
+           "\n  </ModelVariables>\n</fmiModelDescription>\n";
+  };
+  auto md3 = [](const std::string& version, const std::string& variable) {
+    return "<?xml version=\"1.0\"?>\n<fmiModelDescription fmiVersion=\"" + version +
+           "\" modelName=\"m\" instantiationToken=\"{1}\">\n  <CoSimulation modelIdentifier=\"m\"/>\n"
+           "  <ModelVariables>\n    " + variable + "\n  </ModelVariables>\n</fmiModelDescription>\n";
+  };
+  auto error_of = [](const std::string& text) {
+    try {
+      (void)fmi::parse_model_description(text, "modelDescription.xml");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  const std::vector<std::pair<std::string, std::string>> refused = {
+      {md2(R"(<ScalarVariable name="u" valueReference="1" causality="input" variability="constant"><Real start="1"/></ScalarVariable>)"),
+       "modelDescription.xml:5: variable 'u': causality 'input' with variability 'constant' is not allowed (an input is discrete or continuous, FMI 2.0, 2.2.7)"},
+      {md2(R"(<ScalarVariable name="k" valueReference="1" causality="parameter" variability="continuous"><Real start="1"/></ScalarVariable>)"),
+       "variable 'k': causality 'parameter' with variability 'continuous' is not allowed (a parameter is fixed or tunable"},
+      {md2(R"(<ScalarVariable name="k" valueReference="1" causality="parameter"><Real start="1"/></ScalarVariable>)"),
+       "causality 'parameter' with variability 'continuous'"},  // the FMI 2 default variability
+      {md2(R"(<ScalarVariable name="y" valueReference="1" causality="output" variability="tunable"><Real/></ScalarVariable>)"),
+       "an output is constant, discrete or continuous"},
+      {md2(R"(<ScalarVariable name="n" valueReference="1" causality="output" variability="continuous"><Integer/></ScalarVariable>)"),
+       "only a Real/Float variable is continuous"},
+      {md3("3.0", R"(<Int32 name="n" valueReference="1" causality="input" variability="continuous" start="0"/>)"),
+       "(only a Real/Float variable is continuous, FMI 3.0, 2.4.7.4)"},
+      {md3("3.0", R"(<Float64 name="c" valueReference="1" causality="calculatedParameter" variability="discrete"/>)"),
+       "a calculated parameter is fixed or tunable"},
+      {md3("3.abc", R"(<Float64 name="x" valueReference="1" causality="output"/>)"), "fmiVersion '3.abc' is not supported"},
+      {md3("3.01", R"(<Float64 name="x" valueReference="1" causality="output"/>)"), "fmiVersion '3.01' is not supported"},
+      {md3("3.0-", R"(<Float64 name="x" valueReference="1" causality="output"/>)"), "fmiVersion '3.0-' is not supported"},
+  };
+  for (const auto& [text, message] : refused) EXPECT_HAS(error_of(text), message);
+  // What the tables allow, and versions as the FMI 3 schema writes them, pass.
+  EXPECT_EQ(error_of(md2(R"(<ScalarVariable name="n" valueReference="1" causality="output"><Integer/></ScalarVariable>)")),
+            "(accepted)")
+      << "a non-Real without variability is discrete";
+  for (const std::string version : {"3.0", "3.0.1", "3.1", "3.0-beta.2"}) {
+    EXPECT_EQ(error_of(md3(version, R"(<Float64 name="x" valueReference="1" causality="output"/>)")), "(accepted)")
+        << version;
+  }
+}
+
 TEST(BadFmu, ModelDescriptionWithADoctypeOrBadXml) {
   const auto dir = scratch_dir("bad_md_xml");
   auto entries = good_entries("signal", 3, dir);

@@ -102,6 +102,63 @@ class ModelParser {
     fail(node, "causality '" + text + "' is not supported (parameter, calculatedParameter, input, output, local)");
   }
 
+  /// FMI 3's fmiVersion pattern: 3[.](0|[1-9][0-9]*)([.](0|[1-9][0-9]*))?(-.+)?
+  static bool is_fmi3_version(const std::string& text) {
+    std::size_t at = 0;
+    auto number = [&] {  // 0 or a number without a leading zero
+      const std::size_t start = at;
+      while (at < text.size() && std::isdigit(static_cast<unsigned char>(text[at])) != 0) ++at;
+      return at > start && (at - start == 1 || text[start] != '0');
+    };
+    if (text.rfind("3.", 0) != 0) return false;
+    at = 2;
+    if (!number()) return false;
+    if (at < text.size() && text[at] == '.') {
+      ++at;
+      if (!number()) return false;
+    }
+    if (at == text.size()) return true;
+    return text[at] == '-' && at + 1 < text.size();
+  }
+
+  /// The causality/variability pairs the FMI 2.0 (2.2.7) and FMI 3.0 (2.4.7.4) tables
+  /// allow, for the causalities gpmpc reads.
+  void check_combination(xmlNode* node, const ParsedVariable& v, int version) const {
+    using C = Causality;
+    using V = Variability;
+    bool ok = true;
+    const char* rule = "";
+    switch (v.causality) {
+      case C::parameter:
+        ok = v.variability == V::fixed || v.variability == V::tunable;
+        rule = "a parameter is fixed or tunable";
+        break;
+      case C::calculated_parameter:
+        ok = v.variability == V::fixed || v.variability == V::tunable;
+        rule = "a calculated parameter is fixed or tunable";
+        break;
+      case C::input:
+        ok = v.variability == V::discrete || v.variability == V::continuous;
+        rule = "an input is discrete or continuous";
+        break;
+      case C::output:
+        ok = v.variability == V::constant || v.variability == V::discrete || v.variability == V::continuous;
+        rule = "an output is constant, discrete or continuous";
+        break;
+      case C::local:
+        break;
+    }
+    if (ok && v.variability == V::continuous && v.type != ValueType::real) {
+      ok = false;
+      rule = "only a Real/Float variable is continuous";
+    }
+    if (!ok) {
+      fail(node, "variable '" + v.name + "': causality '" + std::string(to_string(v.causality)) +
+                     "' with variability '" + std::string(to_string(v.variability)) + "' is not allowed (" + rule +
+                     ", FMI " + (version == 2 ? "2.0, 2.2.7" : "3.0, 2.4.7.4") + ")");
+    }
+  }
+
   Variability variability(xmlNode* node, const std::string& text) const {
     if (text == "constant") return Variability::constant;
     if (text == "fixed") return Variability::fixed;
@@ -129,10 +186,11 @@ class ModelParser {
     const auto version = required(root, "fmiVersion");
     if (version == "2.0") {
       m.version = 2;
-    } else if (version.rfind("3.", 0) == 0) {
+    } else if (is_fmi3_version(version)) {
       m.version = 3;
     } else {
-      fail(root, "fmiVersion '" + version + "' is not supported (2.0 or 3.x)");
+      fail(root, "fmiVersion '" + version + "' is not supported (2.0, or 3.0 as the FMI 3 schema writes it: "
+                 "3.MINOR[.PATCH][-SUFFIX])");
     }
     m.model_name = attribute(root, "modelName").value_or("");
     m.token = required(root, m.version == 2 ? "guid" : "instantiationToken");
@@ -175,7 +233,6 @@ class ModelParser {
         continue;
       }
       v.causality = causality(sv, causality_text);
-      v.variability = variability(sv, attribute(sv, "variability").value_or("continuous"));
       xmlNode* type = nullptr;
       for (xmlNode* c = sv->children; c != nullptr; c = c->next) {
         if (c->type == XML_ELEMENT_NODE) { type = c; break; }
@@ -186,8 +243,12 @@ class ModelParser {
       else if (is(type, "Boolean")) v.type = ValueType::boolean;
       else if (is(type, "String")) v.type = ValueType::string;
       else fail(type, "variable '" + v.name + "' has an unknown type element");
+      // The default is continuous, which only a Real can be: a non-Real without the
+      // attribute is read as discrete (an explicit "continuous" is refused below).
+      v.variability = variability(sv, attribute(sv, "variability").value_or(v.type == ValueType::real ? "continuous" : "discrete"));
       v.start = attribute(type, "start");
       v.unit = attribute(type, "unit").value_or("");
+      check_combination(sv, v, 2);
       index2_to_variable_[index2_] = m.variables.size();
       add(sv, m, std::move(v));
     }
@@ -220,6 +281,7 @@ class ModelParser {
                                              .value_or(v.type == ValueType::real ? "continuous" : "discrete"));
       v.description = attribute(node, "description").value_or("");
       v.unit = attribute(node, "unit").value_or("");
+      check_combination(node, v, 3);
       if (v.type == ValueType::string) {
         if (xmlNode* s = child(node, "Start")) v.start = attribute(s, "value");
       } else {

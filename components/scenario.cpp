@@ -6,12 +6,16 @@
 #include <libxml/xmlschemas.h>
 
 #include <charconv>
+#include <cstdarg>
+#include <cstdio>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <functional>
 #include <limits>
 #include <algorithm>
+#include <cstdarg>
+#include <cstdio>
 #include <map>
 #include <memory>
 #include <set>
@@ -81,6 +85,22 @@ struct ErrorSink {
 
 int line_of(xmlNode* node) { return static_cast<int>(xml_line(node)); }
 
+/// libxml2's own wording, where it gives advice that does not apply to a scenario
+/// (XML_PARSE_HUGE is a flag of the program, not of the file), in the project's words.
+std::string in_own_words(std::string message) {
+  if (message.find("huge text node") != std::string::npos) {
+    return "a text of more than 10,000,000 characters (the XML parser's limit)";
+  }
+  if (message.find("Comment too big") != std::string::npos) {
+    return "a comment of more than 10,000,000 characters (the XML parser's limit)";
+  }
+  for (const char* advice : {", use XML_PARSE_HUGE option", " use XML_PARSE_HUGE option", "use XML_PARSE_HUGE option"}) {
+    const auto at = message.find(advice);
+    if (at != std::string::npos) return message.erase(at) + " (the XML parser's limit)";
+  }
+  return message;
+}
+
 void collect_xml_error(void* user, xmlErrorPtr error) {
   auto* sink = static_cast<ErrorSink*>(user);
   std::string message = error->message != nullptr ? error->message : "unknown XML error";
@@ -91,7 +111,25 @@ void collect_xml_error(void* user, xmlErrorPtr error) {
                        : error->line;
   std::string where = sink->file + ":" + std::to_string(line);
   if (error->domain == XML_FROM_PARSER && error->int2 > 0) where += ":" + std::to_string(error->int2);
-  sink->problems->add_raw(where + ": " + message);
+  sink->problems->add_raw(where + ": " + in_own_words(message));
+}
+
+/// The sink of the parse in progress on this thread, for libxml2's unstructured error
+/// callback (which it uses for some errors, "huge text node" among them, and which
+/// would otherwise print to stderr).
+thread_local ErrorSink* t_sink = nullptr;
+thread_local int t_line = 0;
+
+void unstructured_xml_error(void* /*context*/, const char* format, ...) {
+  if (t_sink == nullptr) return;
+  char buffer[1024];
+  va_list args;
+  va_start(args, format);
+  std::vsnprintf(buffer, sizeof buffer, format, args);
+  va_end(args);
+  std::string message = buffer;
+  while (!message.empty() && (message.back() == '\n' || message.back() == ' ')) message.pop_back();
+  t_sink->problems->add_raw(t_sink->file + ":" + std::to_string(t_line) + ": " + in_own_words(message));
 }
 
 /// Refuses every external resource: scenario files never reach the network or disk.
@@ -303,10 +341,23 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
   // numbers past 65535 (XML_PARSE_BIG_LINES).
   std::unique_ptr<xmlParserCtxt, XmlParserCtxtDeleter> ctxt(xmlNewParserCtxt());
   require(ctxt != nullptr, ErrorCode::bad_scenario, file + ": cannot create an XML parser");
+  // libxml2 reports a few errors through these callbacks instead of the structured one:
+  // into the same list, never to stderr.
+  ctxt->sax->error = unstructured_xml_error;
+  ctxt->sax->warning = nullptr;
+  ctxt->vctxt.error = unstructured_xml_error;
+  ctxt->vctxt.warning = nullptr;
+  t_sink = &sink;
   XmlDoc doc(xmlCtxtReadMemory(ctxt.get(), content.data(), static_cast<int>(content.size()),
                                file.c_str(), nullptr, XML_PARSE_NONET | XML_PARSE_NOCDATA | XML_PARSE_BIG_LINES));
-  if (doc == nullptr) {
-    if (problems.empty()) problems.add(1, "not a well-formed XML document");
+  t_line = ctxt->input != nullptr ? ctxt->input->line : 0;
+  t_sink = nullptr;
+  // A parse that stopped early (an error libxml2 reports only through errNo) returns a
+  // truncated document: that is a failure too, never a schema error about what is missing.
+  if (doc == nullptr || ctxt->wellFormed == 0 || ctxt->errNo != XML_ERR_OK) {
+    if (problems.empty()) {
+      problems.add(t_line > 0 ? t_line : 1, "not a well-formed XML document (the parser stopped here)");
+    }
     problems.throw_if_any();
   }
   problems.throw_if_any();  // recoverable parser errors count too

@@ -2,6 +2,8 @@
 // shipped scenarios, determinism and XML safety.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include "components/error.hpp"
 #include "components/scenario.hpp"
 #include "controllers/builtin_components.hpp"
@@ -105,6 +107,31 @@ TEST(Scenario, EveryBadParameterOfACurveOrAnMpcIsNamed) {
 TEST(Scenario, ParsingNeverExpandsEntitiesOrReadsExternalFiles) {
   const auto message = load_error("bad_doctype.xml");
   EXPECT_EQ(message.find("root:"), std::string::npos) << "content of /etc/passwd leaked: " << message;
+}
+
+// Past libxml2's limits, the message is the project's own, with the file and line, and
+// nothing of libxml2's reaches stderr (it prints some errors itself unless told not to).
+TEST(Scenario, ParserLimitsAreReportedInOwnWordsAndNothingReachesStderr) {
+  const auto dir = test::scratch_dir("parser_limits");
+  const auto path = dir / "big_comment.xml";
+  {
+    std::ofstream out(path);
+    out << "<scenario name=\"x\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n<!-- " << std::string(10'500'000, 'a')
+        << " -->\n  <component name=\"s\" type=\"signal\"/>\n</scenario>\n";
+  }
+  testing::internal::CaptureStderr();
+  std::string message;
+  try {
+    (void)load_scenario(path, registry(), {});
+  } catch (const Error& e) {
+    message = e.what();
+  }
+  const std::string stderr_text = testing::internal::GetCapturedStderr();
+  EXPECT_NE(message.find("big_comment.xml:3:"), std::string::npos) << message;
+  EXPECT_NE(message.find("a comment of more than 10,000,000 characters (the XML parser's limit)"), std::string::npos)
+      << message;
+  EXPECT_EQ(message.find("XML_PARSE_HUGE"), std::string::npos) << message;
+  EXPECT_EQ(stderr_text, "");
 }
 
 TEST(Scenario, MissingFileIsAClearError) {

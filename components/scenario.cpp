@@ -210,7 +210,7 @@ std::string component_names(const System& system) {
   for (std::size_t i = 0; i < system.size(); ++i) {
     names += (names.empty() ? "" : ", ") + system.component(i).instance_name();
   }
-  return names;
+  return names.empty() ? "(none)" : names;
 }
 
 /// Resolves "component.variable", reporting an unknown component or variable with the
@@ -706,6 +706,7 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
       }
     } else if (!r.component.empty()) {
       const auto index = out.system.find_component(r.component);
+      if (!index && problems.is_missing(r.component)) continue;  // its failure is said already
       if (!index) {
         problems.add(r.line, "recorded component '" + r.component +
                                  "': no such component; components are: " + component_names(out.system));

@@ -2,6 +2,7 @@
 // shipped scenarios, determinism and XML safety.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 
 #include "components/error.hpp"
@@ -132,6 +133,29 @@ TEST(Scenario, ParserLimitsAreReportedInOwnWordsAndNothingReachesStderr) {
       << message;
   EXPECT_EQ(message.find("XML_PARSE_HUGE"), std::string::npos) << message;
   EXPECT_EQ(stderr_text, "");
+}
+
+// A component that fails to load is reported once: the connections, records and
+// metrics that name it add nothing (no "no such component; components are: " lists).
+TEST(Scenario, AComponentThatDoesNotLoadIsReportedOnce) {
+  const auto dir = test::scratch_dir("failed_component");
+  std::ofstream(dir / "bad.fmu") << "junk";
+  for (const std::string component : {R"(fmu="bad.fmu")", R"(type="no_such_type")"}) {
+    std::ofstream(dir / "s.xml") << "<scenario name=\"x\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n"
+                                 << "  <component name=\"f\" " << component << "/>\n"
+                                 << "  <connection from=\"f.y\" to=\"f.u\"/>\n"
+                                 << "  <output file=\"o.csv\"><record component=\"f\"/><record variable=\"f.y\"/></output>\n"
+                                 << "  <metric name=\"e\" output=\"f.y\" reference=\"f.u\"/>\n</scenario>\n";
+    std::string message;
+    try {
+      (void)load_scenario(dir / "s.xml", registry(), {});
+    } catch (const Error& e) {
+      message = e.what();
+    }
+    EXPECT_NE(message.find("s.xml:3: "), std::string::npos) << message;
+    EXPECT_EQ(std::count(message.begin(), message.end(), '\n'), 0) << "one problem only:\n" << message;
+    EXPECT_EQ(message.find("components are"), std::string::npos) << message;
+  }
 }
 
 TEST(Scenario, MissingFileIsAClearError) {

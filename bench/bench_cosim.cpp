@@ -1,6 +1,7 @@
 // Benchmarks of the co-simulation core. Run: build/bench/bench_cosim
 // (add --benchmark_repetitions=5 --benchmark_report_aggregates_only=true for medians).
 #include <benchmark/benchmark.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -156,6 +157,55 @@ void BM_LorenzCascadeRunAllFmu(benchmark::State& state) {
   state.SetLabel("all FMUs, FMI " + std::to_string(version) + ", no CSV");
 }
 BENCHMARK(BM_LorenzCascadeRunAllFmu)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond);
+
+/// The resident set size [MB], from /proc/self/statm.
+double resident_mb() {
+  std::ifstream statm("/proc/self/statm");
+  long pages = 0, resident = 0;
+  statm >> pages >> resident;
+  return static_cast<double>(resident) * static_cast<double>(sysconf(_SC_PAGESIZE)) / (1024.0 * 1024.0);
+}
+
+/// Samples the RSS at two steps of a run.
+class ResidentSampler final : public Observer {
+ public:
+  void on_sample(std::int64_t step, double, const System&) override {
+    if (step == 100'000) early_mb = resident_mb();
+    if (step == 1'000'000) late_mb = resident_mb();
+  }
+  double early_mb = 0, late_mb = 0;
+};
+
+// Soak: scenarios/hover.xml for 1e6 communication steps (10,000 s simulated), with every
+// recorded variable written to the CSV. Counters: the RSS at step 1e5 and at step 1e6
+// [MB]; flat means nothing grows with the run (the CSV streams to disk).
+void BM_SoakMillionStepsWithCsv(benchmark::State& state) {
+  Registry registry;
+  register_builtin_components(registry);
+  std::ifstream in(std::filesystem::path(GPMPC_SOURCE_DIR) / "scenarios" / "hover.xml");
+  std::string xml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto at = xml.find("stop=\"");
+  xml.replace(at, xml.find('"', at + 6) + 1 - at, "stop=\"10000\"");
+  const auto dir = std::filesystem::temp_directory_path();
+  const auto path = dir / "gpmpc-bench-soak.xml";
+  const auto csv = dir / "gpmpc-bench-soak.csv";
+  std::ofstream(path) << xml;
+  ResidentSampler sampler;
+  for (auto _ : state) {
+    auto scenario = load_scenario(path, registry);
+    Master master(scenario.system, scenario.experiment);
+    CsvWriter writer(csv, scenario.recorded);
+    master.add_observer(writer);
+    master.add_observer(sampler);
+    const auto report = master.run();
+    if (!report.completed || report.steps_done != 1'000'000) state.SkipWithError("the soak run did not complete 1e6 steps");
+  }
+  state.counters["rss_MB_at_1e5"] = sampler.early_mb;
+  state.counters["rss_MB_at_1e6"] = sampler.late_mb;
+  std::filesystem::remove(path);
+  std::filesystem::remove(csv);
+}
+BENCHMARK(BM_SoakMillionStepsWithCsv)->Unit(benchmark::kSecond)->Iterations(1);
 
 // validate at scale: N components (N/2 signal sources each driving a PD attitude
 // controller), N/2 connections; loading, the step order and the unconnected inputs,

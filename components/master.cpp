@@ -23,28 +23,67 @@ bool is_feedthrough(const System& system, const Connection& c) {
 
 /// Kahn's algorithm over the feedthrough connections, ties broken by declaration
 /// order (the ready component of lowest index goes first) so that the order is
-/// deterministic. Components caught in a cycle are left out. O((n + c) log n).
-std::vector<std::size_t> topological_order(const System& system) {
+/// deterministic. O((n + c) log n). Components that feed each other through outputs that
+/// do not depend on the inputs fed back (no algebraic loop: find_algebraic_loop is
+/// empty) still form a cycle among components; it is broken at its component of lowest
+/// index, whose connections from the cycle then carry their sources' values from
+/// before those step (as under Jacobi). Those connections go into `delayed`.
+std::vector<std::size_t> topological_order(const System& system, std::vector<std::size_t>* delayed) {
   const std::size_t n = system.size();
-  std::vector<std::vector<std::size_t>> successors(n);
+  const auto& connections = system.connections();
+  std::vector<std::vector<std::size_t>> successors(n), predecessors(n);
   std::vector<std::size_t> in_degree(n, 0);
-  for (const auto& c : system.connections()) {
+  for (const auto& c : connections) {
     if (!is_feedthrough(system, c)) continue;
     successors[c.from.component].push_back(c.to.component);
+    predecessors[c.to.component].push_back(c.from.component);
     ++in_degree[c.to.component];
   }
+  std::vector<std::size_t> seen(n, 0);
+  std::size_t stamp = 0;
   std::priority_queue<std::size_t, std::vector<std::size_t>, std::greater<>> ready;
   for (std::size_t i = 0; i < n; ++i) {
     if (in_degree[i] == 0) ready.push(i);
   }
   std::vector<std::size_t> order;
   order.reserve(n);
-  while (!ready.empty()) {
+  std::vector<bool> placed(n, false);
+  std::size_t lowest_unplaced = 0;
+  while (order.size() < n) {
+    if (ready.empty()) {
+      // A cycle among components. Every unplaced component waits on an unplaced one, so
+      // walking first predecessors from the lowest-index one must come back to a
+      // component it passed: that one is on a cycle, and is released.
+      while (placed[lowest_unplaced]) ++lowest_unplaced;
+      std::size_t forced = lowest_unplaced;
+      ++stamp;
+      while (seen[forced] != stamp) {
+        seen[forced] = stamp;
+        std::size_t previous = n;
+        for (const auto p : predecessors[forced]) {
+          if (!placed[p]) {
+            previous = p;
+            break;
+          }
+        }
+        forced = previous;
+      }
+      for (std::size_t c = 0; c < connections.size(); ++c) {
+        if (connections[c].to.component == forced && !placed[connections[c].from.component] &&
+            is_feedthrough(system, connections[c])) {
+          if (delayed != nullptr) delayed->push_back(c);
+        }
+      }
+      in_degree[forced] = 0;
+      ready.push(forced);
+    }
     const std::size_t next = ready.top();
     ready.pop();
+    if (placed[next]) continue;
+    placed[next] = true;
     order.push_back(next);
     for (auto s : successors[next]) {
-      if (--in_degree[s] == 0) ready.push(s);
+      if (!placed[s] && in_degree[s] > 0 && --in_degree[s] == 0) ready.push(s);
     }
   }
   return order;
@@ -53,42 +92,67 @@ std::vector<std::size_t> topological_order(const System& system) {
 }  // namespace
 
 std::vector<std::size_t> find_algebraic_loop(const System& system) {
-  const auto order = topological_order(system);
-  if (order.size() == system.size()) return {};
-  std::vector<bool> ordered(system.size(), false);
-  for (auto i : order) ordered[i] = true;
-  // Every component left out has a feedthrough predecessor that is also left out, so
-  // walking predecessors from any of them must revisit one: that closes the loop.
+  // The variable graph: node offset[i] + vr for variable vr of component i. Edges: a
+  // connection, output -> input; and inside a component, input -> every output that
+  // declares it as a dependency. An algebraic loop is a cycle of this graph.
+  const std::size_t n = system.size();
+  std::vector<std::size_t> offset(n + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) offset[i + 1] = offset[i] + system.component(i).variables().size();
+  const std::size_t nodes = offset[n];
+  struct Edge {
+    std::size_t to;
+    std::size_t connection;  ///< the connection it is, or npos inside a component
+  };
+  constexpr auto kInside = static_cast<std::size_t>(-1);
+  std::vector<std::vector<Edge>> out(nodes);
   const auto& connections = system.connections();
-  // Each left-out component's first feedthrough connection from another left-out one.
-  std::vector<std::size_t> first_driver(system.size(), connections.size());
   for (std::size_t c = 0; c < connections.size(); ++c) {
-    const auto to = connections[c].to.component;
-    if (first_driver[to] == connections.size() && !ordered[to] && !ordered[connections[c].from.component] &&
-        is_feedthrough(system, connections[c])) {
-      first_driver[to] = c;
+    const auto& k = connections[c];
+    out[offset[k.from.component] + k.from.vr].push_back({offset[k.to.component] + k.to.vr, c});
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    for (const auto& d : system.component(i).variables()) {
+      for (const auto input : d.dependencies) out[offset[i] + input].push_back({offset[i] + d.value_reference, kInside});
     }
   }
-  std::size_t here = 0;
-  while (ordered[here]) ++here;
-  std::vector<std::size_t> path_components{here};
-  std::vector<std::size_t> position(system.size(), system.size());  // in path_components
-  position[here] = 0;
-  std::vector<std::size_t> path_edges;  // path_edges[i] drives path_components[i]
-  while (true) {
-    const std::size_t edge = first_driver[here];
-    here = connections[edge].from.component;
-    path_edges.push_back(edge);
-    if (position[here] != system.size()) {
-      const auto first = position[here];
-      std::vector<std::size_t> loop(path_edges.begin() + static_cast<std::ptrdiff_t>(first),
-                                    path_edges.end());
-      std::reverse(loop.begin(), loop.end());  // in the direction of the signal flow
-      return loop;
+  // Iterative depth-first search; a grey node met again closes a cycle.
+  enum : unsigned char { white, grey, black };
+  std::vector<unsigned char> colour(nodes, white);
+  struct Frame {
+    std::size_t node, next_edge, via;  ///< via: the edge index in out[parent] that led here
+  };
+  std::vector<Frame> stack;
+  for (std::size_t root = 0; root < nodes; ++root) {
+    if (colour[root] != white) continue;
+    stack.push_back({root, 0, kInside});
+    colour[root] = grey;
+    while (!stack.empty()) {
+      auto& top = stack.back();
+      if (top.next_edge == out[top.node].size()) {
+        colour[top.node] = black;
+        stack.pop_back();
+        continue;
+      }
+      const std::size_t e = top.next_edge++;
+      const auto target = out[top.node][e].to;
+      if (colour[target] == white) {
+        colour[target] = grey;
+        stack.push_back({target, 0, e});
+      } else if (colour[target] == grey) {
+        // The cycle: from target down the stack to the top, then the closing edge.
+        std::vector<std::size_t> loop;
+        std::size_t k = stack.size();
+        while (stack[k - 1].node != target) --k;
+        for (std::size_t j = k; j < stack.size(); ++j) {
+          const auto& via = out[stack[j - 1].node][stack[j].via];
+          if (via.connection != kInside) loop.push_back(via.connection);
+        }
+        if (out[top.node][e].connection != kInside) loop.push_back(out[top.node][e].connection);
+        return loop;
+      }
     }
-    position[here] = path_components.size();
-    path_components.push_back(here);
   }
+  return {};
 }
 
 std::string describe_algebraic_loop(const System& system, const std::vector<std::size_t>& loop) {
@@ -154,7 +218,7 @@ Master::Master(System& system, Experiment experiment)
     if (!loop.empty()) {
       throw Error(ErrorCode::invalid_connection, describe_algebraic_loop(system_, loop));
     }
-    order_ = topological_order(system_);
+    order_ = topological_order(system_, &delayed_);
   } else {
     order_.resize(system_.size());
     for (std::size_t i = 0; i < order_.size(); ++i) order_[i] = i;

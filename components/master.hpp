@@ -51,7 +51,9 @@ inline constexpr double kMaxSteps = 1e12;
 std::optional<std::int64_t> whole_steps(double span, double step);
 
 /// Indices of the connections around one algebraic loop, in signal-flow order; empty
-/// when the direct-feedthrough connections form no cycle.
+/// when there is none. The loop is found among variables: each output depends on the
+/// inputs it declares, so two components that feed each other are no loop unless the
+/// outputs fed back depend on the inputs they drive.
 std::vector<std::size_t> find_algebraic_loop(const System& system);
 std::string describe_algebraic_loop(const System& system, const std::vector<std::size_t>& loop);
 
@@ -71,6 +73,10 @@ class Master {
 
   /// Component indices in the order they step under the chosen coupling.
   [[nodiscard]] const std::vector<std::size_t>& step_order() const noexcept { return order_; }
+  /// Under Gauss-Seidel, the feedthrough connections whose source steps after their
+  /// target (two components feeding each other without an algebraic loop): the target
+  /// reads the source's value from before that step.
+  [[nodiscard]] const std::vector<std::size_t>& delayed_connections() const noexcept { return delayed_; }
   [[nodiscard]] std::int64_t steps() const noexcept { return steps_; }
   [[nodiscard]] double time_at(std::int64_t n) const noexcept {
     return experiment_.start_time + static_cast<double>(n) * experiment_.step_size;
@@ -86,6 +92,7 @@ class Master {
   Experiment experiment_;
   std::int64_t steps_ = 0;
   std::vector<std::size_t> order_;
+  std::vector<std::size_t> delayed_;
   /// For each component, the connections that drive its inputs.
   std::vector<std::vector<std::size_t>> inputs_of_;
   /// Per connection: does its source output have dependencies (direct feedthrough)?

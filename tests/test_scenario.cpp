@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "components/error.hpp"
+#include "components/master.hpp"
 #include "components/scenario.hpp"
 #include "controllers/builtin_components.hpp"
 #include "builtin_registry.hpp"
@@ -156,6 +157,24 @@ TEST(Scenario, AComponentThatDoesNotLoadIsReportedOnce) {
     EXPECT_EQ(std::count(message.begin(), message.end(), '\n'), 0) << "one problem only:\n" << message;
     EXPECT_EQ(message.find("components are"), std::string::npos) << message;
   }
+}
+
+// Loops are found among variables, by each output's declared dependencies: two
+// components that feed each other through outputs that do not depend on the inputs fed
+// back are no algebraic loop. The cycle among components is broken at its component of
+// lowest index, and the connection into it is listed as delayed. A real loop
+// (bad_loop.xml) is still refused.
+TEST(Scenario, ComponentsFeedingEachOtherWithoutAnAlgebraicLoopRun) {
+  auto scenario = load_scenario(test::scenario_path("good_feedback_without_loop.xml"), registry(), {});
+  EXPECT_TRUE(find_algebraic_loop(scenario.system).empty());
+  Master master(scenario.system, scenario.experiment);
+  ASSERT_EQ(master.step_order().size(), 2U);
+  EXPECT_EQ(scenario.system.component(master.step_order()[0]).instance_name(), "plant");
+  ASSERT_EQ(master.delayed_connections().size(), 1U);
+  const auto& delayed = scenario.system.connections()[master.delayed_connections()[0]];
+  EXPECT_EQ(scenario.system.name_of(delayed.from) + " -> " + scenario.system.name_of(delayed.to), "tctrl.U1 -> plant.eps_z");
+  EXPECT_TRUE(master.run().completed);
+  EXPECT_NE(load_error("bad_loop.xml").find("algebraic loop"), std::string::npos);
 }
 
 TEST(Scenario, MissingFileIsAClearError) {

@@ -103,6 +103,15 @@ int command_validate(const std::string& path, const std::vector<std::string>& se
   out << "step order:";
   for (auto i : master.step_order()) out << " " << scenario.system.component(i).instance_name();
   out << "\n";
+  if (!master.delayed_connections().empty()) {
+    out << "connections that carry their source's value from before it steps (the components feed each other, "
+           "without an algebraic loop):";
+    for (const auto c : master.delayed_connections()) {
+      const auto& k = scenario.system.connections()[c];
+      out << " " << scenario.system.name_of(k.from) << " -> " << scenario.system.name_of(k.to);
+    }
+    out << "\n";
+  }
   const auto unconnected = scenario.system.unconnected_inputs();
   if (unconnected.empty()) {
     out << "every input is connected\n";

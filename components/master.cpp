@@ -101,25 +101,37 @@ std::vector<std::size_t> find_algebraic_loop(const System& system) {
   const std::size_t nodes = offset[n];
   struct Edge {
     std::size_t to;
-    std::size_t connection;  ///< the connection it is, or npos inside a component
+    std::size_t connection;  ///< the connection it is, or kInside inside a component
   };
   constexpr auto kInside = static_cast<std::size_t>(-1);
-  std::vector<std::vector<Edge>> out(nodes);
   const auto& connections = system.connections();
+  // Compressed rows: first count each node's edges, then place them.
+  std::vector<std::size_t> first(nodes + 1, 0);
+  for (const auto& k : connections) ++first[offset[k.from.component] + k.from.vr + 1];
+  for (std::size_t i = 0; i < n; ++i) {
+    for (const auto& d : system.component(i).variables()) {
+      for (const auto input : d.dependencies) ++first[offset[i] + input + 1];
+    }
+  }
+  for (std::size_t v = 0; v < nodes; ++v) first[v + 1] += first[v];
+  std::vector<Edge> edges(first[nodes]);
+  std::vector<std::size_t> fill(first.begin(), first.end() - 1);
   for (std::size_t c = 0; c < connections.size(); ++c) {
     const auto& k = connections[c];
-    out[offset[k.from.component] + k.from.vr].push_back({offset[k.to.component] + k.to.vr, c});
+    edges[fill[offset[k.from.component] + k.from.vr]++] = {offset[k.to.component] + k.to.vr, c};
   }
   for (std::size_t i = 0; i < n; ++i) {
     for (const auto& d : system.component(i).variables()) {
-      for (const auto input : d.dependencies) out[offset[i] + input].push_back({offset[i] + d.value_reference, kInside});
+      for (const auto input : d.dependencies) edges[fill[offset[i] + input]++] = {offset[i] + d.value_reference, kInside};
     }
   }
+  auto out_degree = [&](std::size_t v) { return first[v + 1] - first[v]; };
+  auto out_edge = [&](std::size_t v, std::size_t e) -> const Edge& { return edges[first[v] + e]; };
   // Iterative depth-first search; a grey node met again closes a cycle.
   enum : unsigned char { white, grey, black };
   std::vector<unsigned char> colour(nodes, white);
   struct Frame {
-    std::size_t node, next_edge, via;  ///< via: the edge index in out[parent] that led here
+    std::size_t node, next_edge, via;  ///< via: the index, among its parent's edges, of the edge that led here
   };
   std::vector<Frame> stack;
   for (std::size_t root = 0; root < nodes; ++root) {
@@ -128,13 +140,13 @@ std::vector<std::size_t> find_algebraic_loop(const System& system) {
     colour[root] = grey;
     while (!stack.empty()) {
       auto& top = stack.back();
-      if (top.next_edge == out[top.node].size()) {
+      if (top.next_edge == out_degree(top.node)) {
         colour[top.node] = black;
         stack.pop_back();
         continue;
       }
       const std::size_t e = top.next_edge++;
-      const auto target = out[top.node][e].to;
+      const auto target = out_edge(top.node, e).to;
       if (colour[target] == white) {
         colour[target] = grey;
         stack.push_back({target, 0, e});
@@ -144,10 +156,10 @@ std::vector<std::size_t> find_algebraic_loop(const System& system) {
         std::size_t k = stack.size();
         while (stack[k - 1].node != target) --k;
         for (std::size_t j = k; j < stack.size(); ++j) {
-          const auto& via = out[stack[j - 1].node][stack[j].via];
+          const auto& via = out_edge(stack[j - 1].node, stack[j].via);
           if (via.connection != kInside) loop.push_back(via.connection);
         }
-        if (out[top.node][e].connection != kInside) loop.push_back(out[top.node][e].connection);
+        if (out_edge(top.node, e).connection != kInside) loop.push_back(out_edge(top.node, e).connection);
         return loop;
       }
     }
@@ -214,11 +226,13 @@ Master::Master(System& system, Experiment experiment)
                 " steps");
   }
   if (experiment_.coupling == CouplingScheme::gauss_seidel) {
-    const auto loop = find_algebraic_loop(system_);
-    if (!loop.empty()) {
-      throw Error(ErrorCode::invalid_connection, describe_algebraic_loop(system_, loop));
-    }
     order_ = topological_order(system_, &delayed_);
+    // Every connection on a loop among variables carries a feedthrough output, so
+    // without a cycle among components (nothing delayed) there is none to look for.
+    if (!delayed_.empty()) {
+      const auto loop = find_algebraic_loop(system_);
+      if (!loop.empty()) throw Error(ErrorCode::invalid_connection, describe_algebraic_loop(system_, loop));
+    }
   } else {
     order_.resize(system_.size());
     for (std::size_t i = 0; i < order_.size(); ++i) order_[i] = i;

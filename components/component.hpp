@@ -156,6 +156,9 @@ class Component {
   /// samples: set its parameter preview to at least 10"; empty otherwise. Appended to
   /// the scenario loader's unknown-variable message.
   [[nodiscard]] virtual std::string missing_variable_hint(std::string_view /*name*/) const { return {}; }
+  /// Variables the component has but cannot offer (an imported FMU's types gpmpc does
+  /// not support yet): name and why. Listed by describe; empty for native types.
+  [[nodiscard]] virtual std::vector<std::pair<std::string, std::string>> unsupported_variables() const { return {}; }
 
   /// The sample period [s] a discrete-time component is designed for, as its parameters
   /// stand (the parameter `sample_period` by convention); the scenario loader requires

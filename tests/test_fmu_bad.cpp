@@ -177,7 +177,10 @@ TEST(BadFmu, ModelDescriptionWithADoctypeOrBadXml) {
   EXPECT_HAS(load_error(make_zip(dir / "broken.fmu", entries)), "not well-formed");
 }
 
-TEST(BadFmu, UnsupportedVariableTypeIsNamed) {
+// A variable of a type gpmpc cannot drive yet (here the signal's output y made UInt8,
+// and an array) no longer refuses the whole FMU: it is left out, describe lists it, and
+// only a scenario that names it is refused, with the reason.
+TEST(BadFmu, UnsupportedVariablesAreLeftOutAndRefusedOnlyWhereUsed) {
   const auto dir = scratch_dir("bad_type");
   auto entries = good_entries("signal", 3, dir);
   for (auto& e : entries) {
@@ -185,11 +188,32 @@ TEST(BadFmu, UnsupportedVariableTypeIsNamed) {
       const auto at = e.data.find("<Float64 name=\"y\"");
       ASSERT_NE(at, std::string::npos);
       e.data.replace(at, 8, "<UInt8  ");
+      const auto vars = e.data.find("</ModelVariables>");
+      e.data.insert(vars, "    <Float64 name=\"table\" valueReference=\"900\" causality=\"parameter\" variability=\"fixed\" "
+                          "start=\"1 2\"><Dimension start=\"2\"/></Float64>\n  ");
     }
   }
-  const auto error = load_error(make_zip(dir / "uint8.fmu", entries));
-  EXPECT_HAS(error, "variable 'y' has type UInt8");
-  EXPECT_HAS(error, "modelDescription.xml:");
+  const auto fmu = make_zip(dir / "uint8.fmu", entries);
+  auto c = fmi::load_fmu(fmu, "s");
+  EXPECT_FALSE(c->find_variable("y").has_value());
+  EXPECT_TRUE(c->find_variable("amplitude").has_value());
+  const auto unsupported = c->unsupported_variables();
+  ASSERT_EQ(unsupported.size(), 2U);
+  EXPECT_EQ(unsupported[0].first, "y");
+  EXPECT_HAS(unsupported[0].second, "of type UInt8");
+  EXPECT_EQ(unsupported[1].first, "table");
+  EXPECT_HAS(unsupported[1].second, "an array");
+  auto r = cli({"describe", fmu.string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_HAS(r.out, "not supported (left out; a scenario that names one is refused):\n  y: of type UInt8");
+  // A scenario that records y is refused, naming it and why.
+  write_text(dir / "s.xml", "<scenario name=\"s\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n"
+                            "  <component name=\"s\" fmu=\"uint8.fmu\"/>\n"
+                            "  <output file=\"o.csv\"><record variable=\"s.y\"/></output>\n</scenario>\n");
+  r = cli({"validate", (dir / "s.xml").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_HAS(r.err, "s.xml:4: recorded variable 's.y'");
+  EXPECT_HAS(r.err, "the FMU has it, but it is of type UInt8");
 }
 
 TEST(BadFmu, ZipSlipEntriesAreRejectedBeforeAnythingIsWritten) {

@@ -191,6 +191,11 @@ int command_describe(const std::string& type, bool csv, const Registry& registry
                     d.unit.empty() ? "-" : d.unit, description});
   }
   print_table({"name", "vr", "causality", "variability", "type", "start", "unit", "description"}, rows, csv, out);
+  const auto unsupported = component->unsupported_variables();
+  if (!unsupported.empty() && !csv) {
+    out << "not supported (left out; a scenario that names one is refused):\n";
+    for (const auto& [name, why] : unsupported) out << "  " << name << ": " << why << "\n";
+  }
   return kExitSuccess;
 }
 

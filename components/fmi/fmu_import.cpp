@@ -46,6 +46,9 @@ struct ParsedModel {
   std::string model_identifier;
   std::string token;
   std::vector<ParsedVariable> variables;
+  /// Variables gpmpc cannot connect or record (name, why): left out of the component,
+  /// refused only when a scenario names them, and listed by describe.
+  std::vector<std::pair<std::string, std::string>> unsupported;
 };
 
 std::optional<std::string> attribute(xmlNode* node, const char* name) {
@@ -265,17 +268,28 @@ class ModelParser {
         skipped_.insert(v.fmu_vr);
         continue;
       }
-      if (child(node, "Dimension") != nullptr) fail(node, "array variable '" + v.name + "' is not supported");
       const std::string type = reinterpret_cast<const char*>(node->name);
+      // What gpmpc cannot drive yet is left out, and refused only where a scenario uses it.
+      auto leave_out = [&](const std::string& why) {
+        skipped_.insert(v.fmu_vr);
+        if (causality_text != "local") m.unsupported.emplace_back(v.name, why);
+      };
+      if (child(node, "Dimension") != nullptr) {
+        leave_out("an array (" + type + " with <Dimension>)");
+        continue;
+      }
       if (type == "Float64") v.type = ValueType::real;
       else if (type == "Int32") v.type = ValueType::integer;
       else if (type == "Boolean") v.type = ValueType::boolean;
       else if (type == "String") v.type = ValueType::string;
-      else if (causality_text == "local") {  // an internal variable of a type we do not use
-        skipped_.insert(v.fmu_vr);
+      else {
+        leave_out("of type " + type + " (supported: Float64, Int32, Boolean, String)");
         continue;
       }
-      else fail(node, "variable '" + v.name + "' has type " + type + "; supported are Float64, Int32, Boolean, String");
+      if (causality_text == "structuralParameter") {
+        leave_out("a structural parameter");
+        continue;
+      }
       v.causality = causality(node, causality_text);
       v.variability = variability(node, attribute(node, "variability")
                                              .value_or(v.type == ValueType::real ? "continuous" : "discrete"));
@@ -325,7 +339,7 @@ class ModelParser {
     std::vector<bool> listed(m.variables.size(), false);
     for (xmlNode* u : outputs) {
       const auto resolved = resolve(u, m, required(u, m.version == 2 ? "index" : "valueReference"));
-      if (!resolved) fail(u, "an output of a type gpmpc does not support");
+      if (!resolved) continue;  // an output left out (see ParsedModel::unsupported)
       const auto index = *resolved;
       auto& out = m.variables[index];
       if (out.causality != Causality::output) fail(u, "'" + out.name + "' is listed as an output but is not one");
@@ -688,6 +702,15 @@ class FmuComponent final : public Component {
   ~FmuComponent() override { driver_.reset(); }  // free the instance before dlclose and the directory
 
   [[nodiscard]] std::string_view type_name() const override { return type_name_; }
+  [[nodiscard]] std::string missing_variable_hint(std::string_view name) const override {
+    for (const auto& [variable, why] : model_.unsupported) {
+      if (variable == name) return "the FMU has it, but it is " + why + ", which gpmpc cannot connect or record yet";
+    }
+    return {};
+  }
+  [[nodiscard]] std::vector<std::pair<std::string, std::string>> unsupported_variables() const override {
+    return model_.unsupported;
+  }
   [[nodiscard]] std::vector<Statistic> statistics() const override {
     return {{"fmu_warnings", static_cast<double>(warnings_)}};
   }

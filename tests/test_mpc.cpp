@@ -29,6 +29,17 @@ Matrix uniform_inputs(Eigen::Index n, Eigen::Index D, std::uint64_t seed, double
   return X;
 }
 
+/// The fixtures' training: the data-driven start alone. The tolerances below were set
+/// for its optimum's conditioning; with more starts, a build that rounds differently
+/// (the sanitizer preset's -O1) can pick another optimum of nearly equal evidence at a
+/// larger sf, where the second moment's cancellation and the differences' round-off
+/// are several times bigger.
+gp::TrainingOptions fixture_training() {
+  gp::TrainingOptions o;
+  o.restarts = 1;
+  return o;
+}
+
 /// A smooth nonlinear two-state, one-control system's state differences, with 5 %
 /// measurement noise (keeps |beta| small, so differences are not swamped by round-off).
 const GpModel& nonlinear_model() {
@@ -40,7 +51,7 @@ const GpModel& nonlinear_model() {
       Y(i, 0) = 0.1 * std::sin(2 * X(i, 0)) + 0.08 * X(i, 2) + 0.005 * noise.normal();
       Y(i, 1) = 0.1 * X(i, 0) * X(i, 1) - 0.05 * X(i, 2) * X(i, 2) + 0.03 * X(i, 2) + 0.005 * noise.normal();
     }
-    return GpModel::train({"s1", "s2", "u"}, {"d1", "d2"}, X, Y, gp::Scaling::standard, gp::TrainingOptions{});
+    return GpModel::train({"s1", "s2", "u"}, {"d1", "d2"}, X, Y, gp::Scaling::standard, fixture_training());
   }();
   return model;
 }
@@ -217,7 +228,7 @@ const GpModel& partial_model() {
       Y(i, 1) = 0.1 * std::sin(2 * X(i, 0)) + 0.08 * X(i, 1) + 0.005 * noise.normal();
       Y(i, 2) = 0.1 * X(i, 0) * X(i, 1) - 0.05 * X(i, 1) * X(i, 1) + 0.005 * noise.normal();
     }
-    return GpModel::train({"s2", "u"}, {"d1", "d2", "d3"}, X, Y, gp::Scaling::standard, gp::TrainingOptions{});
+    return GpModel::train({"s2", "u"}, {"d1", "d2", "d3"}, X, Y, gp::Scaling::standard, fixture_training());
   }();
   return model;
 }

@@ -107,6 +107,8 @@ TEST(StrictInput, CommandLineCountsAndSeedsAreCheckedWhole) {
       {{"--points", "0"}, "--points: expected a whole number from 1"},
       {{"--restarts", "0"}, "--restarts: expected a whole number from 1 to 1000"},  // silently 1
       {{"--restarts", "-5"}, "--restarts: expected a whole number from 1 to 1000"},
+      {{"--jobs", "0"}, "--jobs: expected a whole number from 1 to 4096"},
+      {{"--jobs", "1.5"}, "--jobs: expected a whole number from 1 to 4096"},
       {{"--noise-floor", "-1"}, "--noise-floor -1: expected the smallest noise std relative to std(target), in [0, 1)"},
       {{"--noise-floor", "nan"}, "--noise-floor nan"},
       {{"--noise-floor", "inf"}, "--noise-floor inf"},  // NLopt's raw "bounds" text before

@@ -48,17 +48,20 @@ CsvTable read_csv(const std::filesystem::path& path) {
   if (bytes.rfind("\xEF\xBB\xBF", 0) == 0) bytes.erase(0, 3);
   std::istringstream in(std::move(bytes));
   std::string line;
-  if (!std::getline(in, line) || split(line).empty()) {
-    throw Error(ErrorCode::bad_model_file, table.path + ":1: expected a header row of column names");
+  std::size_t row_number = 1;
+  // Comment lines before the header (a study's runs.csv records its command there).
+  bool have_header = false;
+  while ((have_header = static_cast<bool>(std::getline(in, line))) && !line.empty() && line[0] == '#') ++row_number;
+  const std::string where = table.path + ":" + std::to_string(row_number);
+  if (!have_header || split(line).empty()) {
+    throw Error(ErrorCode::bad_model_file, where + ": expected a header row of column names");
   }
   table.header = split(line);
   for (std::size_t j = 0; j < table.header.size(); ++j) {
     if (table.header[j].empty()) {
-      throw Error(ErrorCode::bad_model_file,
-                  table.path + ":1: column " + std::to_string(j + 1) + " has no name");
+      throw Error(ErrorCode::bad_model_file, where + ": column " + std::to_string(j + 1) + " has no name");
     }
   }
-  std::size_t row_number = 1;
   while (std::getline(in, line)) {
     ++row_number;
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;

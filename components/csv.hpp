@@ -1,8 +1,8 @@
 #pragma once
 /// @file
-/// Numeric CSV tables: a header row of names, then rows of reals. Every problem is an
-/// Error(bad_model_file) naming the file, the row (1-based, the header is row 1) and
-/// the column.
+/// Numeric CSV tables: a header row of names, then rows of reals. Lines starting with
+/// '#' before the header are comments. Every problem is an Error(bad_model_file) naming
+/// the file, the line (1-based) and the column.
 
 #include <filesystem>
 #include <string>

@@ -7,6 +7,8 @@
 #include <string>
 
 #include "cli_runner.hpp"
+#include "components/csv.hpp"
+#include "components/error.hpp"
 #include "components/variable.hpp"
 #include "test_support.hpp"
 
@@ -252,6 +254,30 @@ TEST(StrictInput, AByteOrderMarkIsNotPartOfTheFirstColumnsName) {
   const auto r = cli({"train", (dir / "d.csv").string(), "--inputs", "a", "--targets", "d_a", "--period", "0.01", "-o",
                       (dir / "m.xml").string()});
   EXPECT_EQ(r.code, 0) << r.err;  // "no column named 'a'" before
+}
+
+TEST(StrictInput, CsvCommentLinesBeforeTheHeaderAreSkippedAndCounted) {
+  const auto dir = test::scratch_dir("strict_csv_comments");
+  test::write_text(dir / "c.csv", "# made by hand\n# second comment\na,b\n1,2\n3,x\n");
+  try {
+    (void)read_csv(dir / "c.csv");
+    ADD_FAILURE() << "a bad value was read";
+  } catch (const Error& e) {
+    // Line 5 of the file: the two comments count.
+    EXPECT_NE(std::string(e.what()).find("c.csv:5: column 'b': 'x' is not a finite number"), std::string::npos) << e.what();
+  }
+  test::write_text(dir / "only.csv", "# nothing but a comment\n");
+  try {
+    (void)read_csv(dir / "only.csv");
+    ADD_FAILURE() << "a file without a header was read";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("only.csv:2: expected a header row"), std::string::npos) << e.what();
+  }
+  test::write_text(dir / "ok.csv", "# c\na,b\n1,2\n");
+  const auto t = read_csv(dir / "ok.csv");
+  EXPECT_EQ(t.header, (std::vector<std::string>{"a", "b"}));
+  ASSERT_EQ(t.rows.size(), 1u);
+  EXPECT_EQ(t.rows[0][1], 2.0);
 }
 
 // Messages past line 65535 gave 65535 (libxml2 caps line numbers unless told otherwise).

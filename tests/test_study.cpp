@@ -33,6 +33,12 @@ TEST(Study, RunsCsvAndSummaryAreTheSameForAnyNumberOfJobs) {
   EXPECT_TRUE(std::filesystem::exists(dir / "1" / "timing.csv"));
 }
 
+/// A study file without the comment lines that open it (its command and fingerprint).
+std::string without_provenance(std::string text) {
+  while (text.rfind('#', 0) == 0) text.erase(0, text.find('\n') + 1);
+  return text;
+}
+
 TEST(Study, EachRunIsTheSingleRunOfItsSeed) {
   const auto dir = test::scratch_dir("study_seeds");
   ASSERT_EQ(test::cli({"run", scenario(), "--runs", "3", "--seed", "10", "-o", (dir / "study").string()}).code, 0);
@@ -48,7 +54,7 @@ TEST(Study, EachRunIsTheSingleRunOfItsSeed) {
     EXPECT_NE(single.out.find("  x               " + mse.str()), std::string::npos) << single.out << " vs " << mse.str();
   }
   // The summary's mean is the mean of the column.
-  const std::string summary = test::read_text(dir / "study" / "summary.csv");
+  const std::string summary = without_provenance(test::read_text(dir / "study" / "summary.csv"));
   EXPECT_EQ(summary.rfind("column,mean,std,min,median,max\nx_mse,", 0), 0u) << summary;
   const double logged = std::strtod(summary.c_str() + summary.find("x_mse,") + 6, nullptr);
   const double mean = runs.rows[0][2] / 3 + runs.rows[1][2] / 3 + runs.rows[2][2] / 3;
@@ -61,7 +67,8 @@ std::vector<std::string> rows_without(const std::filesystem::path& file, int dro
   std::vector<std::string> out;
   std::istringstream lines(test::read_text(file));
   std::string line;
-  std::getline(lines, line);  // the header
+  while (std::getline(lines, line) && line.rfind('#', 0) == 0) {
+  }  // the provenance comments, then the header
   while (std::getline(lines, line)) {
     std::vector<std::string> fields;
     std::istringstream in(line);
@@ -77,6 +84,34 @@ std::vector<std::string> rows_without(const std::filesystem::path& file, int dro
 
 // A sweep flies the same seeds at every point: its rows are, value for value, those of
 // a plain study with that value --set; its files do not depend on the number of jobs.
+TEST(Study, ResultFilesRecordTheCommandThatRemakesThem) {
+  const auto dir = test::scratch_dir("study_command");
+  const auto r = test::cli({"run", scenario(), "--runs", "2", "--jobs", "2", "--sweep", "noise.sigma1=0.1,0.7", "--set",
+                            "tctrl.kp_xy=3", "-o", (dir / "first").string()});
+  ASSERT_EQ(r.code, kExitSuccess) << r.err;
+  const std::string runs = test::read_text(dir / "first" / "runs.csv");
+  // --jobs and -o are left out: they do not change a result. The seed is made explicit.
+  const std::string command = "# gpmpc run " + scenario() + " --runs 2 --seed 3 --sweep noise.sigma1=0.1,0.7 --set tctrl.kp_xy=3\n";
+  ASSERT_EQ(runs.rfind(command, 0), 0u) << runs.substr(0, 300);
+  const auto second_line = runs.substr(command.size(), runs.find('\n', command.size()) - command.size());
+  EXPECT_EQ(second_line.rfind("# scenario good_study, fingerprint ", 0), 0u) << second_line;
+  for (const char* file : {"summary.csv", "timing.csv"}) {
+    EXPECT_EQ(test::read_text(dir / "first" / file).rfind(command, 0), 0u) << file;
+  }
+  // Running the recorded command again gives the same files, byte for byte.
+  std::vector<std::string> args;
+  std::istringstream words(command.substr(std::string("# gpmpc ").size()));
+  for (std::string w; words >> w;) args.push_back(w);
+  args.insert(args.end(), {"-o", (dir / "again").string()});
+  const auto again = test::cli(args);
+  ASSERT_EQ(again.code, kExitSuccess) << again.err;
+  for (const char* file : {"runs.csv", "summary.csv", "study.txt"}) {
+    EXPECT_EQ(test::read_text(dir / "again" / file), test::read_text(dir / "first" / file)) << file;
+  }
+  // The project's CSV reader, and so `train` and `evaluate`, read past the comments.
+  EXPECT_EQ(read_csv(dir / "first" / "runs.csv").rows.size(), 4u);
+}
+
 TEST(Study, SweepPointsAreThePlainStudiesOfTheirValues) {
   const auto dir = test::scratch_dir("study_sweep");
   for (const char* jobs : {"1", "3"}) {
@@ -89,9 +124,10 @@ TEST(Study, SweepPointsAreThePlainStudiesOfTheirValues) {
   for (const char* file : {"runs.csv", "summary.csv"}) {
     EXPECT_EQ(test::read_text(dir / "1" / file), test::read_text(dir / "3" / file)) << file;
   }
-  const std::string header = test::read_text(dir / "1" / "runs.csv").substr(0, 40);
+  const std::string header = without_provenance(test::read_text(dir / "1" / "runs.csv")).substr(0, 40);
   EXPECT_EQ(header.rfind("run,seed,noise.sigma1,tctrl.kp_xy,x_mse,", 0), 0u) << header;
-  EXPECT_EQ(test::read_text(dir / "1" / "summary.csv").rfind("noise.sigma1,tctrl.kp_xy,column,mean,", 0), 0u);
+  EXPECT_EQ(without_provenance(test::read_text(dir / "1" / "summary.csv")).rfind("noise.sigma1,tctrl.kp_xy,column,mean,", 0),
+            0u);
 
   // Points in order, the first sweep slowest: (0.1, 2), (0.1, 4), (0.7, 2), (0.7, 4).
   const auto swept = rows_without(dir / "1" / "runs.csv", -1);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -192,6 +193,9 @@ std::size_t parallel_for(std::size_t count, long jobs, Work&& work) {
 struct StudyLayout {
   std::string name;
   std::string fingerprint;  ///< a hash of the scenario file's bytes and the --set overrides
+  /// The command that defines the study (scenario, --runs, --seed, --sweep, --set; not
+  /// --jobs, -o or --shard, which do not change a result), shell-quoted.
+  std::string command;
   std::uint64_t first_seed = 0;
   std::size_t runs_per_point = 1;
   std::vector<std::string> swept;
@@ -222,8 +226,35 @@ std::string fingerprint(const std::string& scenario, const std::vector<std::stri
   return hex.str();
 }
 
+/// An argument as a POSIX shell reads it back: bare when it holds only safe characters,
+/// otherwise in single quotes.
+std::string shell_quoted(const std::string& arg) {
+  const bool safe = !arg.empty() && std::all_of(arg.begin(), arg.end(), [](unsigned char c) {
+    return std::isalnum(c) != 0 || std::string_view("_-./=,:+@%").find(static_cast<char>(c)) != std::string_view::npos;
+  });
+  if (safe) return arg;
+  std::string q = "'";
+  for (const char c : arg) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string study_command(const StudyOptions& o, std::uint64_t first_seed) {
+  std::string c = "gpmpc run " + shell_quoted(o.scenario) + " --runs " + std::to_string(o.runs) + " --seed " +
+                  std::to_string(first_seed);
+  for (const auto& s : o.sweeps) c += " --sweep " + shell_quoted(s);
+  for (const auto& s : o.sets) c += " --set " + shell_quoted(s);
+  return c;
+}
+
+/// The comment lines that open runs.csv, timing.csv and summary.csv: what made them.
+std::string provenance(const StudyLayout& l) {
+  return "# " + l.command + "\n# scenario " + l.name + ", fingerprint " + l.fingerprint +
+         " (FNV-1a of the scenario file and the --set values)\n";
+}
+
 std::string layout_text(const StudyLayout& l) {
-  std::string t = "gpmpc-study 1\nscenario\t" + l.name + "\nfingerprint\t" + l.fingerprint + "\nfirst_seed\t" + std::to_string(l.first_seed) +
+  std::string t = "gpmpc-study 1\nscenario\t" + l.name + "\nfingerprint\t" + l.fingerprint + "\ncommand\t" + l.command +
+                  "\nfirst_seed\t" + std::to_string(l.first_seed) +
                   "\nruns_per_point\t" + std::to_string(l.runs_per_point) + "\nswept";
   for (const auto& s : l.swept) t += "\t" + s;
   t += "\n";
@@ -318,6 +349,8 @@ StudyLayout parse_layout(const std::filesystem::path& file) {
       l.name = f[1];
     } else if (f[0] == "fingerprint" && f.size() == 2) {
       l.fingerprint = f[1];
+    } else if (f[0] == "command" && f.size() == 2) {
+      l.command = f[1];
     } else if (f[0] == "first_seed" && f.size() == 2 && parse_count(f[1])) {
       l.first_seed = *parse_count(f[1]);
     } else if (f[0] == "runs_per_point" && f.size() == 2 && parse_count(f[1]).value_or(0) > 0) {
@@ -367,8 +400,8 @@ int write_results(const StudyLayout& layout, const std::vector<RunRow>& rows, co
   const auto values = column_names(rows, false), timings = column_names(rows, true);
   PartialFile runs_csv(dir / "runs.csv", "study results"), timing_csv(dir / "timing.csv", "study timings"),
       summary_csv(dir / "summary.csv", "study summary");
-  runs_csv.write(header(values, layout.swept));
-  timing_csv.write(header(timings, layout.swept));
+  runs_csv.write(provenance(layout) + header(values, layout.swept));
+  timing_csv.write(provenance(layout) + header(timings, layout.swept));
   // columns[point][name]: the completed runs' values.
   std::vector<std::map<std::string, std::vector<double>>> columns(layout.points.size());
   std::vector<std::size_t> expected(layout.points.size(), 0), done(layout.points.size(), 0);
@@ -383,7 +416,7 @@ int write_results(const StudyLayout& layout, const std::vector<RunRow>& rows, co
   }
   std::string summary_header;
   for (const auto& name : layout.swept) summary_header += name + ",";
-  summary_csv.write(summary_header + "column,mean,std,min,median,max\n");
+  summary_csv.write(provenance(layout) + summary_header + "column,mean,std,min,median,max\n");
   for (std::size_t p = 0; p < layout.points.size(); ++p) {
     std::string lead;
     for (const auto& v : layout.points[p]) lead += v + ",";
@@ -438,7 +471,8 @@ std::vector<RunRow> read_rows(const std::filesystem::path& dir, const StudyLayou
   auto read_file = [&](const char* name, bool timing) {
     std::istringstream in(read_input_file(dir / name, "study results file", kMaxCsvBytes, ErrorCode::io_error));
     std::string line;
-    std::getline(in, line);
+    int line_number = 1;
+    while (std::getline(in, line) && !line.empty() && line[0] == '#') ++line_number;  // the provenance
     std::vector<std::string> head;
     {
       std::istringstream f(line);
@@ -446,9 +480,10 @@ std::vector<RunRow> read_rows(const std::filesystem::path& dir, const StudyLayou
     }
     const std::size_t lead = 2 + layout.swept.size();
     require(head.size() >= lead && head[0] == "run" && head[1] == "seed", ErrorCode::bad_argument,
-            (dir / name).string() + ":1: expected the header of a study's " + name);
+            (dir / name).string() + ":" + std::to_string(line_number) + ": expected the header of a study's " + name);
     std::size_t k = 0;
-    for (int line_number = 2; std::getline(in, line); ++line_number) {
+    while (std::getline(in, line)) {
+      ++line_number;
       std::vector<std::string> f;
       std::istringstream fields(line);
       for (std::string x; std::getline(fields, x, ',');) f.push_back(x);
@@ -505,6 +540,7 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
   layout.name = spec.name;
   layout.fingerprint = fingerprint(o.scenario, o.sets);
   layout.first_seed = o.seed.value_or(spec.seed);
+  layout.command = study_command(o, layout.first_seed);
   layout.runs_per_point = static_cast<std::size_t>(o.runs);
   for (const auto& p : points) layout.points.push_back(p.values);
   // Every point is checked before any run: a bad value is bad input, not N failed runs.

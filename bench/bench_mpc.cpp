@@ -111,8 +111,13 @@ BENCHMARK(BM_CostAndGradient)->Apply(horizons);
 
 // --- solves ----------------------------------------------------------------------------------
 
+/// The solver of a benchmark argument: 0 lbfgs, 1 bobyqa, 2 gauss_newton.
+Algorithm algorithm_of(std::int64_t k) {
+  return k == 0 ? Algorithm::lbfgs : k == 1 ? Algorithm::bobyqa : Algorithm::gauss_newton;
+}
+
 /// One solve from the trim (a cold start: closed-loop solves start warm and take fewer
-/// evaluations). Counters: evaluations per solve.
+/// evaluations). Counters: evaluations per solve, and the cost found.
 void solve_benchmark(benchmark::State& state, const gp::GpModel& model, const CostWeights& w, const Vector& x0,
                      const Matrix& reference, const std::vector<double>& trim, const std::vector<double>& lo,
                      const std::vector<double>& hi, int H, gp::PropagationMode mode, Algorithm algorithm) {
@@ -125,34 +130,39 @@ void solve_benchmark(benchmark::State& state, const gp::GpModel& model, const Co
   o.max_evaluations = 100;
   const auto lower = repeated(lo, H), upper = repeated(hi, H), start = repeated(trim, H);
   long evaluations = 0, solves = 0;
+  double found = 0;
   for (auto _ : state) {
     const auto r = solve(cost, lower, upper, start, o);
     evaluations += r.evaluations;
     ++solves;
+    found = r.cost;
     benchmark::DoNotOptimize(r.cost);
   }
   state.counters["evaluations"] = static_cast<double>(evaluations) / static_cast<double>(std::max(1L, solves));
+  state.counters["cost"] = found;  // the solvers' answers, side by side
 }
 
 void BM_TranslationSolve(benchmark::State& state) {
   const int H = static_cast<int>(state.range(0));
-  const auto algorithm = state.range(2) == 0 ? Algorithm::lbfgs : Algorithm::bobyqa;
+  const auto algorithm = algorithm_of(state.range(2));
   solve_benchmark(state, translation_model(), translation_weights(), translation_state(), translation_reference(H),
                   {6.3765, 0, 0}, {5.5, -0.06, -0.09}, {7.3, 0.06, 0.09}, H, mode_of(state.range(1)), algorithm);
-  state.SetLabel(std::string(mode_name(state.range(1))) + (algorithm == Algorithm::lbfgs ? ", G-PMPC (lbfgs)" : ", PMPC (bobyqa)"));
+  state.SetLabel(std::string(mode_name(state.range(1))) + (uses_gradient(algorithm) ? ", G-PMPC (" : ", PMPC (") +
+                 std::string(to_string(algorithm)) + ")");
 }
 void BM_RotationSolve(benchmark::State& state) {
   const int H = static_cast<int>(state.range(0));
-  const auto algorithm = state.range(2) == 0 ? Algorithm::lbfgs : Algorithm::bobyqa;
+  const auto algorithm = algorithm_of(state.range(2));
   const Vector x0 = (Vector(6) << 0.01, -0.05, -0.008, 0.04, 0.001, -0.02).finished();
   Matrix r(H, 6);
   for (int i = 0; i < H; ++i) r.row(i) << 0.015, 0, -0.01, 0, 0, 0;
   solve_benchmark(state, rotation_model(), rotation_weights(), x0, r, {0, 0, 0}, {-0.14, -0.17, -0.02},
                   {0.17, 0.13, 0.02}, H, mode_of(state.range(1)), algorithm);
-  state.SetLabel(std::string(mode_name(state.range(1))) + (algorithm == Algorithm::lbfgs ? ", G-PMPC (lbfgs)" : ", PMPC (bobyqa)"));
+  state.SetLabel(std::string(mode_name(state.range(1))) + (uses_gradient(algorithm) ? ", G-PMPC (" : ", PMPC (") +
+                 std::string(to_string(algorithm)) + ")");
 }
 void solve_cases(benchmark::internal::Benchmark* b) {
-  for (int algorithm : {0, 1}) {
+  for (int algorithm : {0, 1, 2}) {
     for (int H : {1, 5, 10, 20}) b->Args({H, 0, algorithm});  // exact
     for (int H : {1, 5, 10, 20}) b->Args({H, 1, algorithm});  // taylor
   }
@@ -165,6 +175,8 @@ BENCHMARK(BM_RotationSolve)->Apply(solve_cases);
 /// the trim; warm starts from the previous step's solution, the state having moved by
 /// one 10 ms sample (what the controllers do in closed loop).
 void control_step(benchmark::State& state, bool warm) {
+  SolverOptions o;
+  o.algorithm = state.range(0) == 0 ? Algorithm::lbfgs : Algorithm::gauss_newton;
   const GpStepModel ts(translation_model(), gp::PropagationMode::exact, true);
   const GpStepModel rs(rotation_model(), gp::PropagationMode::exact, true);
   ExpectedCost tc(ts, translation_weights(), 1), rc(rs, rotation_weights(), 1);
@@ -184,27 +196,28 @@ void control_step(benchmark::State& state, bool warm) {
   if (warm) {
     tc.set_initial_state({x_t, Matrix::Zero(6, 6)});
     rc.set_initial_state({x_r, Matrix::Zero(6, 6)});
-    t_start = solve(tc, t_lower, t_upper, t_start, {}).controls;
-    r_start = solve(rc, r_lower, r_upper, r_start, {}).controls;
+    t_start = solve(tc, t_lower, t_upper, t_start, o).controls;
+    r_start = solve(rc, r_lower, r_upper, r_start, o).controls;
   }
   tc.set_initial_state({warm ? advanced(x_t) : x_t, Matrix::Zero(6, 6)});
   rc.set_initial_state({warm ? advanced(x_r) : x_r, Matrix::Zero(6, 6)});
   long t_evaluations = 0, r_evaluations = 0;
   for (auto _ : state) {
-    const auto t = solve(tc, t_lower, t_upper, t_start, {});
-    const auto r = solve(rc, r_lower, r_upper, r_start, {});
+    const auto t = solve(tc, t_lower, t_upper, t_start, o);
+    const auto r = solve(rc, r_lower, r_upper, r_start, o);
     t_evaluations = t.evaluations;
     r_evaluations = r.evaluations;
     benchmark::DoNotOptimize(t.cost + r.cost);
   }
   state.counters["translation_evaluations"] = static_cast<double>(t_evaluations);
   state.counters["rotation_evaluations"] = static_cast<double>(r_evaluations);
-  state.SetLabel(std::string("translation + rotation, H = 1, exact, lbfgs, ") +
+  state.SetLabel(std::string("translation + rotation, H = 1, exact, ") + std::string(to_string(o.algorithm)) + ", " +
                  (warm ? "warm-started from the previous step" : "from the trim"));
 }
 void BM_ControlStepBothSolves(benchmark::State& state) { control_step(state, false); }
 void BM_ControlStepBothSolvesWarm(benchmark::State& state) { control_step(state, true); }
-BENCHMARK(BM_ControlStepBothSolves)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_ControlStepBothSolvesWarm)->Unit(benchmark::kMicrosecond);
+// Argument: 0 lbfgs, 1 gauss_newton.
+BENCHMARK(BM_ControlStepBothSolves)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ControlStepBothSolvesWarm)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

@@ -135,7 +135,7 @@ void MpcController::declare_variables() {
     declare("substeps", &substeps_, C::parameter, V::fixed, "RK4 steps per sample of the model");
   }
   declare("solver", &solver_, C::parameter, V::fixed,
-          "lbfgs, slsqp, mma or steepest (analytic gradient: G-PMPC); bobyqa, cobyla, sbplx or neldermead (PMPC)");
+          "lbfgs, gauss_newton, slsqp, mma or steepest (analytic gradient: G-PMPC); bobyqa, cobyla, sbplx or neldermead (PMPC)");
   for (int i = 0; i < kStates; ++i) {
     declare(std::string("Q_") + n.states[i], &q_[i], C::parameter, V::fixed, inverse_square(n.state_units[i]),
             std::string("weight of the ") + n.states[i] + " error in the expected cost");

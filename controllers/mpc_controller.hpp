@@ -18,8 +18,8 @@
 /// scenario's folder, or an FMU's resources/); nmpc_* with the deterministic model of
 /// eqs. (5) and (7) and physical parameters of their own, so that a mismatch with the
 /// plant can be set. The structural parameter `horizon` = H (1..50) is the prediction
-/// and control horizon. G-PMPC is solver = lbfgs (or slsqp, mma, steepest), PMPC is
-/// solver = bobyqa (or cobyla, sbplx, neldermead).
+/// and control horizon. G-PMPC is solver = lbfgs (or gauss_newton, slsqp, mma,
+/// steepest), PMPC is solver = bobyqa (or cobyla, sbplx, neldermead).
 ///
 /// Each sample: the measured state (covariance 0) and the reference set the cost; the
 /// solver starts from the previous solution shifted by one sample (the trim at first);

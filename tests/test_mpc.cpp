@@ -490,8 +490,8 @@ TEST(Solvers, EveryAlgorithmReachesTheLqSolution) {
   cost.set_reference(ref);
   const std::vector<double> lower(H, -1.0), upper(H, 1.0), start(H, 0.0);
   for (int k = 0; k < H; ++k) ASSERT_LT(std::abs(u_lq(k)), 0.9) << "the bounds must not be active";
-  for (Algorithm a : {Algorithm::lbfgs, Algorithm::slsqp, Algorithm::mma, Algorithm::steepest, Algorithm::bobyqa,
-                      Algorithm::cobyla, Algorithm::sbplx, Algorithm::neldermead}) {
+  for (Algorithm a : {Algorithm::lbfgs, Algorithm::gauss_newton, Algorithm::slsqp, Algorithm::mma, Algorithm::steepest,
+                      Algorithm::bobyqa, Algorithm::cobyla, Algorithm::sbplx, Algorithm::neldermead}) {
     SolverOptions o;
     o.algorithm = a;
     o.rtol = 1e-10;
@@ -507,6 +507,98 @@ TEST(Solvers, EveryAlgorithmReachesTheLqSolution) {
   }
 }
 
+// The Gauss-Newton solver's curvature model. On the linear system it is the LQ
+// problem's Hessian 2 (S^T Q S + r I), built independently here as in the LQ test.
+TEST(GaussNewton, HessianOfALinearSystemIsTheLqHessian) {
+  const LinearProblem lp;
+  const int H = 4;
+  const Vector q = (Vector(2) << 10.0, 1.0).finished();
+  const double r = 0.5;
+  Matrix S = Matrix::Zero(2 * H, H);
+  for (int i = 0; i < H; ++i) {
+    for (int j = 0; j <= i; ++j) {
+      Matrix Aij = Matrix::Identity(2, 2);
+      for (int k = j; k < i; ++k) Aij = lp.A * Aij;
+      S.block(2 * i, j, 2, 1) = Aij * lp.B;
+    }
+  }
+  const Matrix lq = 2 * (S.transpose() * q.replicate(H, 1).asDiagonal() * S + r * Matrix::Identity(H, H));
+  for (PropagationMode mode : {PropagationMode::exact, PropagationMode::taylor, PropagationMode::mean}) {
+    const GpStepModel step(lp.model, mode, false);
+    ExpectedCost cost(step, {q, (Vector(1) << r).finished(), Vector::Zero(1)}, H);
+    cost.set_initial_state({(Vector(2) << 0.4, -0.2).finished(), Matrix::Zero(2, 2)});
+    cost.set_reference(Matrix::Zero(H, 2));
+    std::vector<double> u{0.3, -0.2, 0.1, 0.0}, g(4);
+    (void)cost.evaluate(u, g);
+    const Matrix gn = cost.gauss_newton_hessian();
+    // The GP's Jacobians match A and B to ~1e-4 (its fit, checked in the LQ test); the
+    // entries are O(1..10).
+    EXPECT_LT((gn - lq).cwiseAbs().maxCoeff(), 2e-3) << name(mode) << "\n" << gn << "\n\n" << lq;
+    EXPECT_LT((gn - gn.transpose()).cwiseAbs().maxCoeff(), 1e-12) << "symmetric";
+  }
+}
+
+// The step model's mean Jacobians: the GP's own (from the deterministic prediction) and
+// the generic one by a reverse product per state agree, and both match central
+// differences of the propagated mean at Sigma = 0.
+TEST(GaussNewton, MeanJacobiansMatchTheReverseProductsAndCentralDifferences) {
+  const GpStepModel step(nonlinear_model(), PropagationMode::exact, true);
+  const StateDistribution x{(Vector(2) << 0.2, -0.4).finished(), Matrix::Zero(2, 2)};
+  const Vector u = (Vector(1) << 0.3).finished();
+  Matrix A, B, A_generic, B_generic;
+  (void)step.step(x, u, true);  // from the kept prediction
+  step.mean_jacobians(x, u, A, B);
+  step.StepModel::mean_jacobians(x, u, A_generic, B_generic);
+  EXPECT_LT((A - A_generic).cwiseAbs().maxCoeff(), 1e-13);  // the same Jacobian, two routes
+  EXPECT_LT((B - B_generic).cwiseAbs().maxCoeff(), 1e-13);
+  Matrix A_fresh, B_fresh;  // without a kept prediction (another point was stepped last)
+  (void)step.step({x.mean * 0.5, x.covariance}, u, true);
+  step.mean_jacobians(x, u, A_fresh, B_fresh);
+  EXPECT_EQ(A_fresh, A);
+  EXPECT_EQ(B_fresh, B);
+  for (Eigen::Index i = 0; i < 2; ++i) {
+    for (Eigen::Index j = 0; j < 3; ++j) {
+      const double fd = richardson(
+          [&](double e) {
+            StateDistribution xe = x;
+            Vector ue = u;
+            if (j < 2) xe.mean(j) += e; else ue(0) += e;
+            return step.step(xe, ue).mean(i);
+          },
+          1e-3);
+      // Richardson: truncation ~e^4 |f^(5)| ~ 1e-12 on O(1) lengthscales; round-off 1e-13.
+      EXPECT_NEAR(j < 2 ? A(i, j) : B(i, 0), fd, 1e-9) << i << j;
+    }
+  }
+}
+
+// On a nonlinear problem with an uncertain horizon the Gauss-Newton solver, whose
+// Hessian is only a model, still reaches the minimiser L-BFGS finds at tight tolerance.
+TEST(GaussNewton, ReachesTheMinimiserOfANonlinearProblem) {
+  for (PropagationMode mode : {PropagationMode::exact, PropagationMode::taylor}) {
+    const GpStepModel step(nonlinear_model(), mode, true);
+    const int H = 5;
+    ExpectedCost cost(step, {(Vector(2) << 30.0, 5.0).finished(), (Vector(1) << 0.1).finished(), Vector::Zero(1)}, H);
+    cost.set_initial_state({(Vector(2) << 0.5, -0.3).finished(), Matrix::Zero(2, 2)});
+    Matrix ref(H, 2);
+    for (int i = 0; i < H; ++i) ref.row(i) << 0.1 * i, 0.0;
+    cost.set_reference(ref);
+    const std::vector<double> lower(H, -1.0), upper(H, 1.0), start(H, 0.0);
+    SolverOptions o;
+    o.rtol = 1e-12;
+    o.max_evaluations = 2000;
+    const auto reference = solve(cost, lower, upper, start, o);
+    o.algorithm = Algorithm::gauss_newton;
+    const auto gn = solve(cost, lower, upper, start, o);
+    ASSERT_TRUE(reference.success && gn.success) << reference.message << gn.message;
+    // Both stop at rtol 1e-12 of a cost of O(1): the costs agree to rounding of the
+    // stopping rules; the minimiser to ~sqrt of that over the curvature.
+    EXPECT_NEAR(gn.cost, reference.cost, 1e-9 * std::abs(reference.cost)) << name(mode);
+    for (int k = 0; k < H; ++k) EXPECT_NEAR(gn.controls[static_cast<std::size_t>(k)], reference.controls[static_cast<std::size_t>(k)], 1e-4) << name(mode) << k;
+    EXPECT_LT(gn.evaluations, 60) << name(mode);
+  }
+}
+
 TEST(Solvers, ActiveBoundsAreHonoured) {
   const LinearProblem lp;
   const GpStepModel step(lp.model, PropagationMode::mean, false);
@@ -515,7 +607,7 @@ TEST(Solvers, ActiveBoundsAreHonoured) {
   ExpectedCost cost(step, {(Vector(2) << 10.0, 0.0).finished(), Vector::Zero(1), Vector::Zero(1)}, 1);
   cost.set_initial_state({(Vector(2) << 0.0, 0.0).finished(), Matrix::Zero(2, 2)});
   cost.set_reference((Matrix(1, 2) << 1.0, 0.0).finished());
-  for (Algorithm a : {Algorithm::lbfgs, Algorithm::bobyqa}) {
+  for (Algorithm a : {Algorithm::lbfgs, Algorithm::gauss_newton, Algorithm::bobyqa}) {
     SolverOptions o;
     o.algorithm = a;
     const auto result = solve(cost, std::vector<double>{-0.3}, std::vector<double>{0.3}, std::vector<double>{0.0}, o);
@@ -544,7 +636,7 @@ TEST(Solvers, ANonFiniteCostIsAFailureNotAResult) {
   const NanModel model;
   ExpectedCost cost(model, {Vector::Ones(1), Vector::Zero(1), Vector::Zero(1)}, 1);
   cost.set_reference(Matrix::Ones(1, 1));
-  for (Algorithm a : {Algorithm::lbfgs, Algorithm::bobyqa, Algorithm::steepest}) {
+  for (Algorithm a : {Algorithm::lbfgs, Algorithm::gauss_newton, Algorithm::bobyqa, Algorithm::steepest}) {
     SolverOptions o;
     o.algorithm = a;
     const auto result = solve(cost, std::vector<double>{-1}, std::vector<double>{1}, std::vector<double>{0}, o);
@@ -554,13 +646,14 @@ TEST(Solvers, ANonFiniteCostIsAFailureNotAResult) {
 }
 
 TEST(Solvers, NamesRoundTripAndBadArgumentsAreRefused) {
-  for (const char* n : {"lbfgs", "slsqp", "mma", "steepest", "bobyqa", "cobyla", "sbplx", "neldermead"}) {
+  for (const char* n : {"lbfgs", "gauss_newton", "slsqp", "mma", "steepest", "bobyqa", "cobyla", "sbplx", "neldermead"}) {
     const auto a = parse_algorithm(n);
     ASSERT_TRUE(a.has_value()) << n;
     EXPECT_EQ(to_string(*a), n);
   }
   EXPECT_FALSE(parse_algorithm("newton").has_value());
   EXPECT_TRUE(uses_gradient(Algorithm::lbfgs));
+  EXPECT_TRUE(uses_gradient(Algorithm::gauss_newton));
   EXPECT_FALSE(uses_gradient(Algorithm::bobyqa));
   const NanModel model;
   EXPECT_THROW(ExpectedCost(model, {Vector::Ones(1), Vector::Zero(1), Vector::Zero(1)}, 0), Error);

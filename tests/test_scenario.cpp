@@ -73,7 +73,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"bad_dataset_variable.xml", 7, "dataset variable 'plant.thrust': component 'plant' (type quadrotor) has no variable 'thrust'"},
         BadCase{"bad_preview_short.xml", 6, "has no variable 'x_ref_2' (ref previews 1 samples: set its parameter preview to at least 2 (an MPC of horizon H needs preview >= H))"},
         BadCase{"bad_horizon.xml", 5, "component 'tctrl': structural parameter 'horizon' = '0': expected an integer from 1 to 50"},
-        BadCase{"bad_solver.xml", 5, "'actrl.solver': 'newton' is not a solver; valid solvers are: lbfgs, slsqp, mma, steepest, bobyqa, cobyla, sbplx, neldermead"},
+        BadCase{"bad_solver.xml", 5, "'actrl.solver': 'newton' is not a solver; valid solvers are: lbfgs, gauss_newton, slsqp, mma, steepest, bobyqa, cobyla, sbplx, neldermead"},
         BadCase{"bad_model_missing.xml", 5, "no_such_model.xml': No such file or directory"},
         BadCase{"bad_model_mismatch.xml", 5, "rotation.xml: the model's inputs are (phi,phi_dot,theta,theta_dot,psi,psi_dot,U2,U3,U4) and its targets (d_phi,d_phi_dot,d_theta,d_theta_dot,d_psi,d_psi_dot); gpmpc_translation needs the inputs (x,x_dot,y,y_dot,z,z_dot,U1,ux,uy; states it does not depend on may be left out)"},
         BadCase{"bad_model_period.xml", 5, "the model was trained for a sample period of 0.01 s, but sample_period is 0.02 s"},

@@ -68,4 +68,23 @@ double ExpectedCost::evaluate(std::span<const double> u, std::span<double> gradi
   return cost;
 }
 
+Matrix ExpectedCost::gauss_newton_hessian() const {
+  require(evaluations_ > 0, ErrorCode::bad_argument, "gauss_newton_hessian: no evaluation yet");
+  const Eigen::Index N = decision_size();
+  Matrix hessian = Matrix::Zero(N, N);
+  Matrix S = Matrix::Zero(n_, N);  // d mu_{k+i} / du, i = 0 first
+  Matrix A, B;
+  for (std::size_t i = 0; i < static_cast<std::size_t>(horizon_); ++i) {
+    model_.mean_jacobians(i == 0 ? initial_ : trajectory_[i - 1], controls_[i], A, B);
+    const auto block = static_cast<Eigen::Index>(i) * m_;
+    // Only the columns of u_k..u_{k+i} are non-zero.
+    S.leftCols(block + m_) = (A * S.leftCols(block + m_)).eval();
+    S.middleCols(block, m_) += B;
+    const Eigen::Index k = block + m_;
+    hessian.topLeftCorner(k, k).noalias() += 2.0 * S.leftCols(k).transpose() * weights_.state.asDiagonal() * S.leftCols(k);
+    hessian.diagonal().segment(block, m_) += 2.0 * weights_.control;
+  }
+  return hessian;
+}
+
 }  // namespace gpmpc::mpc

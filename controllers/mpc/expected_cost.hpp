@@ -47,6 +47,13 @@ class ExpectedCost {
   /// size decision_size()) also dJ/du. Counts one evaluation.
   double evaluate(std::span<const double> u, std::span<double> gradient);
 
+  /// The Gauss-Newton Hessian of the cost at the last evaluation's controls,
+  /// 2 sum_i S_i^T Q S_i + 2 blkdiag(R), S_i = d mu_{k+i} / du from the step model's mean
+  /// Jacobians (step_model.hpp) by forward recursion. It leaves out the curvature of
+  /// tr(Q Sigma) and of the mean itself, so it is a model of the Hessian for a step, not
+  /// the Hessian; positive semi-definite by construction. decision_size() square.
+  [[nodiscard]] Matrix gauss_newton_hessian() const;
+
   /// The predicted distributions at k+1..k+H of the last evaluation.
   [[nodiscard]] const std::vector<StateDistribution>& trajectory() const noexcept { return trajectory_; }
   [[nodiscard]] long evaluations() const noexcept { return evaluations_; }

@@ -134,4 +134,10 @@ StepAdjoint NominalStepModel::step_vjp(const StateDistribution& state, const Vec
           B.transpose() * next_mean_adjoint};
 }
 
+void NominalStepModel::mean_jacobians(const StateDistribution& state, const Vector& control, Matrix& A,
+                                      Matrix& B) const {
+  require_measured(state);
+  (void)sample(state.mean, control, &A, &B);
+}
+
 }  // namespace gpmpc::mpc

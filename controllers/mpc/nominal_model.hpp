@@ -35,6 +35,7 @@ class NominalStepModel final : public StepModel {
   [[nodiscard]] StepAdjoint step_vjp(const StateDistribution& state, const Vector& control,
                                      const Vector& next_mean_adjoint,
                                      const Matrix& next_covariance_adjoint) const override;
+  void mean_jacobians(const StateDistribution& state, const Vector& control, Matrix& A, Matrix& B) const override;
 
   /// dx/dt of the subsystem, and its Jacobians when `dfdx` / `dfdu` are given.
   void derivative(const Vector& x, const Vector& u, Vector& f, Matrix* dfdx, Matrix* dfdu) const;

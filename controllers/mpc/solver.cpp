@@ -17,7 +17,8 @@ struct AlgorithmName {
   Algorithm algorithm;
   std::string_view name;
 };
-constexpr std::array<AlgorithmName, 8> kAlgorithms{{{Algorithm::lbfgs, "lbfgs"},
+constexpr std::array<AlgorithmName, 9> kAlgorithms{{{Algorithm::lbfgs, "lbfgs"},
+                                                     {Algorithm::gauss_newton, "gauss_newton"},
                                                      {Algorithm::slsqp, "slsqp"},
                                                      {Algorithm::mma, "mma"},
                                                      {Algorithm::steepest, "steepest"},
@@ -35,9 +36,10 @@ nlopt::algorithm nlopt_algorithm(Algorithm a) {
     case Algorithm::cobyla: return nlopt::LN_COBYLA;
     case Algorithm::sbplx: return nlopt::LN_SBPLX;
     case Algorithm::neldermead: return nlopt::LN_NELDERMEAD;
-    case Algorithm::steepest: break;
+    case Algorithm::steepest:
+    case Algorithm::gauss_newton: break;
   }
-  throw Error(ErrorCode::bad_argument, "steepest descent is not an NLopt algorithm");
+  throw Error(ErrorCode::bad_argument, std::string(to_string(a)) + " is not an NLopt algorithm");
 }
 
 /// The cost on scaled controls z in [-1, 1]: u = centre + half_width * z. Keeps the
@@ -69,6 +71,12 @@ class ScaledProblem {
     for (std::size_t j = 0; j < u.size(); ++j) z[j] = std::clamp((u[j] - centre_[j]) / half_[j], -1.0, 1.0);
     return z;
   }
+  /// The cost's Gauss-Newton Hessian at the last evaluation, in scaled controls.
+  [[nodiscard]] Matrix scaled_hessian() const {
+    const Eigen::Map<const Vector> h(half_.data(), static_cast<Eigen::Index>(half_.size()));
+    return h.asDiagonal() * cost_.gauss_newton_hessian() * h.asDiagonal();
+  }
+  [[nodiscard]] long evaluations() const noexcept { return cost_.evaluations(); }
   [[nodiscard]] bool found() const noexcept { return !best_u_.empty(); }
   /// The cost at the starting point (the first evaluation).
   [[nodiscard]] double first_cost() const noexcept { return first_cost_; }
@@ -131,6 +139,126 @@ void run_steepest_descent(ScaledProblem& problem, std::vector<double> z, const S
   if (!std::isfinite(J)) problem.saw_non_finite = true;
 }
 
+/// min g^T d + d^T H d / 2 over lo <= d <= hi (lo <= 0 <= hi), H symmetric positive
+/// semi-definite: a primal active-set method. The working set holds variables fixed on
+/// a bound. Each pass takes the Newton step of the others as far as the box allows,
+/// fixing the variable that blocks it; at the minimiser over the free variables it
+/// releases the fixed one whose multiplier has the wrong sign, or stops.
+Vector box_qp(const Matrix& H, const Vector& g, const Vector& lo, const Vector& hi) {
+  const Eigen::Index n = g.size();
+  Vector d = Vector::Zero(n);
+  // A relative ridge keeps the free block positive definite when R leaves a control
+  // free of cost and the model of it flat.
+  const double ridge = 1e-12 * std::max(1.0, H.diagonal().cwiseAbs().maxCoeff());
+  std::vector<int> fixed(static_cast<std::size_t>(n), 0);  // -1 on lo, +1 on hi, 0 free
+  for (Eigen::Index j = 0; j < n; ++j) {
+    if (lo(j) >= 0 && g(j) > 0) fixed[static_cast<std::size_t>(j)] = -1;
+    if (hi(j) <= 0 && g(j) < 0) fixed[static_cast<std::size_t>(j)] = 1;
+  }
+  for (Eigen::Index pass = 0; pass < 6 * n + 10; ++pass) {
+    const Vector q = g + H * d;
+    std::vector<Eigen::Index> index;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      if (fixed[static_cast<std::size_t>(j)] == 0) index.push_back(j);
+    }
+    const auto f = static_cast<Eigen::Index>(index.size());
+    Vector step = Vector::Zero(f);
+    if (f > 0) {
+      Matrix Hf(f, f);
+      Vector qf(f);
+      for (Eigen::Index a = 0; a < f; ++a) {
+        qf(a) = q(index[static_cast<std::size_t>(a)]);
+        for (Eigen::Index b = 0; b < f; ++b) Hf(a, b) = H(index[static_cast<std::size_t>(a)], index[static_cast<std::size_t>(b)]);
+      }
+      Hf.diagonal().array() += ridge;
+      step = -Hf.ldlt().solve(qf);
+      if (!step.allFinite()) break;
+    }
+    double t = 1;
+    Eigen::Index blocking = -1;
+    for (Eigen::Index a = 0; a < f; ++a) {
+      const Eigen::Index j = index[static_cast<std::size_t>(a)];
+      const double room = step(a) < 0 ? (lo(j) - d(j)) / step(a) : step(a) > 0 ? (hi(j) - d(j)) / step(a) : 1.0;
+      if (room < t) {
+        t = std::max(room, 0.0);
+        blocking = j;
+      }
+    }
+    for (Eigen::Index a = 0; a < f; ++a) {
+      const Eigen::Index j = index[static_cast<std::size_t>(a)];
+      d(j) = std::clamp(d(j) + t * step(a), lo(j), hi(j));
+    }
+    if (blocking >= 0) {
+      fixed[static_cast<std::size_t>(blocking)] = step(static_cast<Eigen::Index>(
+                                                       std::find(index.begin(), index.end(), blocking) - index.begin())) < 0
+                                                      ? -1
+                                                      : 1;
+      d(blocking) = fixed[static_cast<std::size_t>(blocking)] < 0 ? lo(blocking) : hi(blocking);
+      continue;
+    }
+    // The minimiser over the free variables: release the fixed variable whose
+    // multiplier most wants it inside, if any.
+    const Vector q_new = g + H * d;
+    Eigen::Index release = -1;
+    double worst = 0;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const int side = fixed[static_cast<std::size_t>(j)];
+      const double inward = side < 0 ? -q_new(j) : side > 0 ? q_new(j) : 0.0;  // > 0: wants in
+      if (inward > worst) {
+        worst = inward;
+        release = j;
+      }
+    }
+    if (release < 0) break;
+    fixed[static_cast<std::size_t>(release)] = 0;
+  }
+  return d;
+}
+
+/// Gauss-Newton with the exact gradient: each step minimises the cost's quadratic
+/// model g^T d + d^T H d / 2 (H from ExpectedCost::gauss_newton_hessian) within the
+/// box, then backtracks until the Armijo condition holds. It stops when the model
+/// predicts, or a step gives, a decrease within the tolerances.
+void run_gauss_newton(ScaledProblem& problem, std::vector<double> z_start, const SolverOptions& o) {
+  const auto n = static_cast<Eigen::Index>(z_start.size());
+  Vector z = Eigen::Map<const Vector>(z_start.data(), n);
+  std::vector<double> trial(z_start.size()), g_trial(z_start.size()), g_now(z_start.size());
+  double J = problem(z_start, g_now);
+  if (!std::isfinite(J)) {
+    problem.saw_non_finite = true;
+    return;
+  }
+  while (problem.evaluations() < o.max_evaluations) {
+    const Vector g = Eigen::Map<const Vector>(g_now.data(), n);
+    const Matrix H = problem.scaled_hessian();
+    const Vector d = box_qp(H, g, Vector::Constant(n, -1.0) - z, Vector::Constant(n, 1.0) - z);
+    const double slope = g.dot(d);
+    const double predicted = -(slope + 0.5 * d.dot(H * d));
+    const double tolerance = o.atol + o.rtol * std::abs(J);
+    if (!(slope < 0) || predicted <= tolerance) return;  // the model sees no decrease left
+    bool accepted = false;
+    double alpha = 1;
+    for (int halving = 0; halving < 30 && problem.evaluations() < o.max_evaluations; ++halving, alpha *= 0.5) {
+      for (Eigen::Index j = 0; j < n; ++j) trial[static_cast<std::size_t>(j)] = std::clamp(z(j) + alpha * d(j), -1.0, 1.0);
+      const double J_trial = problem(trial, g_trial);
+      if (!std::isfinite(J_trial)) {
+        problem.saw_non_finite = true;
+        return;
+      }
+      if (J_trial <= J + 1e-4 * alpha * slope) {
+        accepted = true;
+        const bool converged = J - J_trial <= tolerance || alpha * d.cwiseAbs().maxCoeff() <= o.rtol;
+        z = Eigen::Map<const Vector>(trial.data(), n);
+        std::swap(g_now, g_trial);
+        J = J_trial;
+        if (converged) return;
+        break;
+      }
+    }
+    if (!accepted) return;  // no decrease along the step: rounding level
+  }
+}
+
 }  // namespace
 
 std::string_view to_string(Algorithm algorithm) noexcept {
@@ -155,7 +283,7 @@ std::string algorithm_names() {
 
 bool uses_gradient(Algorithm algorithm) noexcept {
   return algorithm == Algorithm::lbfgs || algorithm == Algorithm::slsqp || algorithm == Algorithm::mma ||
-         algorithm == Algorithm::steepest;
+         algorithm == Algorithm::steepest || algorithm == Algorithm::gauss_newton;
 }
 
 SolveResult solve(ExpectedCost& cost, std::span<const double> lower, std::span<const double> upper,
@@ -175,6 +303,8 @@ SolveResult solve(ExpectedCost& cost, std::span<const double> lower, std::span<c
 
   if (options.algorithm == Algorithm::steepest) {
     run_steepest_descent(problem, std::move(z), options);
+  } else if (options.algorithm == Algorithm::gauss_newton) {
+    run_gauss_newton(problem, std::move(z), options);
   } else {
     nlopt::opt opt(nlopt_algorithm(options.algorithm), static_cast<unsigned>(n));
     opt.set_lower_bounds(std::vector<double>(n, -1.0));

@@ -4,7 +4,11 @@
 ///
 ///  - With the analytic gradient (G-PMPC): NLopt's LD_LBFGS, LD_SLSQP or LD_MMA, or the
 ///    paper's fixed-step steepest descent, eq. (20) with its sign corrected:
-///    z <- proj(z - alpha grad h(z)).
+///    z <- proj(z - alpha grad h(z)); or Gauss-Newton (`gauss_newton`): the exact
+///    gradient with the Hessian model 2 S^T Q S + 2R of the mean path (S: the means'
+///    sensitivities to the controls), each step a box-constrained quadratic program
+///    followed by an Armijo backtracking search. The real-time MPC codes' choice: a few
+///    evaluations where a quasi-Newton method must first learn the curvature.
 ///  - Without gradients (PMPC): NLopt's LN_BOBYQA, LN_COBYLA, LN_SBPLX or LN_NELDERMEAD.
 ///
 /// Every algorithm works on the controls mapped onto [-1, 1] by their bounds, so that
@@ -21,10 +25,11 @@
 
 namespace gpmpc::mpc {
 
-enum class Algorithm { lbfgs, slsqp, mma, steepest, bobyqa, cobyla, sbplx, neldermead };
+enum class Algorithm { lbfgs, gauss_newton, slsqp, mma, steepest, bobyqa, cobyla, sbplx, neldermead };
 
 std::string_view to_string(Algorithm algorithm) noexcept;
-/// "lbfgs", "slsqp", "mma", "steepest", "bobyqa", "cobyla", "sbplx" or "neldermead";
+/// "lbfgs", "gauss_newton", "slsqp", "mma", "steepest", "bobyqa", "cobyla", "sbplx" or
+/// "neldermead";
 /// nullopt otherwise.
 std::optional<Algorithm> parse_algorithm(std::string_view text) noexcept;
 /// The names, for messages: "lbfgs, slsqp, ...".

@@ -126,6 +126,27 @@ StepAdjoint GpStepModel::step_vjp(const StateDistribution& state, const Vector& 
   return partial_step_vjp(state, control, next_mean_adjoint, next_covariance_adjoint);
 }
 
+void StepModel::mean_jacobians(const StateDistribution& state, const Vector& control, Matrix& A, Matrix& B) const {
+  const Eigen::Index n = state_size(), m = control_size();
+  A.resize(n, n);
+  B.resize(n, m);
+  const Matrix zero = Matrix::Zero(n, n);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    (void)step(state, control, true);
+    const auto adjoint = step_vjp(state, control, Vector::Unit(n, j), zero);
+    A.row(j) = adjoint.mean.transpose();
+    B.row(j) = adjoint.control.transpose();
+  }
+}
+
+void GpStepModel::mean_jacobians(const StateDistribution& state, const Vector& control, Matrix& A, Matrix& B) const {
+  const bool kept = gp::is_measured(state) && kept_.input.size() != 0 && kept_.input == stacked(state.mean, control);
+  const auto p = kept ? kept_.prediction : scattered(model_.predict(model_input(state.mean, control), false, true));
+  // mu_{k+1} = mu_k + m(mu_k, u_k)
+  A = Matrix::Identity(state_size_, state_size_) + p.mean_jacobian.leftCols(state_size_);
+  B = p.mean_jacobian.rightCols(control_size_);
+}
+
 // --- a model that reads part of the state ------------------------------------------------
 //
 // x_s = the states the model reads (indices s), u the control, delta = f(x_s, u):

@@ -29,6 +29,11 @@ class StepModel {
   [[nodiscard]] virtual StepAdjoint step_vjp(const StateDistribution& state, const Vector& control,
                                              const Vector& next_mean_adjoint,
                                              const Matrix& next_covariance_adjoint) const = 0;
+  /// The mean's Jacobians, A = d mu_{k+1} / d mu_k and B = d mu_{k+1} / d u_k, for a
+  /// Gauss-Newton model of the cost's curvature. Exact at Sigma = 0; a model may
+  /// approximate them elsewhere (it only shapes the step, not the gradient). The
+  /// default: one step_vjp per state, exact for every model.
+  virtual void mean_jacobians(const StateDistribution& state, const Vector& control, Matrix& A, Matrix& B) const;
 };
 
 /// A GP dynamics model whose targets are the state differences over one sample and
@@ -59,6 +64,9 @@ class GpStepModel final : public StepModel {
   [[nodiscard]] StepAdjoint step_vjp(const StateDistribution& state, const Vector& control,
                                      const Vector& next_mean_adjoint,
                                      const Matrix& next_covariance_adjoint) const override;
+  /// Those of the deterministic prediction at the mean: exact at Sigma = 0 (from the
+  /// kept prediction when step was asked to keep it), the mean path's elsewhere.
+  void mean_jacobians(const StateDistribution& state, const Vector& control, Matrix& A, Matrix& B) const override;
 
  private:
   struct Kept {

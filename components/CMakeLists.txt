@@ -25,6 +25,7 @@ add_library(gpmpc_components STATIC
   master.cpp
   recorders.cpp
   scenario.cpp
+  xml_reader.cpp
   csv.cpp
   datasets.cpp
   fmi/model_description.cpp

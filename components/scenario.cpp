@@ -24,6 +24,7 @@
 #include "components/error.hpp"
 #include "components/input_file.hpp"
 #include "components/xml_line.hpp"
+#include "components/xml_reader.hpp"
 #include "components/random.hpp"
 #include "components/fmi/fmu_import.hpp"
 
@@ -61,12 +62,6 @@ class Problems {
 
 // ------------------------------------------------------------------- libxml2 -------
 
-struct XmlDocDeleter {
-  void operator()(xmlDoc* doc) const { xmlFreeDoc(doc); }
-};
-struct XmlParserCtxtDeleter {
-  void operator()(xmlParserCtxt* ctxt) const { xmlFreeParserCtxt(ctxt); }
-};
 struct SchemaParserDeleter {
   void operator()(xmlSchemaParserCtxt* ctxt) const { xmlSchemaFreeParserCtxt(ctxt); }
 };
@@ -76,86 +71,16 @@ struct SchemaDeleter {
 struct SchemaValidDeleter {
   void operator()(xmlSchemaValidCtxt* ctxt) const { xmlSchemaFreeValidCtxt(ctxt); }
 };
-using XmlDoc = std::unique_ptr<xmlDoc, XmlDocDeleter>;
-
-struct ErrorSink {
-  std::string file;
-  Problems* problems;
-};
 
 int line_of(xmlNode* node) { return static_cast<int>(xml_line(node)); }
 
-/// libxml2's own wording, where it gives advice that does not apply to a scenario
-/// (XML_PARSE_HUGE is a flag of the program, not of the file), in the project's words.
-std::string in_own_words(std::string message) {
-  if (message.find("huge text node") != std::string::npos) {
-    return "a text of more than 10,000,000 characters (the XML parser's limit)";
+/// libxml2's messages (components/xml_reader.hpp) as problems: "file:line[:column]: text".
+void add_messages(Problems& problems, const std::string& file, const std::vector<xml::Message>& messages) {
+  for (const auto& m : messages) {
+    problems.add_raw(file + ":" + std::to_string(m.line) + (m.column > 0 ? ":" + std::to_string(m.column) : "") + ": " +
+                     m.text);
   }
-  if (message.find("Comment too big") != std::string::npos) {
-    return "a comment of more than 10,000,000 characters (the XML parser's limit)";
-  }
-  for (const char* advice : {", use XML_PARSE_HUGE option", " use XML_PARSE_HUGE option", "use XML_PARSE_HUGE option"}) {
-    const auto at = message.find(advice);
-    if (at != std::string::npos) return message.erase(at) + " (the XML parser's limit)";
-  }
-  return message;
 }
-
-void collect_xml_error(void* user, xmlErrorPtr error) {
-  auto* sink = static_cast<ErrorSink*>(user);
-  std::string message = error->message != nullptr ? error->message : "unknown XML error";
-  while (!message.empty() && (message.back() == '\n' || message.back() == ' ')) message.pop_back();
-  // Schema errors name a node: its line, counted as line_of counts (exact past 65535).
-  const int line = error->domain == XML_FROM_SCHEMASV && error->node != nullptr
-                       ? line_of(static_cast<xmlNode*>(error->node))
-                       : error->line;
-  std::string where = sink->file + ":" + std::to_string(line);
-  if (error->domain == XML_FROM_PARSER && error->int2 > 0) where += ":" + std::to_string(error->int2);
-  sink->problems->add_raw(where + ": " + in_own_words(message));
-}
-
-/// The sink of the parse in progress on this thread, for libxml2's unstructured error
-/// callback (which it uses for some errors, "huge text node" among them, and which
-/// would otherwise print to stderr).
-thread_local ErrorSink* t_sink = nullptr;
-thread_local int t_line = 0;
-
-void unstructured_xml_error(void* /*context*/, const char* format, ...) {
-  if (t_sink == nullptr) return;
-  char buffer[1024];
-  va_list args;
-  va_start(args, format);
-  std::vsnprintf(buffer, sizeof buffer, format, args);
-  va_end(args);
-  std::string message = buffer;
-  while (!message.empty() && (message.back() == '\n' || message.back() == ' ')) message.pop_back();
-  t_sink->problems->add_raw(t_sink->file + ":" + std::to_string(t_line) + ": " + in_own_words(message));
-}
-
-/// Refuses every external resource: scenario files never reach the network or disk.
-/// libxml2 then reports "failed to load external entity" through our error sink.
-xmlParserInputPtr refuse_external_entity(const char* /*url*/, const char* /*id*/,
-                                         xmlParserCtxtPtr /*ctxt*/) {
-  return nullptr;
-}
-
-/// Installs our error sink and entity loader for one scope; restores libxml2's after.
-class XmlScope {
- public:
-  explicit XmlScope(ErrorSink* sink) : previous_loader_(xmlGetExternalEntityLoader()) {
-    xmlSetStructuredErrorFunc(sink, collect_xml_error);
-    xmlSetExternalEntityLoader(refuse_external_entity);
-  }
-  ~XmlScope() {
-    xmlSetStructuredErrorFunc(nullptr, nullptr);
-    xmlSetExternalEntityLoader(previous_loader_);
-  }
-  XmlScope(const XmlScope&) = delete;
-  XmlScope& operator=(const XmlScope&) = delete;
-
- private:
-  xmlExternalEntityLoader previous_loader_;
-};
 
 std::optional<std::string> attribute(xmlNode* node, const char* name) {
   xmlChar* value = xmlGetProp(node, reinterpret_cast<const xmlChar*>(name));
@@ -334,42 +259,14 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
   const std::string file = path.string();
   const std::string content = read_file(path);
   Problems problems(file);
-  ErrorSink sink{file, &problems};
-  XmlScope scope(&sink);
-
-  // No XML_PARSE_NOENT (entities stay unexpanded), no DTD loading, no network; true line
-  // numbers past 65535 (XML_PARSE_BIG_LINES).
-  std::unique_ptr<xmlParserCtxt, XmlParserCtxtDeleter> ctxt(xmlNewParserCtxt());
-  require(ctxt != nullptr, ErrorCode::bad_scenario, file + ": cannot create an XML parser");
-  // libxml2 reports a few errors through these callbacks instead of the structured one:
-  // into the same list, never to stderr.
-  ctxt->sax->error = unstructured_xml_error;
-  ctxt->sax->warning = nullptr;
-  ctxt->vctxt.error = unstructured_xml_error;
-  ctxt->vctxt.warning = nullptr;
-  t_sink = &sink;
-  XmlDoc doc(xmlCtxtReadMemory(ctxt.get(), content.data(), static_cast<int>(content.size()),
-                               file.c_str(), nullptr, XML_PARSE_NONET | XML_PARSE_NOCDATA | XML_PARSE_BIG_LINES));
-  t_line = ctxt->input != nullptr ? ctxt->input->line : 0;
-  t_sink = nullptr;
-  // A parse that stopped early (an error libxml2 reports only through errNo) returns a
-  // truncated document: that is a failure too, never a schema error about what is missing.
-  if (doc == nullptr || ctxt->wellFormed == 0 || ctxt->errNo != XML_ERR_OK) {
-    if (problems.empty()) {
-      problems.add(t_line > 0 ? t_line : 1, "not a well-formed XML document (the parser stopped here)");
-    }
+  auto read = xml::read_xml(content, file);
+  add_messages(problems, file, read.messages);
+  problems.throw_if_any();  // a failed or stopped parse, and recoverable parser errors
+  if (read.doctype_line > 0) {
+    problems.add(static_cast<int>(read.doctype_line), "DOCTYPE declarations are not allowed in scenario files");
     problems.throw_if_any();
   }
-  problems.throw_if_any();  // recoverable parser errors count too
-  if (doc->intSubset != nullptr || doc->extSubset != nullptr) {
-    const auto pos = content.find("<!DOCTYPE");
-    const int line = 1 + static_cast<int>(std::count(content.begin(),
-                                                     content.begin() + static_cast<std::ptrdiff_t>(
-                                                                           pos == std::string::npos ? 0 : pos),
-                                                     '\n'));
-    problems.add(line, "DOCTYPE declarations are not allowed in scenario files");
-    problems.throw_if_any();
-  }
+  const xml::Document doc = std::move(read.doc);
 
   {
     std::unique_ptr<xmlSchemaParserCtxt, SchemaParserDeleter> schema_parser(
@@ -377,10 +274,11 @@ ScenarioSpec parse_scenario(const std::filesystem::path& path) {
     std::unique_ptr<xmlSchema, SchemaDeleter> schema(xmlSchemaParse(schema_parser.get()));
     require(schema != nullptr, ErrorCode::bad_scenario, "internal error: the embedded scenario schema does not parse");
     std::unique_ptr<xmlSchemaValidCtxt, SchemaValidDeleter> validator(xmlSchemaNewValidCtxt(schema.get()));
-    xmlSchemaSetValidStructuredErrors(validator.get(), collect_xml_error, &sink);
-    if (xmlSchemaValidateDoc(validator.get(), doc.get()) != 0 && problems.empty()) {
-      problems.add(1, "the document does not conform to scenarios/scenario.xsd");
-    }
+    std::vector<xml::Message> invalid;
+    xmlSchemaSetValidStructuredErrors(validator.get(), xml::collect_error, &invalid);
+    const int status = xmlSchemaValidateDoc(validator.get(), doc.get());
+    add_messages(problems, file, invalid);
+    if (status != 0 && problems.empty()) problems.add(1, "the document does not conform to scenarios/scenario.xsd");
     problems.throw_if_any();
   }
 

@@ -8,6 +8,8 @@
 
 #include "cli_runner.hpp"
 #include "components/csv.hpp"
+#include "components/fmi/fmu_import.hpp"
+#include "controllers/gp/model_file.hpp"
 #include "components/error.hpp"
 #include "components/variable.hpp"
 #include "test_support.hpp"
@@ -278,6 +280,40 @@ TEST(StrictInput, CsvCommentLinesBeforeTheHeaderAreSkippedAndCounted) {
   EXPECT_EQ(t.header, (std::vector<std::string>{"a", "b"}));
   ASSERT_EQ(t.rows.size(), 1u);
   EXPECT_EQ(t.rows[0][1], 2.0);
+}
+
+// The GP model-file reader and the modelDescription parser read XML as the scenario
+// loader does (components/xml_reader.hpp). Before, they relied on XML_PARSE_NOERROR
+// and a silenced handler, and their limit messages advised XML_PARSE_HUGE.
+TEST(StrictInput, EveryXmlReaderReportsParserLimitsInOwnWordsAndNothingReachesStderr) {
+  const auto dir = test::scratch_dir("strict_xml_readers");
+  std::string comment = "<!-- ";  // 10.8 MB over 180,000 lines, ending on line 180,002
+  for (int i = 0; i < 180'000; ++i) comment += "0.123456789 0.123456789 0.123456789 0.123456789 0.12345678\n";
+  comment += " -->";
+  for (const bool model_description : {false, true}) {
+    const std::string root = model_description ? "fmiModelDescription" : "gp_model";
+    const std::string text = "<" + root + ">\n" + comment + "\n</" + root + ">\n";
+    testing::internal::CaptureStderr();
+    std::string message;
+    try {
+      if (model_description) {
+        (void)fmi::parse_model_description(text, "modelDescription.xml");
+      } else {
+        test::write_text(dir / "m.xml", text);
+        (void)gp::read_model(dir / "m.xml");
+      }
+    } catch (const Error& e) {
+      message = e.what();
+    }
+    const std::string stderr_text = testing::internal::GetCapturedStderr();
+    EXPECT_NE(message.find(std::string(model_description ? "modelDescription.xml" : "m.xml") + ":180002: "),
+              std::string::npos)
+        << message.substr(0, 300);
+    EXPECT_NE(message.find("a comment of more than 10,000,000 characters (the XML parser's limit)"), std::string::npos)
+        << message.substr(0, 300);
+    EXPECT_EQ(message.find("XML_PARSE_HUGE"), std::string::npos) << message.substr(0, 300);
+    EXPECT_EQ(stderr_text, "") << root;
+  }
 }
 
 // Messages past line 65535 gave 65535 (libxml2 caps line numbers unless told otherwise).

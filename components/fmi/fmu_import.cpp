@@ -18,6 +18,7 @@
 
 #include "components/error.hpp"
 #include "components/xml_line.hpp"
+#include "components/xml_reader.hpp"
 #include "components/fmi/fmi2_api.h"
 #include "components/fmi/fmi3_api.h"
 #include "components/fmi/fmu_archive.hpp"
@@ -172,17 +173,16 @@ class ModelParser {
   }
 
   ParsedModel parse(const std::string& text) {
-    std::unique_ptr<xmlDoc, decltype(&xmlFreeDoc)> doc(
-        xmlReadMemory(text.data(), static_cast<int>(text.size()), source_.c_str(), nullptr,
-                      XML_PARSE_NONET | XML_PARSE_NOERROR | XML_PARSE_NOWARNING | XML_PARSE_BIG_LINES),
-        &xmlFreeDoc);
-    if (!doc) {
-      const xmlError* e = xmlGetLastError();
-      throw Error(ErrorCode::fmi_error, source_ + ":" + std::to_string(e != nullptr ? e->line : 1) +
-                                            ": not well-formed XML" +
-                                            (e != nullptr && e->message != nullptr ? std::string(": ") + e->message : ""));
+    auto read = xml::read_xml(text, source_);
+    if (read.doc == nullptr || !read.messages.empty()) {
+      const auto& m = read.messages.front();
+      throw Error(ErrorCode::fmi_error, source_ + ":" + std::to_string(m.line) + ": not well-formed XML: " + m.text);
     }
-    if (doc->intSubset != nullptr || doc->extSubset != nullptr) fail(nullptr, "DOCTYPE declarations are not accepted");
+    if (read.doctype_line > 0) {
+      throw Error(ErrorCode::fmi_error,
+                  source_ + ":" + std::to_string(read.doctype_line) + ": DOCTYPE declarations are not accepted");
+    }
+    const xml::Document doc = std::move(read.doc);
     xmlNode* root = xmlDocGetRootElement(doc.get());
     if (root == nullptr || !is(root, "fmiModelDescription")) fail(root, "the root element is not <fmiModelDescription>");
     ParsedModel m;

@@ -12,6 +12,7 @@
 #include "components/error.hpp"
 #include "components/variable.hpp"
 #include "components/xml_line.hpp"
+#include "components/xml_reader.hpp"
 #include "components/recorders.hpp"
 #include "controllers/gp/model_text.hpp"
 
@@ -19,10 +20,7 @@ namespace gpmpc::gp {
 
 namespace {
 
-struct DocDeleter {
-  void operator()(xmlDoc* d) const { xmlFreeDoc(d); }
-};
-using Doc = std::unique_ptr<xmlDoc, DocDeleter>;
+using Doc = xml::Document;
 
 const xmlChar* X(const char* s) { return reinterpret_cast<const xmlChar*>(s); }
 
@@ -154,17 +152,17 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
 namespace {
 
 GpModel parse_model_xml(const std::string& text, const std::string& file) {
-  xmlSetStructuredErrorFunc(nullptr, [](void*, xmlErrorPtr) {});  // errors reported below
-  Doc doc(xmlReadMemory(text.data(), static_cast<int>(text.size()), file.c_str(), nullptr, XML_PARSE_NONET | XML_PARSE_BIG_LINES));
-  xmlSetStructuredErrorFunc(nullptr, nullptr);
-  if (doc == nullptr) {
-    const xmlError* e = xmlGetLastError();
-    throw Error(ErrorCode::bad_model_file, file + ":" + std::to_string(e != nullptr ? e->line : 0) +
-                                               ": not a well-formed XML document" +
-                                               (e != nullptr && e->message != nullptr ? std::string(" (") + e->message + ")" : ""));
+  auto read = xml::read_xml(text, file);
+  if (read.doc == nullptr || !read.messages.empty()) {
+    const auto& m = read.messages.front();
+    throw Error(ErrorCode::bad_model_file, file + ":" + std::to_string(m.line) + ": not a well-formed XML document (" + m.text + ")");
   }
+  const Doc doc = std::move(read.doc);
   const Reader r(file);
-  if (doc->intSubset != nullptr) r.fail(nullptr, "DOCTYPE declarations are not allowed in model files");
+  if (read.doctype_line > 0) {
+    throw Error(ErrorCode::bad_model_file, file + ":" + std::to_string(read.doctype_line) +
+                                               ": DOCTYPE declarations are not allowed in model files");
+  }
   xmlNode* root = xmlDocGetRootElement(doc.get());
   if (root == nullptr || !named(root, "gp_model")) r.fail(root, "the root element must be <gp_model>");
   if (r.attribute(root, "format") != "gpmpc-gp/1") r.fail(root, "unsupported format '" + r.attribute(root, "format") + "' (expected gpmpc-gp/1)");

@@ -347,7 +347,7 @@ void Component::declare_dependencies(std::string_view output, std::span<const st
 }
 
 namespace {
-constexpr std::string_view kStateMagic = "gpmpc-state 1";
+constexpr std::string_view kStateMagic = "gpmpc-state 2";
 }
 
 std::string Component::save_state() const {
@@ -367,15 +367,7 @@ std::string Component::save_state() const {
   w.pod(tolerance_.has_value());
   w.pod(tolerance_.value_or(0.0));
   for (const auto& storage : storage_) {
-    std::visit(
-        [&](const auto* p) {
-          if constexpr (std::is_same_v<std::remove_cv_t<std::remove_pointer_t<decltype(p)>>, std::string>) {
-            w.text(*p);
-          } else {
-            w.pod(*p);
-          }
-        },
-        storage);
+    std::visit([&](const auto* p) { w.value(Value(*p)); }, storage);
   }
   save_internal(w);
   return w.take();
@@ -397,14 +389,11 @@ void Component::restore_state(std::string_view bytes) {
   std::vector<Value> values;
   values.reserve(storage_.size());
   for (const auto& storage : storage_) {
+    values.push_back(r.value());
     std::visit(
         [&](const auto* p) {
           using T = std::remove_cv_t<std::remove_pointer_t<decltype(p)>>;
-          if constexpr (std::is_same_v<T, std::string>) {
-            values.emplace_back(r.text());
-          } else {
-            values.emplace_back(r.pod<T>());
-          }
+          if (!std::holds_alternative<T>(values.back())) r.fail("a value of another type than its variable's");
         },
         storage);
   }

@@ -13,6 +13,7 @@
 #include <type_traits>
 
 #include "components/error.hpp"
+#include "components/variable.hpp"
 
 namespace gpmpc {
 
@@ -32,6 +33,19 @@ class StateWriter {
   void text(std::string_view s) {
     pod(static_cast<std::uint64_t>(s.size()));
     bytes_.append(s);
+  }
+  /// A variable's value: its type's index in Value, then the value.
+  void value(const Value& v) {
+    pod(static_cast<std::int32_t>(v.index()));
+    std::visit(
+        [&](const auto& x) {
+          if constexpr (std::is_same_v<std::decay_t<decltype(x)>, std::string>) {
+            text(x);
+          } else {
+            pod(x);
+          }
+        },
+        v);
   }
   [[nodiscard]] std::string take() { return std::move(bytes_); }
 
@@ -66,6 +80,18 @@ class StateReader {
     pos_ += n;
     return s;
   }
+  /// A value written by StateWriter::value; its type index is checked.
+  Value value() {
+    switch (pod<std::int32_t>()) {
+      case 0: return pod<double>();
+      case 1: return pod<std::int32_t>();
+      case 2: return pod<bool>();
+      case 3: return text();
+      default: fail("bad value kind");
+    }
+  }
+  /// Bytes read so far.
+  [[nodiscard]] std::size_t position() const noexcept { return pos_; }
   void expect_end() const {
     if (pos_ != bytes_.size()) fail("trailing bytes");
   }

@@ -166,5 +166,52 @@ TEST(StateCopy, EveryCorruptedByteIsRefusedOrHarmless) {
   EXPECT_FALSE(Random::from_state({}).has_value());  // xoshiro's all-zero state gives only zeros
 }
 
+// One tagged encoding of a variable's value serves the component state and the FMU
+// instance's recorded sets: every type round-trips, and a tag that names another type
+// than the variable's, or none, is refused.
+TEST(StateCopy, ValuesRoundTripWithTheirTypeAndAWrongTypeIsRefused) {
+  StateWriter w;
+  for (const Value& v : {Value(2.5), Value(std::int32_t{-7}), Value(true), Value(std::string("a\0b", 3))}) w.value(v);
+  const std::string bytes = w.take();
+  StateReader r(bytes, "test");
+  EXPECT_EQ(r.value(), Value(2.5));
+  EXPECT_EQ(r.value(), Value(std::int32_t{-7}));
+  EXPECT_EQ(r.value(), Value(true));
+  EXPECT_EQ(r.value(), Value(std::string("a\0b", 3)));
+  r.expect_end();
+  StateWriter bad;
+  bad.pod(std::int32_t{4});
+  StateReader unknown(bad.take(), "test");
+  EXPECT_THROW((void)unknown.value(), Error);
+
+  // A plant state whose first variable (a Real) is stored with the Integer tag.
+  Registry registry;
+  register_builtin_components(registry);
+  auto plant = started(registry, "quadrotor");
+  std::string state = plant->save_state();
+  // The header: magic, type name, variable count, lifecycle state, start time, time,
+  // then the stop time and tolerance, each a flag and a real.
+  StateReader header(state, "test");
+  (void)header.text();
+  (void)header.text();
+  (void)header.pod<std::uint64_t>();
+  (void)header.pod<std::int32_t>();
+  for (int i = 0; i < 2; ++i) (void)header.pod<double>();
+  for (int i = 0; i < 2; ++i) {
+    (void)header.pod<bool>();
+    (void)header.pod<double>();
+  }
+  const std::size_t first_tag = header.position();
+  ASSERT_EQ(state[first_tag], '\0');  // a Real's tag, little-endian
+  state[first_tag] = '\1';             // now an Integer's
+  auto target = started(registry, "quadrotor");
+  try {
+    target->restore_state(state);
+    ADD_FAILURE() << "a Real restored from an Integer's bytes";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("a value of another type than its variable's"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace gpmpc::test

@@ -367,13 +367,7 @@ std::string ExportedInstance::save_instance_state() const {
   w.pod(static_cast<std::uint64_t>(sets_.size()));
   for (const auto& [vr, value] : sets_) {
     w.pod(static_cast<std::uint64_t>(vr));
-    w.pod(static_cast<std::int32_t>(value.index()));
-    std::visit(
-        [&](const auto& v) {
-          if constexpr (std::is_same_v<std::decay_t<decltype(v)>, std::string>) w.text(v);
-          else w.pod(v);
-        },
-        value);
+    w.value(value);
   }
   w.text(component_->save_state());
   return w.take();
@@ -394,15 +388,7 @@ void ExportedInstance::restore_instance_state(std::string_view bytes) {
   std::vector<std::pair<ValueReference, Value>> sets;
   for (std::uint64_t k = 0; k < count; ++k) {
     const auto vr = r.pod<std::uint64_t>();
-    const auto kind = r.pod<std::int32_t>();
-    Value value;
-    switch (kind) {
-      case 0: value = r.pod<double>(); break;
-      case 1: value = r.pod<std::int32_t>(); break;
-      case 2: value = r.pod<bool>(); break;
-      case 3: value = r.text(); break;
-      default: r.fail("bad value kind");
-    }
+    Value value = r.value();
     if (vr >= component_->variables().size()) r.fail("a recorded set of an unknown variable");
     sets.emplace_back(static_cast<ValueReference>(vr), std::move(value));
   }

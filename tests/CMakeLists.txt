@@ -86,3 +86,8 @@ target_include_directories(gpmpc_test_foreign_fmi2 PRIVATE ${PROJECT_SOURCE_DIR}
 set_target_properties(gpmpc_test_foreign_fmi2 PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY
                       ${CMAKE_CURRENT_BINARY_DIR}/fmu)
 add_dependencies(test_fmu gpmpc_test_foreign_fmi2)
+add_library(gpmpc_test_foreign_fmi3 SHARED fmu/foreign_fmi3.cpp)
+target_include_directories(gpmpc_test_foreign_fmi3 PRIVATE ${PROJECT_SOURCE_DIR})
+set_target_properties(gpmpc_test_foreign_fmi3 PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY
+                      ${CMAKE_CURRENT_BINARY_DIR}/fmu)
+add_dependencies(test_fmu gpmpc_test_foreign_fmi3)

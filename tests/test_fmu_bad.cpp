@@ -177,7 +177,7 @@ TEST(BadFmu, ModelDescriptionWithADoctypeOrBadXml) {
   EXPECT_HAS(load_error(make_zip(dir / "broken.fmu", entries)), "not well-formed");
 }
 
-// A variable of a type gpmpc cannot drive yet (here the signal's output y made UInt8,
+// A variable of a type gpmpc cannot drive yet (here the signal's output y made Binary,
 // and an array) no longer refuses the whole FMU: it is left out, describe lists it, and
 // only a scenario that names it is refused, with the reason.
 TEST(BadFmu, UnsupportedVariablesAreLeftOutAndRefusedOnlyWhereUsed) {
@@ -187,33 +187,33 @@ TEST(BadFmu, UnsupportedVariablesAreLeftOutAndRefusedOnlyWhereUsed) {
     if (e.name == "modelDescription.xml") {
       const auto at = e.data.find("<Float64 name=\"y\"");
       ASSERT_NE(at, std::string::npos);
-      e.data.replace(at, 8, "<UInt8  ");
+      e.data.replace(at, 8, "<Binary ");
       const auto vars = e.data.find("</ModelVariables>");
       e.data.insert(vars, "    <Float64 name=\"table\" valueReference=\"900\" causality=\"parameter\" variability=\"fixed\" "
                           "start=\"1 2\"><Dimension start=\"2\"/></Float64>\n  ");
     }
   }
-  const auto fmu = make_zip(dir / "uint8.fmu", entries);
+  const auto fmu = make_zip(dir / "binary.fmu", entries);
   auto c = fmi::load_fmu(fmu, "s");
   EXPECT_FALSE(c->find_variable("y").has_value());
   EXPECT_TRUE(c->find_variable("amplitude").has_value());
   const auto unsupported = c->unsupported_variables();
   ASSERT_EQ(unsupported.size(), 2U);
   EXPECT_EQ(unsupported[0].first, "y");
-  EXPECT_HAS(unsupported[0].second, "of type UInt8");
+  EXPECT_HAS(unsupported[0].second, "of type Binary");
   EXPECT_EQ(unsupported[1].first, "table");
   EXPECT_HAS(unsupported[1].second, "an array");
   auto r = cli({"describe", fmu.string()});
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_HAS(r.out, "not supported (left out; a scenario that names one is refused):\n  y: of type UInt8");
+  EXPECT_HAS(r.out, "not supported (left out; a scenario that names one is refused):\n  y: of type Binary");
   // A scenario that records y is refused, naming it and why.
   write_text(dir / "s.xml", "<scenario name=\"s\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n"
-                            "  <component name=\"s\" fmu=\"uint8.fmu\"/>\n"
+                            "  <component name=\"s\" fmu=\"binary.fmu\"/>\n"
                             "  <output file=\"o.csv\"><record variable=\"s.y\"/></output>\n</scenario>\n");
   r = cli({"validate", (dir / "s.xml").string()});
   EXPECT_EQ(r.code, 1);
   EXPECT_HAS(r.err, "s.xml:4: recorded variable 's.y'");
-  EXPECT_HAS(r.err, "the FMU has it, but it is of type UInt8");
+  EXPECT_HAS(r.err, "the FMU has it, but it is of type Binary");
 }
 
 TEST(BadFmu, ZipSlipEntriesAreRejectedBeforeAnythingIsWritten) {
@@ -364,6 +364,102 @@ TEST(ForeignFmu, RunsInAScenarioWithItsOwnReferencesAndWarnings) {
   EXPECT_EQ(v[2], "1.5");
   EXPECT_EQ(v[3], "10");
   EXPECT_TRUE(v[4] == "1" || v[4] == "true") << v[4];
+}
+
+// An FMI 3 FMU made by hand (tests/fmu/foreign_fmi3.cpp) with variables of the types
+// gpmpc converts: Float32 to and from Real; Int8, UInt16, UInt32, UInt64 and
+// Enumeration to and from Integer, range-checked both ways.
+std::filesystem::path typed_fmi3_fmu(const std::filesystem::path& dir) {
+  const std::string md = R"(<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="typed" instantiationToken="{f0f0f0f0-0000-0000-0000-000000000003}">
+  <CoSimulation modelIdentifier="typed"/>
+  <TypeDefinitions>
+    <EnumerationType name="Mode"><Item name="a" value="0"/><Item name="b" value="1"/><Item name="c" value="2"/></EnumerationType>
+  </TypeDefinitions>
+  <ModelVariables>
+    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>
+    <Float32 name="gain" valueReference="10" causality="parameter" variability="fixed" start="2"/>
+    <Float32 name="u" valueReference="1" causality="input" start="0"/>
+    <Float32 name="y" valueReference="2" causality="output"/>
+    <Int8 name="k" valueReference="3" causality="parameter" variability="fixed" start="0"/>
+    <Int8 name="k_next" valueReference="4" causality="output" variability="discrete"/>
+    <UInt64 name="big" valueReference="5" causality="output" variability="discrete"/>
+    <UInt32 name="scale" valueReference="6" causality="parameter" variability="fixed" start="1"/>
+    <UInt16 name="count" valueReference="7" causality="output" variability="discrete"/>
+    <Enumeration name="mode" declaredType="Mode" valueReference="8" causality="output" variability="discrete"/>
+  </ModelVariables>
+  <ModelStructure>
+    <Output valueReference="2" dependencies=""/>
+    <Output valueReference="4" dependencies=""/>
+    <Output valueReference="5" dependencies=""/>
+    <Output valueReference="7" dependencies=""/>
+    <Output valueReference="8" dependencies=""/>
+  </ModelStructure>
+</fmiModelDescription>
+)";
+  return make_zip(dir / "typed.fmu",
+                  {{"modelDescription.xml", md},
+                   {"binaries/x86_64-linux/typed.so",
+                    read_text(std::filesystem::path(GPMPC_TEST_FMU_DIR) / "gpmpc_test_foreign_fmi3.so")}});
+}
+
+std::string typed_scenario(const std::string& sets) {
+  return "<scenario name=\"s\">\n  <experiment stop=\"0.5\" step=\"0.1\"/>\n"
+         "  <component name=\"src\" type=\"signal\">\n"
+         "    <parameter name=\"step_time\" value=\"0.2\"/><parameter name=\"step_height\" value=\"0.1\"/>\n"
+         "  </component>\n"
+         "  <component name=\"f\" fmu=\"typed.fmu\">\n" + sets + "  </component>\n"
+         "  <connection from=\"src.y\" to=\"f.u\"/>\n"
+         "  <output file=\"s.csv\"><record component=\"f\"/></output>\n</scenario>\n";
+}
+
+TEST(ForeignFmu3, Float32AndIntegerTypesAreConvertedOnEveryTransfer) {
+  const auto dir = scratch_dir("foreign_fmu3");
+  const auto fmu = typed_fmi3_fmu(dir);
+  auto c = fmi::load_fmu(fmu, "f");
+  EXPECT_TRUE(c->unsupported_variables().empty());
+  for (const char* name : {"gain", "u", "y"}) EXPECT_EQ(c->variable(c->value_reference(name)).type, ValueType::real) << name;
+  for (const char* name : {"k", "k_next", "big", "scale", "count", "mode"}) {
+    EXPECT_EQ(c->variable(c->value_reference(name)).type, ValueType::integer) << name;
+  }
+  write_text(dir / "s.xml", typed_scenario("    <parameter name=\"k\" value=\"-100\"/>\n"
+                                           "    <parameter name=\"scale\" value=\"1000000\"/>\n"));
+  const auto r = cli({"run", (dir / "s.xml").string(), "-o", (dir / "s.csv").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::istringstream lines(read_text(dir / "s.csv"));
+  std::string header, line, last;
+  std::getline(lines, header);
+  EXPECT_EQ(header, "time,f.y,f.k_next,f.big,f.count,f.mode");
+  while (std::getline(lines, line)) last = line;
+  // After five steps: y = gain * u as a float, u = 0.1 held from t = 0.2 (0.1 rounded to
+  // float, times 2, widened exactly); k_next = -99; big = 5 * 10^6; count 5; mode 5 % 3.
+  const double y = static_cast<double>(2.0F * static_cast<float>(0.1));
+  EXPECT_EQ(last, "0.5," + format_real(y) + ",-99,5000000,5,2");
+}
+
+TEST(ForeignFmu3, ValuesOutOfRangeForEitherSideAreErrorsNamingTheVariable) {
+  const auto dir = scratch_dir("foreign_fmu3_range");
+  (void)typed_fmi3_fmu(dir);
+  // Into the FMU: 300 is no Int8.
+  write_text(dir / "k.xml", typed_scenario("    <parameter name=\"k\" value=\"300\"/>\n"));
+  auto r = cli({"run", (dir / "k.xml").string(), "-o", (dir / "k.csv").string()});
+  EXPECT_NE(r.code, 0);
+  EXPECT_HAS(r.err, "f.k: 300 does not fit the FMU's Int8 variable (-128..127)");
+  // Out of it: the third step's count * scale = 3 * 10^9 is beyond a 32-bit Integer.
+  write_text(dir / "big.xml", typed_scenario("    <parameter name=\"scale\" value=\"1000000000\"/>\n"));
+  r = cli({"run", (dir / "big.xml").string(), "-o", (dir / "big.csv").string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_HAS(r.err, "f.big: 3000000000 from the FMU's UInt64 variable does not fit gpmpc's Integer (-2147483648..2147483647)");
+  EXPECT_FALSE(std::filesystem::exists(dir / "big.csv"));  // a failed run leaves no complete-looking output
+  // A Float32 input beyond the float range.
+  write_text(dir / "f.xml", "<scenario name=\"s\">\n  <experiment stop=\"0.5\" step=\"0.1\"/>\n"
+                            "  <component name=\"src\" type=\"signal\"><parameter name=\"offset\" value=\"1e300\"/></component>\n"
+                            "  <component name=\"f\" fmu=\"typed.fmu\"/>\n"
+                            "  <connection from=\"src.y\" to=\"f.u\"/>\n"
+                            "  <output file=\"f.csv\"><record variable=\"f.y\"/></output>\n</scenario>\n");
+  r = cli({"run", (dir / "f.xml").string(), "-o", (dir / "f.csv").string()});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_HAS(r.err, "f.u: 1e+300 does not fit the FMU's Float32 variable");
 }
 
 class FailingFmu : public testing::TestWithParam<int> {};

@@ -15,6 +15,10 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <type_traits>
+#include <utility>
+#include <cmath>
+#include <limits>
 
 #include "components/error.hpp"
 #include "components/xml_line.hpp"
@@ -33,6 +37,9 @@ struct ParsedVariable {
   std::string name;
   std::uint32_t fmu_vr = 0;
   ValueType type = ValueType::real;
+  /// FMI 3: the FMU's own type, e.g. "Float32" or "UInt64", which the driver converts
+  /// to and from the master's Real or Integer with range checks; empty for FMI 2.
+  std::string fmi3_type;
   Causality causality = Causality::local;
   Variability variability = Variability::continuous;
   std::optional<std::string> start;
@@ -278,14 +285,18 @@ class ModelParser {
         leave_out("an array (" + type + " with <Dimension>)");
         continue;
       }
-      if (type == "Float64") v.type = ValueType::real;
-      else if (type == "Int32") v.type = ValueType::integer;
+      static const std::set<std::string, std::less<>> integers{"Int8",  "UInt8", "Int16", "UInt16", "Int32",
+                                                               "UInt32", "Int64", "UInt64", "Enumeration"};
+      if (type == "Float64" || type == "Float32") v.type = ValueType::real;
+      else if (integers.count(type) != 0) v.type = ValueType::integer;
       else if (type == "Boolean") v.type = ValueType::boolean;
       else if (type == "String") v.type = ValueType::string;
       else {
-        leave_out("of type " + type + " (supported: Float64, Int32, Boolean, String)");
+        leave_out("of type " + type +
+                  " (supported: Float32, Float64, Int8 to UInt64, Enumeration, Boolean, String)");
         continue;
       }
+      v.fmi3_type = type;
       if (causality_text == "structuralParameter") {
         leave_out("a structural parameter");
         continue;
@@ -549,10 +560,46 @@ class Fmi2Driver final : public Driver {
   decltype(&fmi2GetString) get_string_ = nullptr;
 };
 
+/// The FMI 3 integer and float types beside Float64 and Int32, and how their values map
+/// to the master's Real (double) and Integer (int32).
+enum class Fmi3Kind { float64, float32, int8, uint8, int16, uint16, int32, uint32, int64, uint64 };
+
+Fmi3Kind fmi3_kind(std::string_view type) {
+  if (type == "Float32") return Fmi3Kind::float32;
+  if (type == "Int8") return Fmi3Kind::int8;
+  if (type == "UInt8") return Fmi3Kind::uint8;
+  if (type == "Int16") return Fmi3Kind::int16;
+  if (type == "UInt16") return Fmi3Kind::uint16;
+  if (type == "UInt32") return Fmi3Kind::uint32;
+  if (type == "Int64" || type == "Enumeration") return Fmi3Kind::int64;  // FMI 3.0 2.4.7.3: Int64 accessors
+  if (type == "UInt64") return Fmi3Kind::uint64;
+  if (type == "Int32") return Fmi3Kind::int32;
+  return Fmi3Kind::float64;
+}
+
 class Fmi3Driver final : public Driver {
  public:
   Fmi3Driver(Library& lib, const ParsedModel& m, const std::string& instance, const std::filesystem::path& resources,
-             LogBuffer* log) {
+             LogBuffer* log)
+      : instance_(instance) {
+    for (const auto& v : m.variables) {
+      const auto kind = fmi3_kind(v.fmi3_type);
+      if (kind != Fmi3Kind::float64 && kind != Fmi3Kind::int32) typed_[v.fmu_vr] = {kind, v.fmi3_type, v.name};
+    }
+#define GPMPC_LOAD_TYPED(Name, Type) \
+  lib.load(get_##Name##_, "fmi3Get" #Name); \
+  lib.load(set_##Name##_, "fmi3Set" #Name);
+    if (!typed_.empty()) {
+      GPMPC_LOAD_TYPED(Float32, fmi3Float32)
+      GPMPC_LOAD_TYPED(Int8, fmi3Int8)
+      GPMPC_LOAD_TYPED(UInt8, fmi3UInt8)
+      GPMPC_LOAD_TYPED(Int16, fmi3Int16)
+      GPMPC_LOAD_TYPED(UInt16, fmi3UInt16)
+      GPMPC_LOAD_TYPED(UInt32, fmi3UInt32)
+      GPMPC_LOAD_TYPED(Int64, fmi3Int64)
+      GPMPC_LOAD_TYPED(UInt64, fmi3UInt64)
+    }
+#undef GPMPC_LOAD_TYPED
     lib.load(instantiate_, "fmi3InstantiateCoSimulation");
     lib.load(free_, "fmi3FreeInstance");
     lib.load(enter_, "fmi3EnterInitializationMode");
@@ -586,16 +633,20 @@ class Fmi3Driver final : public Driver {
   }
   int terminate() override { return terminate_(c_); }
   int set_reals(const std::vector<std::uint32_t>& vr, const double* v) override {
-    return set_real_(c_, vr.data(), vr.size(), v, vr.size());
+    if (typed_.empty()) return set_real_(c_, vr.data(), vr.size(), v, vr.size());
+    return typed_transfer<double>(vr, const_cast<double*>(v), true);
   }
   int get_reals(const std::vector<std::uint32_t>& vr, double* v) override {
-    return get_real_(c_, vr.data(), vr.size(), v, vr.size());
+    if (typed_.empty()) return get_real_(c_, vr.data(), vr.size(), v, vr.size());
+    return typed_transfer<double>(vr, v, false);
   }
   int set_integers(const std::vector<std::uint32_t>& vr, const std::int32_t* v) override {
-    return set_integer_(c_, vr.data(), vr.size(), v, vr.size());
+    if (typed_.empty()) return set_integer_(c_, vr.data(), vr.size(), v, vr.size());
+    return typed_transfer<std::int32_t>(vr, const_cast<std::int32_t*>(v), true);
   }
   int get_integers(const std::vector<std::uint32_t>& vr, std::int32_t* v) override {
-    return get_integer_(c_, vr.data(), vr.size(), v, vr.size());
+    if (typed_.empty()) return get_integer_(c_, vr.data(), vr.size(), v, vr.size());
+    return typed_transfer<std::int32_t>(vr, v, false);
   }
   int set_booleans(const std::vector<std::uint32_t>& vr, const std::vector<bool*>& from) override {
     bool* b = buffer(from.size());
@@ -626,6 +677,124 @@ class Fmi3Driver final : public Driver {
     return booleans_.get();
   }
 
+  struct Typed {
+    Fmi3Kind kind;
+    std::string type, name;
+  };
+
+  /// A value outside the range of the type it goes to: an error naming the variable,
+  /// the value and the range.
+  [[noreturn]] void out_of_range(const Typed& t, const std::string& value, bool to_fmu, const std::string& range) const {
+    throw Error(ErrorCode::fmi_error, instance_ + "." + t.name + ": " + value +
+                                          (to_fmu ? " does not fit the FMU's " + t.type + " variable (" + range + ")"
+                                                  : " from the FMU's " + t.type +
+                                                        " variable does not fit gpmpc's Integer (" + range + ")"));
+  }
+
+  /// One value of FMI type T at vr, to or from the master's M (double or int32).
+  template <class T, class M, class Get, class Set>
+  int one(Get get, Set set, std::uint32_t vr, M& value, bool to_fmu, const Typed& t) {
+    if constexpr (std::is_floating_point_v<T> != std::is_floating_point_v<M>) {
+      // A float variable among the integers, or the reverse: the parser never groups so.
+      throw Error(ErrorCode::fmi_error, instance_ + "." + t.name + ": internal error: a " + t.type +
+                                            " variable in the wrong transfer group");
+    } else {
+      return one_of_kind<T>(get, set, vr, value, to_fmu, t);
+    }
+  }
+  template <class T, class M, class Get, class Set>
+  int one_of_kind(Get get, Set set, std::uint32_t vr, M& value, bool to_fmu, const Typed& t) {
+    if (to_fmu) {
+      if constexpr (std::is_floating_point_v<T>) {
+        if (std::isfinite(value) && std::abs(value) > static_cast<double>(std::numeric_limits<T>::max())) {
+          out_of_range(t, format_real(value), true, "|x| <= 3.4028235e38");
+        }
+      } else {
+        if (!std::in_range<T>(value)) {
+          out_of_range(t, std::to_string(value), true,
+                       std::to_string(+std::numeric_limits<T>::min()) + ".." + std::to_string(+std::numeric_limits<T>::max()));
+        }
+      }
+      const T x = static_cast<T>(value);  // Float32: rounded to nearest
+      return set(c_, &vr, 1, &x, 1);
+    }
+    T x{};
+    const int status = get(c_, &vr, 1, &x, 1);
+    if constexpr (std::is_floating_point_v<T>) {
+      value = static_cast<M>(x);
+    } else {
+      if (!std::in_range<M>(x)) out_of_range(t, std::to_string(x), false, "-2147483648..2147483647");
+      value = static_cast<M>(x);
+    }
+    return status;
+  }
+
+  /// Values of mixed FMI 3 types, in the master's M: each typed variable by its own
+  /// accessor, the rest (Float64 / Int32) in one call.
+  template <class M>
+  int typed_transfer(const std::vector<std::uint32_t>& vr, M* values, bool to_fmu) {
+    std::vector<std::uint32_t> plain_vr;
+    std::vector<M> plain;
+    std::vector<std::size_t> plain_at;
+    int worst = 0;
+    for (std::size_t k = 0; k < vr.size(); ++k) {
+      const auto it = typed_.find(vr[k]);
+      if (it == typed_.end()) {
+        plain_vr.push_back(vr[k]);
+        plain.push_back(values[k]);
+        plain_at.push_back(k);
+        continue;
+      }
+      const Typed& t = it->second;
+      int s = 0;
+      switch (t.kind) {
+#define GPMPC_TYPED_CASE(kind, Name, Type) \
+  case Fmi3Kind::kind: s = one<Type>(get_##Name##_, set_##Name##_, vr[k], values[k], to_fmu, t); break;
+        GPMPC_TYPED_CASE(float32, Float32, fmi3Float32)
+        GPMPC_TYPED_CASE(int8, Int8, fmi3Int8)
+        GPMPC_TYPED_CASE(uint8, UInt8, fmi3UInt8)
+        GPMPC_TYPED_CASE(int16, Int16, fmi3Int16)
+        GPMPC_TYPED_CASE(uint16, UInt16, fmi3UInt16)
+        GPMPC_TYPED_CASE(uint32, UInt32, fmi3UInt32)
+        GPMPC_TYPED_CASE(int64, Int64, fmi3Int64)
+        GPMPC_TYPED_CASE(uint64, UInt64, fmi3UInt64)
+#undef GPMPC_TYPED_CASE
+        case Fmi3Kind::float64:
+        case Fmi3Kind::int32: break;
+      }
+      worst = std::max(worst, s);
+    }
+    if (!plain_vr.empty()) {
+      int s = 0;
+      if constexpr (std::is_same_v<M, double>) {
+        s = to_fmu ? set_real_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size())
+                   : get_real_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size());
+      } else {
+        s = to_fmu ? set_integer_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size())
+                   : get_integer_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size());
+      }
+      if (!to_fmu) {
+        for (std::size_t j = 0; j < plain_at.size(); ++j) values[plain_at[j]] = plain[j];
+      }
+      worst = std::max(worst, s);
+    }
+    return worst;
+  }
+
+  std::string instance_;
+  std::map<std::uint32_t, Typed> typed_;
+#define GPMPC_TYPED_MEMBERS(Name, Type)                \
+  decltype(&fmi3Get##Name) get_##Name##_ = nullptr; \
+  decltype(&fmi3Set##Name) set_##Name##_ = nullptr;
+  GPMPC_TYPED_MEMBERS(Float32, fmi3Float32)
+  GPMPC_TYPED_MEMBERS(Int8, fmi3Int8)
+  GPMPC_TYPED_MEMBERS(UInt8, fmi3UInt8)
+  GPMPC_TYPED_MEMBERS(Int16, fmi3Int16)
+  GPMPC_TYPED_MEMBERS(UInt16, fmi3UInt16)
+  GPMPC_TYPED_MEMBERS(UInt32, fmi3UInt32)
+  GPMPC_TYPED_MEMBERS(Int64, fmi3Int64)
+  GPMPC_TYPED_MEMBERS(UInt64, fmi3UInt64)
+#undef GPMPC_TYPED_MEMBERS
   fmi3Instance c_ = nullptr;
   std::unique_ptr<bool[]> booleans_;
   std::size_t capacity_ = 0;

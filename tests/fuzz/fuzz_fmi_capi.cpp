@@ -208,8 +208,8 @@ void drive2(Bytes& in, int type) {
 
 void drive3(Bytes& in, int type) {
   const std::string& path = resources(3, type);
-  fmi3Instance c = fmi3InstantiateCoSimulation("fuzz", "{fuzz}", path.c_str(), fmi3False, fmi3False, fmi3False,
-                                               fmi3False, nullptr, 0, nullptr, logger3, nullptr);
+  fmi3Instance c = fmi3InstantiateCoSimulation("fuzz", "{fuzz}", path.c_str(), false, false, false,
+                                               false, nullptr, 0, nullptr, logger3, nullptr);
   if (c == nullptr) return;
   std::vector<fmi3FMUState> states;
   for (int calls = 0; calls < 64 && !in.empty(); ++calls) {
@@ -224,7 +224,7 @@ void drive3(Bytes& in, int type) {
       case 1: check(fmi3ExitInitializationMode(c), fmi3Fatal); break;
       case 2: {
         const double t = in.real(), h = in.real();
-        fmi3Boolean event = fmi3False, terminate = fmi3False, early = fmi3False;
+        fmi3Boolean event = false, terminate = false, early = false;
         fmi3Float64 last = 0;
         check(fmi3DoStep(c, t, h, in.byte() % 2 == 1, &event, &terminate, &early, &last), fmi3Fatal);
         break;

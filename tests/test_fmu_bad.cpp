@@ -178,8 +178,9 @@ TEST(BadFmu, ModelDescriptionWithADoctypeOrBadXml) {
 }
 
 // A variable of a type gpmpc cannot drive yet (here the signal's output y made Binary,
-// and an array) no longer refuses the whole FMU: it is left out, describe lists it, and
-// only a scenario that names it is refused, with the reason.
+// and an array sized by a value reference that names no structural parameter) no
+// longer refuses the whole FMU: it is left out, describe lists it, and only a scenario
+// that names it is refused, with the reason.
 TEST(BadFmu, UnsupportedVariablesAreLeftOutAndRefusedOnlyWhereUsed) {
   const auto dir = scratch_dir("bad_type");
   auto entries = good_entries("signal", 3, dir);
@@ -190,7 +191,7 @@ TEST(BadFmu, UnsupportedVariablesAreLeftOutAndRefusedOnlyWhereUsed) {
       e.data.replace(at, 8, "<Binary ");
       const auto vars = e.data.find("</ModelVariables>");
       e.data.insert(vars, "    <Float64 name=\"table\" valueReference=\"900\" causality=\"parameter\" variability=\"fixed\" "
-                          "start=\"1 2\"><Dimension start=\"2\"/></Float64>\n  ");
+                          "start=\"1 2\"><Dimension valueReference=\"777\"/></Float64>\n  ");
     }
   }
   const auto fmu = make_zip(dir / "binary.fmu", entries);
@@ -387,6 +388,10 @@ std::filesystem::path typed_fmi3_fmu(const std::filesystem::path& dir) {
     <UInt32 name="scale" valueReference="6" causality="parameter" variability="fixed" start="1"/>
     <UInt16 name="count" valueReference="7" causality="output" variability="discrete"/>
     <Enumeration name="mode" declaredType="Mode" valueReference="8" causality="output" variability="discrete"/>
+    <Float64 name="vec" valueReference="20" causality="output" variability="discrete"><Dimension start="3"/></Float64>
+    <Float32 name="w" valueReference="21" causality="parameter" variability="fixed" start="0.5 0.25"><Dimension valueReference="30"/></Float32>
+    <Float32 name="wsum" valueReference="22" causality="output" variability="discrete"/>
+    <UInt64 name="n" valueReference="30" causality="structuralParameter" variability="fixed" start="2"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="2" dependencies=""/>
@@ -394,6 +399,8 @@ std::filesystem::path typed_fmi3_fmu(const std::filesystem::path& dir) {
     <Output valueReference="5" dependencies=""/>
     <Output valueReference="7" dependencies=""/>
     <Output valueReference="8" dependencies=""/>
+    <Output valueReference="20" dependencies=""/>
+    <Output valueReference="22" dependencies=""/>
   </ModelStructure>
 </fmiModelDescription>
 )";
@@ -417,24 +424,30 @@ TEST(ForeignFmu3, Float32AndIntegerTypesAreConvertedOnEveryTransfer) {
   const auto dir = scratch_dir("foreign_fmu3");
   const auto fmu = typed_fmi3_fmu(dir);
   auto c = fmi::load_fmu(fmu, "f");
-  EXPECT_TRUE(c->unsupported_variables().empty());
-  for (const char* name : {"gain", "u", "y"}) EXPECT_EQ(c->variable(c->value_reference(name)).type, ValueType::real) << name;
+  ASSERT_EQ(c->unsupported_variables().size(), 1U);  // n: a structural parameter, which still sizes w
+  EXPECT_EQ(c->unsupported_variables()[0].first, "n");
+  for (const char* name : {"gain", "u", "y", "vec[1]", "vec[2]", "vec[3]", "w[1]", "w[2]", "wsum"}) {
+    EXPECT_EQ(c->variable(c->value_reference(name)).type, ValueType::real) << name;
+  }
+  EXPECT_FALSE(c->find_variable("vec").has_value());
   for (const char* name : {"k", "k_next", "big", "scale", "count", "mode"}) {
     EXPECT_EQ(c->variable(c->value_reference(name)).type, ValueType::integer) << name;
   }
   write_text(dir / "s.xml", typed_scenario("    <parameter name=\"k\" value=\"-100\"/>\n"
-                                           "    <parameter name=\"scale\" value=\"1000000\"/>\n"));
+                                           "    <parameter name=\"scale\" value=\"1000000\"/>\n"
+                                           "    <parameter name=\"w[2]\" value=\"0.75\"/>\n"));
   const auto r = cli({"run", (dir / "s.xml").string(), "-o", (dir / "s.csv").string()});
   ASSERT_EQ(r.code, 0) << r.err;
   std::istringstream lines(read_text(dir / "s.csv"));
   std::string header, line, last;
   std::getline(lines, header);
-  EXPECT_EQ(header, "time,f.y,f.k_next,f.big,f.count,f.mode");
+  EXPECT_EQ(header, "time,f.y,f.k_next,f.big,f.count,f.mode,f.vec[1],f.vec[2],f.vec[3],f.wsum");
   while (std::getline(lines, line)) last = line;
   // After five steps: y = gain * u as a float, u = 0.1 held from t = 0.2 (0.1 rounded to
   // float, times 2, widened exactly); k_next = -99; big = 5 * 10^6; count 5; mode 5 % 3.
   const double y = static_cast<double>(2.0F * static_cast<float>(0.1));
-  EXPECT_EQ(last, "0.5," + format_real(y) + ",-99,5000000,5,2");
+  // The arrays: vec = 5 * (1, 2, 3); w = (0.5, 0.75), its second element set by name.
+  EXPECT_EQ(last, "0.5," + format_real(y) + ",-99,5000000,5,2,5,10,15,1.25");
 }
 
 TEST(ForeignFmu3, ValuesOutOfRangeForEitherSideAreErrorsNamingTheVariable) {

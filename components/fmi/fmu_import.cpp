@@ -40,6 +40,11 @@ struct ParsedVariable {
   /// FMI 3: the FMU's own type, e.g. "Float32" or "UInt64", which the driver converts
   /// to and from the master's Real or Integer with range checks; empty for FMI 2.
   std::string fmi3_type;
+  /// FMI 3 arrays: each element is a variable "name[i]" (1-based; "name[i,j]" row-major
+  /// for more dimensions), all with the array's value reference, consecutive in the
+  /// list; element 0 of `array_size` (1 for a scalar).
+  std::size_t element = 0;
+  std::size_t array_size = 1;
   Causality causality = Causality::local;
   Variability variability = Variability::continuous;
   std::optional<std::string> start;
@@ -221,7 +226,7 @@ class ModelParser {
 
  private:
   void add(xmlNode* node, ParsedModel& m, ParsedVariable v) {
-    if (!by_vr_.emplace(std::pair{v.type, v.fmu_vr}, m.variables.size()).second) {
+    if (v.element == 0 && !by_vr_.emplace(std::pair{v.type, v.fmu_vr}, m.variables.size()).second) {
       fail(node, "value reference " + std::to_string(v.fmu_vr) + " is used twice for " + std::string(to_string(v.type)));
     }
     if (!names_.insert(v.name).second) fail(node, "variable name '" + v.name + "' is used twice");
@@ -264,7 +269,65 @@ class ModelParser {
     }
   }
 
+  /// An array's element count from its <Dimension>s (each a start, or the value
+  /// reference of a structural parameter with a start), and the element names'
+  /// suffixes; nullopt with `why` set when it cannot be sized.
+  std::optional<std::vector<std::string>> array_elements(xmlNode* node, std::string& why) const {
+    std::vector<std::size_t> dims;
+    for (xmlNode* d = node->children; d != nullptr; d = d->next) {
+      if (!is(d, "Dimension")) continue;
+      std::uint64_t n = 0;
+      if (attribute(d, "start")) {
+        n = unsigned_attribute(d, "start");
+      } else if (attribute(d, "valueReference")) {
+        const auto it = structural_starts_.find(unsigned_attribute(d, "valueReference"));
+        if (it == structural_starts_.end()) {
+          why = "an array sized by value reference " + *attribute(d, "valueReference") +
+                ", which names no structural parameter with a start value";
+          return std::nullopt;
+        }
+        n = it->second;
+      } else {
+        fail(d, "<Dimension> needs a start or a valueReference");
+      }
+      dims.push_back(static_cast<std::size_t>(n));
+    }
+    std::size_t total = 1;
+    for (const auto n : dims) {
+      if (n == 0 || total > kMaxArrayElements / n) {
+        why = n == 0 ? "an array with an empty dimension"
+                     : "an array of more than " + std::to_string(kMaxArrayElements) + " elements";
+        return std::nullopt;
+      }
+      total *= n;
+    }
+    std::vector<std::string> suffixes;
+    suffixes.reserve(total);
+    for (std::size_t flat = 0; flat < total; ++flat) {
+      std::string index;
+      std::size_t rest = flat;
+      std::vector<std::size_t> at(dims.size());
+      for (std::size_t k = dims.size(); k-- > 0;) {  // row-major: the last index fastest
+        at[k] = rest % dims[k];
+        rest /= dims[k];
+      }
+      for (std::size_t k = 0; k < dims.size(); ++k) index += (k == 0 ? "" : ",") + std::to_string(at[k] + 1);
+      suffixes.push_back("[" + index + "]");
+    }
+    return suffixes;
+  }
+
   void parse_variables3(xmlNode* vars, ParsedModel& m) {
+    // Structural parameters first: an array's <Dimension> may name one declared later.
+    for (xmlNode* node = vars->children; node != nullptr; node = node->next) {
+      if (node->type != XML_ELEMENT_NODE || attribute(node, "causality") != std::optional<std::string>("structuralParameter")) {
+        continue;
+      }
+      const auto start = attribute(node, "start");
+      std::uint64_t n = 0;
+      if (start && parse_unsigned(*start).has_value()) n = *parse_unsigned(*start);
+      if (start) structural_starts_[unsigned_attribute(node, "valueReference")] = n;
+    }
     for (xmlNode* node = vars->children; node != nullptr; node = node->next) {
       if (node->type != XML_ELEMENT_NODE) continue;
       ParsedVariable v;
@@ -281,9 +344,14 @@ class ModelParser {
         skipped_.insert(v.fmu_vr);
         if (causality_text != "local") m.unsupported.emplace_back(v.name, why);
       };
+      std::optional<std::vector<std::string>> elements;
       if (child(node, "Dimension") != nullptr) {
-        leave_out("an array (" + type + " with <Dimension>)");
-        continue;
+        std::string why;
+        elements = array_elements(node, why);
+        if (!elements) {
+          leave_out(why);
+          continue;
+        }
       }
       static const std::set<std::string, std::less<>> integers{"Int8",  "UInt8", "Int16", "UInt16", "Int32",
                                                                "UInt32", "Int64", "UInt64", "Enumeration"};
@@ -312,7 +380,34 @@ class ModelParser {
       } else {
         v.start = attribute(node, "start");
       }
-      add(node, m, std::move(v));
+      if (!elements) {
+        add(node, m, std::move(v));
+        continue;
+      }
+      // An array: its start is every element's value, row-major, blank-separated (one
+      // value for all is also read; strings have one <Start> per element).
+      std::vector<std::string> starts;
+      if (v.type == ValueType::string) {
+        for (xmlNode* st = node->children; st != nullptr; st = st->next) {
+          if (is(st, "Start")) starts.push_back(attribute(st, "value").value_or(""));
+        }
+      } else if (v.start) {
+        std::istringstream words(*v.start);
+        for (std::string w; words >> w;) starts.push_back(w);
+      }
+      if (!starts.empty() && starts.size() != 1 && starts.size() != elements->size()) {
+        fail(node, "array '" + v.name + "' has " + std::to_string(elements->size()) + " elements but " +
+                       std::to_string(starts.size()) + " start values");
+      }
+      const std::string base = v.name;
+      for (std::size_t e = 0; e < elements->size(); ++e) {
+        ParsedVariable element = v;
+        element.name = base + (*elements)[e];
+        element.element = e;
+        element.array_size = elements->size();
+        if (!starts.empty()) element.start = starts[starts.size() == 1 ? 0 : e];
+        add(node, m, std::move(element));
+      }
     }
   }
 
@@ -351,22 +446,29 @@ class ModelParser {
     for (xmlNode* u : outputs) {
       const auto resolved = resolve(u, m, required(u, m.version == 2 ? "index" : "valueReference"));
       if (!resolved) continue;  // an output left out (see ParsedModel::unsupported)
-      const auto index = *resolved;
-      auto& out = m.variables[index];
-      if (out.causality != Causality::output) fail(u, "'" + out.name + "' is listed as an output but is not one");
-      listed[index] = true;
+      const auto first = *resolved;
+      if (m.variables[first].causality != Causality::output) {
+        fail(u, "'" + m.variables[first].name + "' is listed as an output but is not one");
+      }
+      std::vector<std::size_t> deps_of;
       const auto deps = attribute(u, "dependencies");
       if (!deps) {
         // Absent: the output may depend on every input.
         for (std::size_t k = 0; k < m.variables.size(); ++k) {
-          if (m.variables[k].causality == Causality::input) out.dependencies.push_back(k);
+          if (m.variables[k].causality == Causality::input) deps_of.push_back(k);
         }
-        continue;
+      } else {
+        std::istringstream tokens(*deps);
+        for (std::string t; tokens >> t;) {
+          const auto k = resolve(u, m, t);
+          if (!k || m.variables[*k].causality != Causality::input) continue;
+          for (std::size_t e = 0; e < m.variables[*k].array_size; ++e) deps_of.push_back(*k + e);  // every element
+        }
       }
-      std::istringstream tokens(*deps);
-      for (std::string t; tokens >> t;) {
-        const auto k = resolve(u, m, t);
-        if (k && m.variables[*k].causality == Causality::input) out.dependencies.push_back(*k);
+      // An array output: the same dependencies for each element.
+      for (std::size_t e = 0; e < m.variables[first].array_size; ++e) {
+        listed[first + e] = true;
+        m.variables[first + e].dependencies = deps_of;
       }
     }
     for (std::size_t k = 0; k < m.variables.size(); ++k) {
@@ -382,6 +484,8 @@ class ModelParser {
   std::map<std::size_t, std::size_t> index2_to_variable_;
   std::map<std::pair<ValueType, std::uint32_t>, std::size_t> by_vr_;
   std::set<std::string> names_;
+  std::map<std::uint32_t, std::uint64_t> structural_starts_;  ///< FMI 3 structural parameters' starts
+  static constexpr std::size_t kMaxArrayElements = 100'000;
 };
 
 // --- the shared library ------------------------------------------------------------------
@@ -463,10 +567,12 @@ class Driver {
   virtual int exit_initialization() = 0;
   virtual int do_step(double t, double h) = 0;
   virtual int terminate() = 0;
-  virtual int set_reals(const std::vector<std::uint32_t>& vr, const double* v) = 0;
-  virtual int get_reals(const std::vector<std::uint32_t>& vr, double* v) = 0;
-  virtual int set_integers(const std::vector<std::uint32_t>& vr, const std::int32_t* v) = 0;
-  virtual int get_integers(const std::vector<std::uint32_t>& vr, std::int32_t* v) = 0;
+  /// `n` values for the value references `vr` (more than vr.size() when an FMI 3
+  /// array is among them: all its elements, in order).
+  virtual int set_reals(const std::vector<std::uint32_t>& vr, const double* v, std::size_t n) = 0;
+  virtual int get_reals(const std::vector<std::uint32_t>& vr, double* v, std::size_t n) = 0;
+  virtual int set_integers(const std::vector<std::uint32_t>& vr, const std::int32_t* v, std::size_t n) = 0;
+  virtual int get_integers(const std::vector<std::uint32_t>& vr, std::int32_t* v, std::size_t n) = 0;
   /// Booleans move between the component's storage and the version's own boolean
   /// type (int / bool) through a buffer of the driver's.
   virtual int set_booleans(const std::vector<std::uint32_t>& vr, const std::vector<bool*>& from) = 0;
@@ -511,14 +617,14 @@ class Fmi2Driver final : public Driver {
   int exit_initialization() override { return exit_(c_); }
   int do_step(double t, double h) override { return step_(c_, t, h, fmi2True); }
   int terminate() override { return terminate_(c_); }
-  int set_reals(const std::vector<std::uint32_t>& vr, const double* v) override {
+  int set_reals(const std::vector<std::uint32_t>& vr, const double* v, std::size_t /*n: vr.size() in FMI 2*/) override {
     return set_real_(c_, vr.data(), vr.size(), v);
   }
-  int get_reals(const std::vector<std::uint32_t>& vr, double* v) override { return get_real_(c_, vr.data(), vr.size(), v); }
-  int set_integers(const std::vector<std::uint32_t>& vr, const std::int32_t* v) override {
+  int get_reals(const std::vector<std::uint32_t>& vr, double* v, std::size_t /*n: vr.size() in FMI 2*/) override { return get_real_(c_, vr.data(), vr.size(), v); }
+  int set_integers(const std::vector<std::uint32_t>& vr, const std::int32_t* v, std::size_t /*n: vr.size() in FMI 2*/) override {
     return set_integer_(c_, vr.data(), vr.size(), v);
   }
-  int get_integers(const std::vector<std::uint32_t>& vr, std::int32_t* v) override {
+  int get_integers(const std::vector<std::uint32_t>& vr, std::int32_t* v, std::size_t /*n: vr.size() in FMI 2*/) override {
     return get_integer_(c_, vr.data(), vr.size(), v);
   }
   int set_booleans(const std::vector<std::uint32_t>& vr, const std::vector<bool*>& from) override {
@@ -583,8 +689,12 @@ class Fmi3Driver final : public Driver {
              LogBuffer* log)
       : instance_(instance) {
     for (const auto& v : m.variables) {
+      if (v.element != 0) continue;
       const auto kind = fmi3_kind(v.fmi3_type);
-      if (kind != Fmi3Kind::float64 && kind != Fmi3Kind::int32) typed_[v.fmu_vr] = {kind, v.fmi3_type, v.name};
+      if (v.array_size > 1) counts_[v.fmu_vr] = v.array_size;
+      if (kind != Fmi3Kind::float64 && kind != Fmi3Kind::int32) {
+        typed_[v.fmu_vr] = {kind, v.fmi3_type, v.name.substr(0, v.array_size > 1 ? v.name.find('[') : v.name.size())};
+      }
     }
 #define GPMPC_LOAD_TYPED(Name, Type) \
   lib.load(get_##Name##_, "fmi3Get" #Name); \
@@ -632,38 +742,38 @@ class Fmi3Driver final : public Driver {
     return step_(c_, t, h, true, &event, &terminate, &early, &last);
   }
   int terminate() override { return terminate_(c_); }
-  int set_reals(const std::vector<std::uint32_t>& vr, const double* v) override {
-    if (typed_.empty()) return set_real_(c_, vr.data(), vr.size(), v, vr.size());
+  int set_reals(const std::vector<std::uint32_t>& vr, const double* v, std::size_t n) override {
+    if (typed_.empty()) return set_real_(c_, vr.data(), vr.size(), v, n);
     return typed_transfer<double>(vr, const_cast<double*>(v), true);
   }
-  int get_reals(const std::vector<std::uint32_t>& vr, double* v) override {
-    if (typed_.empty()) return get_real_(c_, vr.data(), vr.size(), v, vr.size());
+  int get_reals(const std::vector<std::uint32_t>& vr, double* v, std::size_t n) override {
+    if (typed_.empty()) return get_real_(c_, vr.data(), vr.size(), v, n);
     return typed_transfer<double>(vr, v, false);
   }
-  int set_integers(const std::vector<std::uint32_t>& vr, const std::int32_t* v) override {
-    if (typed_.empty()) return set_integer_(c_, vr.data(), vr.size(), v, vr.size());
+  int set_integers(const std::vector<std::uint32_t>& vr, const std::int32_t* v, std::size_t n) override {
+    if (typed_.empty()) return set_integer_(c_, vr.data(), vr.size(), v, n);
     return typed_transfer<std::int32_t>(vr, const_cast<std::int32_t*>(v), true);
   }
-  int get_integers(const std::vector<std::uint32_t>& vr, std::int32_t* v) override {
-    if (typed_.empty()) return get_integer_(c_, vr.data(), vr.size(), v, vr.size());
+  int get_integers(const std::vector<std::uint32_t>& vr, std::int32_t* v, std::size_t n) override {
+    if (typed_.empty()) return get_integer_(c_, vr.data(), vr.size(), v, n);
     return typed_transfer<std::int32_t>(vr, v, false);
   }
   int set_booleans(const std::vector<std::uint32_t>& vr, const std::vector<bool*>& from) override {
     bool* b = buffer(from.size());
     for (std::size_t k = 0; k < from.size(); ++k) b[k] = *from[k];
-    return set_boolean_(c_, vr.data(), vr.size(), b, vr.size());
+    return set_boolean_(c_, vr.data(), vr.size(), b, from.size());
   }
   int get_booleans(const std::vector<std::uint32_t>& vr, const std::vector<bool*>& to) override {
     bool* b = buffer(to.size());
-    const int s = get_boolean_(c_, vr.data(), vr.size(), b, vr.size());
+    const int s = get_boolean_(c_, vr.data(), vr.size(), b, to.size());
     for (std::size_t k = 0; k < to.size(); ++k) *to[k] = b[k];
     return s;
   }
   int set_strings(const std::vector<std::uint32_t>& vr, const std::vector<const char*>& v) override {
-    return set_string_(c_, vr.data(), vr.size(), v.data(), vr.size());
+    return set_string_(c_, vr.data(), vr.size(), v.data(), v.size());
   }
   int get_strings(const std::vector<std::uint32_t>& vr, std::vector<const char*>& v) override {
-    return get_string_(c_, vr.data(), vr.size(), v.data(), vr.size());
+    return get_string_(c_, vr.data(), vr.size(), v.data(), v.size());
   }
 
  private:
@@ -691,42 +801,41 @@ class Fmi3Driver final : public Driver {
                                                         " variable does not fit gpmpc's Integer (" + range + ")"));
   }
 
-  /// One value of FMI type T at vr, to or from the master's M (double or int32).
+  /// The `count` values of FMI type T at vr (a scalar, or an array's elements), to or
+  /// from the master's M (double or int32).
   template <class T, class M, class Get, class Set>
-  int one(Get get, Set set, std::uint32_t vr, M& value, bool to_fmu, const Typed& t) {
+  int block(Get get, Set set, std::uint32_t vr, M* values, std::size_t count, bool to_fmu, const Typed& t) {
     if constexpr (std::is_floating_point_v<T> != std::is_floating_point_v<M>) {
       // A float variable among the integers, or the reverse: the parser never groups so.
       throw Error(ErrorCode::fmi_error, instance_ + "." + t.name + ": internal error: a " + t.type +
                                             " variable in the wrong transfer group");
     } else {
-      return one_of_kind<T>(get, set, vr, value, to_fmu, t);
-    }
-  }
-  template <class T, class M, class Get, class Set>
-  int one_of_kind(Get get, Set set, std::uint32_t vr, M& value, bool to_fmu, const Typed& t) {
-    if (to_fmu) {
-      if constexpr (std::is_floating_point_v<T>) {
-        if (std::isfinite(value) && std::abs(value) > static_cast<double>(std::numeric_limits<T>::max())) {
-          out_of_range(t, format_real(value), true, "|x| <= 3.4028235e38");
+      std::vector<T> x(count);
+      if (to_fmu) {
+        for (std::size_t e = 0; e < count; ++e) {
+          const M value = values[e];
+          if constexpr (std::is_floating_point_v<T>) {
+            if (std::isfinite(value) && std::abs(value) > static_cast<double>(std::numeric_limits<T>::max())) {
+              out_of_range(t, format_real(value), true, "|x| <= 3.4028235e38");
+            }
+          } else if (!std::in_range<T>(value)) {
+            out_of_range(t, std::to_string(value), true,
+                         std::to_string(+std::numeric_limits<T>::min()) + ".." +
+                             std::to_string(+std::numeric_limits<T>::max()));
+          }
+          x[e] = static_cast<T>(value);  // Float32: rounded to nearest
         }
-      } else {
-        if (!std::in_range<T>(value)) {
-          out_of_range(t, std::to_string(value), true,
-                       std::to_string(+std::numeric_limits<T>::min()) + ".." + std::to_string(+std::numeric_limits<T>::max()));
-        }
+        return set(c_, &vr, 1, x.data(), count);
       }
-      const T x = static_cast<T>(value);  // Float32: rounded to nearest
-      return set(c_, &vr, 1, &x, 1);
+      const int status = get(c_, &vr, 1, x.data(), count);
+      for (std::size_t e = 0; e < count; ++e) {
+        if constexpr (!std::is_floating_point_v<T>) {
+          if (!std::in_range<M>(x[e])) out_of_range(t, std::to_string(x[e]), false, "-2147483648..2147483647");
+        }
+        values[e] = static_cast<M>(x[e]);
+      }
+      return status;
     }
-    T x{};
-    const int status = get(c_, &vr, 1, &x, 1);
-    if constexpr (std::is_floating_point_v<T>) {
-      value = static_cast<M>(x);
-    } else {
-      if (!std::in_range<M>(x)) out_of_range(t, std::to_string(x), false, "-2147483648..2147483647");
-      value = static_cast<M>(x);
-    }
-    return status;
   }
 
   /// Values of mixed FMI 3 types, in the master's M: each typed variable by its own
@@ -737,19 +846,23 @@ class Fmi3Driver final : public Driver {
     std::vector<M> plain;
     std::vector<std::size_t> plain_at;
     int worst = 0;
-    for (std::size_t k = 0; k < vr.size(); ++k) {
+    std::size_t at = 0;  // the first value of vr[k]
+    for (std::size_t k = 0; k < vr.size(); at += count_of(vr[k]), ++k) {
+      const std::size_t count = count_of(vr[k]);
       const auto it = typed_.find(vr[k]);
       if (it == typed_.end()) {
         plain_vr.push_back(vr[k]);
-        plain.push_back(values[k]);
-        plain_at.push_back(k);
+        for (std::size_t e = 0; e < count; ++e) {
+          plain.push_back(values[at + e]);
+          plain_at.push_back(at + e);
+        }
         continue;
       }
       const Typed& t = it->second;
       int s = 0;
       switch (t.kind) {
 #define GPMPC_TYPED_CASE(kind, Name, Type) \
-  case Fmi3Kind::kind: s = one<Type>(get_##Name##_, set_##Name##_, vr[k], values[k], to_fmu, t); break;
+  case Fmi3Kind::kind: s = block<Type>(get_##Name##_, set_##Name##_, vr[k], values + at, count, to_fmu, t); break;
         GPMPC_TYPED_CASE(float32, Float32, fmi3Float32)
         GPMPC_TYPED_CASE(int8, Int8, fmi3Int8)
         GPMPC_TYPED_CASE(uint8, UInt8, fmi3UInt8)
@@ -781,8 +894,14 @@ class Fmi3Driver final : public Driver {
     return worst;
   }
 
+  [[nodiscard]] std::size_t count_of(std::uint32_t vr) const {
+    const auto it = counts_.find(vr);
+    return it == counts_.end() ? 1 : it->second;
+  }
+
   std::string instance_;
   std::map<std::uint32_t, Typed> typed_;
+  std::map<std::uint32_t, std::size_t> counts_;  ///< arrays' element counts (absent: 1)
 #define GPMPC_TYPED_MEMBERS(Name, Type)                \
   decltype(&fmi3Get##Name) get_##Name##_ = nullptr; \
   decltype(&fmi3Set##Name) set_##Name##_ = nullptr;
@@ -928,7 +1047,7 @@ class FmuComponent final : public Component {
             reals_[k] = std::get<double>(*value);
           }
           declare(v.name, &reals_[k], v.causality, v.variability, v.unit, v.description);
-          transfer->real_vr.push_back(v.fmu_vr);
+          if (v.element == 0) transfer->real_vr.push_back(v.fmu_vr);
           transfer->reals.push_back(&reals_[k]);
           break;
         }
@@ -939,7 +1058,7 @@ class FmuComponent final : public Component {
             integers_[k] = std::get<std::int32_t>(*value);
           }
           declare(v.name, &integers_[k], v.causality, v.variability, v.description);
-          transfer->integer_vr.push_back(v.fmu_vr);
+          if (v.element == 0) transfer->integer_vr.push_back(v.fmu_vr);
           transfer->integers.push_back(&integers_[k]);
           break;
         }
@@ -950,14 +1069,14 @@ class FmuComponent final : public Component {
             booleans_[k] = std::get<bool>(*value);
           }
           declare(v.name, &booleans_[k], v.causality, v.variability, v.description);
-          transfer->boolean_vr.push_back(v.fmu_vr);
+          if (v.element == 0) transfer->boolean_vr.push_back(v.fmu_vr);
           transfer->booleans.push_back(&booleans_[k]);
           break;
         }
         case ValueType::string: {
           strings_[k] = v.start.value_or("");
           declare(v.name, &strings_[k], v.causality, v.variability, v.description);
-          transfer->string_vr.push_back(v.fmu_vr);
+          if (v.element == 0) transfer->string_vr.push_back(v.fmu_vr);
           transfer->strings.push_back(&strings_[k]);
           break;
         }
@@ -978,11 +1097,12 @@ class FmuComponent final : public Component {
   void push(const Transfer& t) {
     if (!t.real_vr.empty()) {
       for (std::size_t k = 0; k < t.reals.size(); ++k) scratch_reals_[k] = *t.reals[k];
-      check(driver_->set_reals(t.real_vr, scratch_reals_.data()), "fmi2SetReal", "fmi3SetFloat64");
+      check(driver_->set_reals(t.real_vr, scratch_reals_.data(), t.reals.size()), "fmi2SetReal", "fmi3SetFloat64");
     }
     if (!t.integer_vr.empty()) {
       for (std::size_t k = 0; k < t.integers.size(); ++k) scratch_integers_[k] = *t.integers[k];
-      check(driver_->set_integers(t.integer_vr, scratch_integers_.data()), "fmi2SetInteger", "fmi3SetInt32");
+      check(driver_->set_integers(t.integer_vr, scratch_integers_.data(), t.integers.size()), "fmi2SetInteger",
+            "fmi3SetInt32");
     }
     if (!t.boolean_vr.empty()) {
       check(driver_->set_booleans(t.boolean_vr, t.booleans), "fmi2SetBoolean", "fmi3SetBoolean");
@@ -996,11 +1116,12 @@ class FmuComponent final : public Component {
 
   void pull(const Transfer& t) {
     if (!t.real_vr.empty()) {
-      check(driver_->get_reals(t.real_vr, scratch_reals_.data()), "fmi2GetReal", "fmi3GetFloat64");
+      check(driver_->get_reals(t.real_vr, scratch_reals_.data(), t.reals.size()), "fmi2GetReal", "fmi3GetFloat64");
       for (std::size_t k = 0; k < t.reals.size(); ++k) *t.reals[k] = scratch_reals_[k];
     }
     if (!t.integer_vr.empty()) {
-      check(driver_->get_integers(t.integer_vr, scratch_integers_.data()), "fmi2GetInteger", "fmi3GetInt32");
+      check(driver_->get_integers(t.integer_vr, scratch_integers_.data(), t.integers.size()), "fmi2GetInteger",
+            "fmi3GetInt32");
       for (std::size_t k = 0; k < t.integers.size(); ++k) *t.integers[k] = scratch_integers_[k];
     }
     if (!t.boolean_vr.empty()) {

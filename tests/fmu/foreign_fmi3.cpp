@@ -12,6 +12,10 @@
 //   scale  UInt32 parameter   vr 6
 //   count  UInt16 output      vr 7
 //   mode   Enumeration output vr 8 (Int64 accessors)
+//   vec    Float64[3] output  vr 20   vec     = count * (1, 2, 3)
+//   w      Float32[n] param.  vr 21   wsum    = w[1] + w[2]
+//   wsum   Float32 output     vr 22
+//   n      UInt64 structural parameter, vr 30, start 2 (w's size)
 
 #include <cstdint>
 #include <cstring>
@@ -23,6 +27,7 @@
 namespace {
 struct Model {
   float gain = 2, u = 0, y = 0;
+  float w[2] = {0.5F, 0.25F};
   std::int8_t k = 0;
   std::uint32_t scale = 1;
   std::uint16_t count = 0;
@@ -79,18 +84,54 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64, fmi3Float64, fmi3Boole
     }                                                                                                         \
     return fmi3OK;                                                                                            \
   }
-STORED(Float32, fmi3Float32, 'f')
 STORED(Int8, fmi3Int8, 'b')
 STORED(UInt32, fmi3UInt32, 'U')
 #undef STORED
 
-EXPORT fmi3Status fmi3GetFloat32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float32 v[], size_t) {
+// Float32: scalars and the array w, whose two values follow each other in v.
+EXPORT fmi3Status fmi3SetFloat32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float32 v[],
+                                 size_t nv) {
+  size_t at = 0;
   for (size_t i = 0; i < n; ++i) {
+    if (vr[i] == 21) {
+      if (at + 2 > nv) return fmi3Error;
+      m(c)->w[0] = v[at++];
+      m(c)->w[1] = v[at++];
+      continue;
+    }
+    void* p = address(m(c), vr[i], 'f');
+    if (p == nullptr || vr[i] == 2 || at >= nv) return fmi3Error;
+    std::memcpy(p, &v[at++], sizeof(float));
+  }
+  return at == nv ? fmi3OK : fmi3Error;
+}
+EXPORT fmi3Status fmi3GetFloat32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float32 v[], size_t nv) {
+  size_t at = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (vr[i] == 21) {
+      if (at + 2 > nv) return fmi3Error;
+      v[at++] = m(c)->w[0];
+      v[at++] = m(c)->w[1];
+      continue;
+    }
+    if (at >= nv) return fmi3Error;
+    if (vr[i] == 22) {
+      v[at++] = m(c)->w[0] + m(c)->w[1];
+      continue;
+    }
     void* p = address(m(c), vr[i], 'f');
     if (p == nullptr) return fmi3Error;
-    std::memcpy(&v[i], p, sizeof(float));
+    std::memcpy(&v[at++], p, sizeof(float));
   }
-  return fmi3OK;
+  return at == nv ? fmi3OK : fmi3Error;
+}
+EXPORT fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
+  size_t at = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (vr[i] != 20 || at + 3 > nv) return fmi3Error;
+    for (int e = 1; e <= 3; ++e) v[at++] = static_cast<double>(m(c)->count) * e;
+  }
+  return at == nv ? fmi3OK : fmi3Error;
 }
 EXPORT fmi3Status fmi3GetInt8(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Int8 v[], size_t) {
   for (size_t i = 0; i < n; ++i) {
@@ -138,7 +179,6 @@ EXPORT fmi3Status fmi3GetInt64(fmi3Instance c, const fmi3ValueReference vr[], si
   EXPORT fmi3Status fmi3Set##Name(fmi3Instance, const fmi3ValueReference[], size_t n, const Type[], size_t) { \
     return n == 0 ? fmi3OK : fmi3Error;                                                                       \
   }
-ABSENT_GET(Float64, fmi3Float64)
 ABSENT_SET(Float64, fmi3Float64)
 ABSENT_GET(Int32, fmi3Int32)
 ABSENT_SET(Int32, fmi3Int32)

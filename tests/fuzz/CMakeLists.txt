@@ -20,6 +20,6 @@ gpmpc_add_fuzzer(fuzz_csv gpmpc_components)
 gpmpc_add_fuzzer(fuzz_state gpmpc_builtin gpmpc_components)
 # The FMI 2 and 3 C functions, linked in (no shared FMU binary in this build), with the
 # types an exported binary carries.
-gpmpc_add_fuzzer(fuzz_fmi_capi gpmpc_fmu_types gpmpc_fmi_core)
+gpmpc_add_fuzzer(fuzz_fmi_capi gpmpc_fmi_core gpmpc_fmu_types)  # this order: fmi_core calls register_fmu_types
 target_sources(fuzz_fmi_capi PRIVATE ${PROJECT_SOURCE_DIR}/components/fmi/fmi2_functions.cpp
                                      ${PROJECT_SOURCE_DIR}/components/fmi/fmi3_functions.cpp)

@@ -177,7 +177,7 @@ TEST(BadFmu, ModelDescriptionWithADoctypeOrBadXml) {
   EXPECT_HAS(load_error(make_zip(dir / "broken.fmu", entries)), "not well-formed");
 }
 
-// A variable of a type gpmpc cannot drive yet (here the signal's output y made Binary,
+// A variable of a type gpmpc cannot drive yet (here the signal's output y made a Clock,
 // and an array sized by a value reference that names no structural parameter) no
 // longer refuses the whole FMU: it is left out, describe lists it, and only a scenario
 // that names it is refused, with the reason.
@@ -188,33 +188,33 @@ TEST(BadFmu, UnsupportedVariablesAreLeftOutAndRefusedOnlyWhereUsed) {
     if (e.name == "modelDescription.xml") {
       const auto at = e.data.find("<Float64 name=\"y\"");
       ASSERT_NE(at, std::string::npos);
-      e.data.replace(at, 8, "<Binary ");
+      e.data.replace(at, 8, "<Clock  ");
       const auto vars = e.data.find("</ModelVariables>");
       e.data.insert(vars, "    <Float64 name=\"table\" valueReference=\"900\" causality=\"parameter\" variability=\"fixed\" "
                           "start=\"1 2\"><Dimension valueReference=\"777\"/></Float64>\n  ");
     }
   }
-  const auto fmu = make_zip(dir / "binary.fmu", entries);
+  const auto fmu = make_zip(dir / "clock.fmu", entries);
   auto c = fmi::load_fmu(fmu, "s");
   EXPECT_FALSE(c->find_variable("y").has_value());
   EXPECT_TRUE(c->find_variable("amplitude").has_value());
   const auto unsupported = c->unsupported_variables();
   ASSERT_EQ(unsupported.size(), 2U);
   EXPECT_EQ(unsupported[0].first, "y");
-  EXPECT_HAS(unsupported[0].second, "of type Binary");
+  EXPECT_HAS(unsupported[0].second, "of type Clock");
   EXPECT_EQ(unsupported[1].first, "table");
   EXPECT_HAS(unsupported[1].second, "an array");
   auto r = cli({"describe", fmu.string()});
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_HAS(r.out, "not supported (left out; a scenario that names one is refused):\n  y: of type Binary");
+  EXPECT_HAS(r.out, "not supported (left out; a scenario that names one is refused):\n  y: of type Clock");
   // A scenario that records y is refused, naming it and why.
   write_text(dir / "s.xml", "<scenario name=\"s\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n"
-                            "  <component name=\"s\" fmu=\"binary.fmu\"/>\n"
+                            "  <component name=\"s\" fmu=\"clock.fmu\"/>\n"
                             "  <output file=\"o.csv\"><record variable=\"s.y\"/></output>\n</scenario>\n");
   r = cli({"validate", (dir / "s.xml").string()});
   EXPECT_EQ(r.code, 1);
   EXPECT_HAS(r.err, "s.xml:4: recorded variable 's.y'");
-  EXPECT_HAS(r.err, "the FMU has it, but it is of type Binary");
+  EXPECT_HAS(r.err, "the FMU has it, but it is of type Clock");
 }
 
 TEST(BadFmu, ZipSlipEntriesAreRejectedBeforeAnythingIsWritten) {
@@ -392,6 +392,8 @@ std::filesystem::path typed_fmi3_fmu(const std::filesystem::path& dir) {
     <Float32 name="w" valueReference="21" causality="parameter" variability="fixed" start="0.5 0.25"><Dimension valueReference="30"/></Float32>
     <Float32 name="wsum" valueReference="22" causality="output" variability="discrete"/>
     <UInt64 name="n" valueReference="30" causality="structuralParameter" variability="fixed" start="2"/>
+    <Binary name="tag" valueReference="40" causality="parameter" variability="fixed"><Start value="0a0b"/></Binary>
+    <Binary name="tag_rev" valueReference="41" causality="output" variability="discrete"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="2" dependencies=""/>
@@ -401,6 +403,7 @@ std::filesystem::path typed_fmi3_fmu(const std::filesystem::path& dir) {
     <Output valueReference="8" dependencies=""/>
     <Output valueReference="20" dependencies=""/>
     <Output valueReference="22" dependencies=""/>
+    <Output valueReference="41" dependencies=""/>
   </ModelStructure>
 </fmiModelDescription>
 )";
@@ -435,19 +438,21 @@ TEST(ForeignFmu3, Float32AndIntegerTypesAreConvertedOnEveryTransfer) {
   }
   write_text(dir / "s.xml", typed_scenario("    <parameter name=\"k\" value=\"-100\"/>\n"
                                            "    <parameter name=\"scale\" value=\"1000000\"/>\n"
-                                           "    <parameter name=\"w[2]\" value=\"0.75\"/>\n"));
+                                           "    <parameter name=\"w[2]\" value=\"0.75\"/>\n"
+                                           "    <parameter name=\"tag\" value=\"01A2ff\"/>\n"));
   const auto r = cli({"run", (dir / "s.xml").string(), "-o", (dir / "s.csv").string()});
   ASSERT_EQ(r.code, 0) << r.err;
   std::istringstream lines(read_text(dir / "s.csv"));
   std::string header, line, last;
   std::getline(lines, header);
-  EXPECT_EQ(header, "time,f.y,f.k_next,f.big,f.count,f.mode,f.vec[1],f.vec[2],f.vec[3],f.wsum");
+  EXPECT_EQ(header, "time,f.y,f.k_next,f.big,f.count,f.mode,f.vec[1],f.vec[2],f.vec[3],f.wsum,f.tag_rev");
   while (std::getline(lines, line)) last = line;
   // After five steps: y = gain * u as a float, u = 0.1 held from t = 0.2 (0.1 rounded to
   // float, times 2, widened exactly); k_next = -99; big = 5 * 10^6; count 5; mode 5 % 3.
   const double y = static_cast<double>(2.0F * static_cast<float>(0.1));
   // The arrays: vec = 5 * (1, 2, 3); w = (0.5, 0.75), its second element set by name.
-  EXPECT_EQ(last, "0.5," + format_real(y) + ",-99,5000000,5,2,5,10,15,1.25");
+  // Binary as hex text: tag set to 01 a2 ff, so tag_rev is ff a2 01.
+  EXPECT_EQ(last, "0.5," + format_real(y) + ",-99,5000000,5,2,5,10,15,1.25,\"ffa201\"");  // strings are quoted
 }
 
 TEST(ForeignFmu3, ValuesOutOfRangeForEitherSideAreErrorsNamingTheVariable) {
@@ -473,6 +478,11 @@ TEST(ForeignFmu3, ValuesOutOfRangeForEitherSideAreErrorsNamingTheVariable) {
   r = cli({"run", (dir / "f.xml").string(), "-o", (dir / "f.csv").string()});
   EXPECT_EQ(r.code, 2);
   EXPECT_HAS(r.err, "f.u: 1e+300 does not fit the FMU's Float32 variable");
+  // Binary values are set from hex text: two digits per byte.
+  write_text(dir / "b.xml", typed_scenario("    <parameter name=\"tag\" value=\"abc\"/>\n"));
+  r = cli({"run", (dir / "b.xml").string(), "-o", (dir / "b.csv").string()});
+  EXPECT_NE(r.code, 0);
+  EXPECT_HAS(r.err, "f.tag: 'abc' is not hex text, which the FMU's Binary variable is set from");
 }
 
 class FailingFmu : public testing::TestWithParam<int> {};

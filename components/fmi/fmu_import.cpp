@@ -358,10 +358,10 @@ class ModelParser {
       if (type == "Float64" || type == "Float32") v.type = ValueType::real;
       else if (integers.count(type) != 0) v.type = ValueType::integer;
       else if (type == "Boolean") v.type = ValueType::boolean;
-      else if (type == "String") v.type = ValueType::string;
+      else if (type == "String" || type == "Binary") v.type = ValueType::string;  // Binary: as hex text
       else {
         leave_out("of type " + type +
-                  " (supported: Float32, Float64, Int8 to UInt64, Enumeration, Boolean, String)");
+                  " (supported: Float32, Float64, Int8 to UInt64, Enumeration, Boolean, String, Binary)");
         continue;
       }
       v.fmi3_type = type;
@@ -692,6 +692,9 @@ class Fmi3Driver final : public Driver {
       if (v.element != 0) continue;
       const auto kind = fmi3_kind(v.fmi3_type);
       if (v.array_size > 1) counts_[v.fmu_vr] = v.array_size;
+      if (v.fmi3_type == "Binary") {
+        binary_[v.fmu_vr] = v.name.substr(0, v.array_size > 1 ? v.name.find('[') : v.name.size());
+      }
       if (kind != Fmi3Kind::float64 && kind != Fmi3Kind::int32) {
         typed_[v.fmu_vr] = {kind, v.fmi3_type, v.name.substr(0, v.array_size > 1 ? v.name.find('[') : v.name.size())};
       }
@@ -710,6 +713,10 @@ class Fmi3Driver final : public Driver {
       GPMPC_LOAD_TYPED(UInt64, fmi3UInt64)
     }
 #undef GPMPC_LOAD_TYPED
+    if (!binary_.empty()) {
+      lib.load(get_binary_, "fmi3GetBinary");
+      lib.load(set_binary_, "fmi3SetBinary");
+    }
     lib.load(instantiate_, "fmi3InstantiateCoSimulation");
     lib.load(free_, "fmi3FreeInstance");
     lib.load(enter_, "fmi3EnterInitializationMode");
@@ -770,10 +777,12 @@ class Fmi3Driver final : public Driver {
     return s;
   }
   int set_strings(const std::vector<std::uint32_t>& vr, const std::vector<const char*>& v) override {
-    return set_string_(c_, vr.data(), vr.size(), v.data(), v.size());
+    if (binary_.empty()) return set_string_(c_, vr.data(), vr.size(), v.data(), v.size());
+    return strings_and_binaries(vr, const_cast<std::vector<const char*>&>(v), true);
   }
   int get_strings(const std::vector<std::uint32_t>& vr, std::vector<const char*>& v) override {
-    return get_string_(c_, vr.data(), vr.size(), v.data(), v.size());
+    if (binary_.empty()) return get_string_(c_, vr.data(), vr.size(), v.data(), v.size());
+    return strings_and_binaries(vr, v, false);
   }
 
  private:
@@ -894,6 +903,75 @@ class Fmi3Driver final : public Driver {
     return worst;
   }
 
+  /// Strings as they are, Binary values as hex text ("" is no bytes): each Binary
+  /// variable by its own accessor, every String in one call.
+  int strings_and_binaries(const std::vector<std::uint32_t>& vr, std::vector<const char*>& v, bool to_fmu) {
+    static constexpr char kHex[] = "0123456789abcdef";
+    std::vector<std::uint32_t> plain_vr;
+    std::vector<const char*> plain;
+    std::vector<std::size_t> plain_at;
+    int worst = 0;
+    std::size_t at = 0;
+    hex_.resize(v.size());
+    for (std::size_t k = 0; k < vr.size(); at += count_of(vr[k]), ++k) {
+      const std::size_t count = count_of(vr[k]);
+      const auto it = binary_.find(vr[k]);
+      if (it == binary_.end()) {
+        plain_vr.push_back(vr[k]);
+        for (std::size_t e = 0; e < count; ++e) {
+          plain.push_back(v[at + e]);
+          plain_at.push_back(at + e);
+        }
+        continue;
+      }
+      std::vector<std::vector<fmi3Byte>> bytes(count);
+      std::vector<const fmi3Byte*> pointers(count);
+      std::vector<std::size_t> sizes(count);
+      if (to_fmu) {
+        for (std::size_t e = 0; e < count; ++e) {
+          const std::string_view text = v[at + e] != nullptr ? v[at + e] : "";
+          auto nibble = [](char c) {
+            return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : c >= 'A' && c <= 'F' ? c - 'A' + 10 : -1;
+          };
+          bool ok = text.size() % 2 == 0;
+          for (std::size_t i = 0; ok && i < text.size(); i += 2) {
+            const int hi = nibble(text[i]), lo = nibble(text[i + 1]);
+            ok = hi >= 0 && lo >= 0;
+            if (ok) bytes[e].push_back(static_cast<fmi3Byte>(hi * 16 + lo));
+          }
+          if (!ok) {
+            throw Error(ErrorCode::fmi_error, instance_ + "." + it->second + ": '" + std::string(text.substr(0, 40)) +
+                                                  "' is not hex text, which the FMU's Binary variable is set from "
+                                                  "(two hex digits per byte)");
+          }
+          pointers[e] = bytes[e].data();
+          sizes[e] = bytes[e].size();
+        }
+        worst = std::max(worst, static_cast<int>(set_binary_(c_, &vr[k], 1, sizes.data(), pointers.data(), count)));
+      } else {
+        worst = std::max(worst, static_cast<int>(get_binary_(c_, &vr[k], 1, sizes.data(), pointers.data(), count)));
+        for (std::size_t e = 0; e < count; ++e) {
+          std::string& text = hex_[at + e];
+          text.clear();
+          for (std::size_t i = 0; pointers[e] != nullptr && i < sizes[e]; ++i) {
+            text += kHex[pointers[e][i] >> 4];
+            text += kHex[pointers[e][i] & 15];
+          }
+          v[at + e] = text.c_str();
+        }
+      }
+    }
+    if (!plain_vr.empty()) {
+      const int s = to_fmu ? set_string_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size())
+                           : get_string_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size());
+      if (!to_fmu) {
+        for (std::size_t j = 0; j < plain_at.size(); ++j) v[plain_at[j]] = plain[j];
+      }
+      worst = std::max(worst, s);
+    }
+    return worst;
+  }
+
   [[nodiscard]] std::size_t count_of(std::uint32_t vr) const {
     const auto it = counts_.find(vr);
     return it == counts_.end() ? 1 : it->second;
@@ -902,6 +980,10 @@ class Fmi3Driver final : public Driver {
   std::string instance_;
   std::map<std::uint32_t, Typed> typed_;
   std::map<std::uint32_t, std::size_t> counts_;  ///< arrays' element counts (absent: 1)
+  std::map<std::uint32_t, std::string> binary_;  ///< Binary variables' names
+  std::vector<std::string> hex_;  ///< the last Binary values got, as hex text (pointed to)
+  decltype(&fmi3GetBinary) get_binary_ = nullptr;
+  decltype(&fmi3SetBinary) set_binary_ = nullptr;
 #define GPMPC_TYPED_MEMBERS(Name, Type)                \
   decltype(&fmi3Get##Name) get_##Name##_ = nullptr; \
   decltype(&fmi3Set##Name) set_##Name##_ = nullptr;

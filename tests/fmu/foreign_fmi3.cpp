@@ -16,9 +16,13 @@
 //   w      Float32[n] param.  vr 21   wsum    = w[1] + w[2]
 //   wsum   Float32 output     vr 22
 //   n      UInt64 structural parameter, vr 30, start 2 (w's size)
+//   tag    Binary parameter   vr 40   tag_rev = tag's bytes reversed
+//   tag_rev Binary output     vr 41
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
+#include <vector>
 
 #include "components/fmi/fmi3_api.h"
 
@@ -28,6 +32,7 @@ namespace {
 struct Model {
   float gain = 2, u = 0, y = 0;
   float w[2] = {0.5F, 0.25F};
+  std::vector<std::uint8_t> tag{0x0a, 0x0b}, tag_rev;
   std::int8_t k = 0;
   std::uint32_t scale = 1;
   std::uint16_t count = 0;
@@ -195,3 +200,31 @@ ABSENT_SET(Int64, fmi3Int64)
 ABSENT_SET(UInt64, fmi3UInt64)
 #undef ABSENT_GET
 #undef ABSENT_SET
+
+EXPORT fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const size_t sizes[],
+                                const fmi3Binary v[], size_t nv) {
+  if (n != nv) return fmi3Error;
+  for (size_t i = 0; i < n; ++i) {
+    if (vr[i] != 40) return fmi3Error;
+    m(c)->tag.assign(v[i], v[i] + sizes[i]);
+  }
+  return fmi3OK;
+}
+EXPORT fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n, size_t sizes[],
+                                fmi3Binary v[], size_t nv) {
+  if (n != nv) return fmi3Error;
+  Model* model = m(c);
+  for (size_t i = 0; i < n; ++i) {
+    if (vr[i] == 40) {
+      v[i] = model->tag.data();
+      sizes[i] = model->tag.size();
+    } else if (vr[i] == 41) {
+      model->tag_rev.assign(model->tag.rbegin(), model->tag.rend());
+      v[i] = model->tag_rev.data();
+      sizes[i] = model->tag_rev.size();
+    } else {
+      return fmi3Error;
+    }
+  }
+  return fmi3OK;
+}

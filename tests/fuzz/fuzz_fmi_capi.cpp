@@ -191,7 +191,10 @@ void drive2(Bytes& in, int type) {
         fmi2Real r = 0;
         fmi2Integer i = 0;
         fmi2Boolean b = 0;
-        const auto kind = static_cast<fmi2StatusKind>(static_cast<int>(in.byte()) - 1);
+        // Only the enumeration's own values: making another one is undefined behaviour in
+        // this C++ caller itself (test_fmu_c_api.cpp passes out-of-range kinds as a C
+        // caller would, through the binary).
+        const auto kind = static_cast<fmi2StatusKind>(in.byte() % 4);
         check(fmi2GetStatus(c, kind, &s), fmi2Pending);
         check(fmi2GetRealStatus(c, kind, &r), fmi2Pending);
         check(fmi2GetIntegerStatus(c, kind, &i), fmi2Pending);

@@ -683,6 +683,25 @@ Fmi3Kind fmi3_kind(std::string_view type) {
   return Fmi3Kind::float64;
 }
 
+/// The values of a mixed transfer that go by the plain accessor in one call: their
+/// value references, their values and where each value sits in the whole transfer.
+template <class V>
+struct PlainGroup {
+  std::vector<std::uint32_t> vr;
+  std::vector<V> values;
+  std::vector<std::size_t> at;
+  void add(std::uint32_t r, const V* all, std::size_t first, std::size_t count) {
+    vr.push_back(r);
+    for (std::size_t e = 0; e < count; ++e) {
+      values.push_back(all[first + e]);
+      at.push_back(first + e);
+    }
+  }
+  void scatter(V* all) const {
+    for (std::size_t j = 0; j < at.size(); ++j) all[at[j]] = values[j];
+  }
+};
+
 class Fmi3Driver final : public Driver {
  public:
   Fmi3Driver(Library& lib, const ParsedModel& m, const std::string& instance, const std::filesystem::path& resources,
@@ -851,20 +870,14 @@ class Fmi3Driver final : public Driver {
   /// accessor, the rest (Float64 / Int32) in one call.
   template <class M>
   int typed_transfer(const std::vector<std::uint32_t>& vr, M* values, bool to_fmu) {
-    std::vector<std::uint32_t> plain_vr;
-    std::vector<M> plain;
-    std::vector<std::size_t> plain_at;
+    PlainGroup<M> plain;
     int worst = 0;
     std::size_t at = 0;  // the first value of vr[k]
     for (std::size_t k = 0; k < vr.size(); at += count_of(vr[k]), ++k) {
       const std::size_t count = count_of(vr[k]);
       const auto it = typed_.find(vr[k]);
       if (it == typed_.end()) {
-        plain_vr.push_back(vr[k]);
-        for (std::size_t e = 0; e < count; ++e) {
-          plain.push_back(values[at + e]);
-          plain_at.push_back(at + e);
-        }
+        plain.add(vr[k], values, at, count);
         continue;
       }
       const Typed& t = it->second;
@@ -886,18 +899,17 @@ class Fmi3Driver final : public Driver {
       }
       worst = std::max(worst, s);
     }
-    if (!plain_vr.empty()) {
+    if (!plain.vr.empty()) {
+      auto& p = plain;
       int s = 0;
       if constexpr (std::is_same_v<M, double>) {
-        s = to_fmu ? set_real_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size())
-                   : get_real_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size());
+        s = to_fmu ? set_real_(c_, p.vr.data(), p.vr.size(), p.values.data(), p.values.size())
+                   : get_real_(c_, p.vr.data(), p.vr.size(), p.values.data(), p.values.size());
       } else {
-        s = to_fmu ? set_integer_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size())
-                   : get_integer_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size());
+        s = to_fmu ? set_integer_(c_, p.vr.data(), p.vr.size(), p.values.data(), p.values.size())
+                   : get_integer_(c_, p.vr.data(), p.vr.size(), p.values.data(), p.values.size());
       }
-      if (!to_fmu) {
-        for (std::size_t j = 0; j < plain_at.size(); ++j) values[plain_at[j]] = plain[j];
-      }
+      if (!to_fmu) p.scatter(values);
       worst = std::max(worst, s);
     }
     return worst;
@@ -907,9 +919,7 @@ class Fmi3Driver final : public Driver {
   /// variable by its own accessor, every String in one call.
   int strings_and_binaries(const std::vector<std::uint32_t>& vr, std::vector<const char*>& v, bool to_fmu) {
     static constexpr char kHex[] = "0123456789abcdef";
-    std::vector<std::uint32_t> plain_vr;
-    std::vector<const char*> plain;
-    std::vector<std::size_t> plain_at;
+    PlainGroup<const char*> plain;
     int worst = 0;
     std::size_t at = 0;
     hex_.resize(v.size());
@@ -917,11 +927,7 @@ class Fmi3Driver final : public Driver {
       const std::size_t count = count_of(vr[k]);
       const auto it = binary_.find(vr[k]);
       if (it == binary_.end()) {
-        plain_vr.push_back(vr[k]);
-        for (std::size_t e = 0; e < count; ++e) {
-          plain.push_back(v[at + e]);
-          plain_at.push_back(at + e);
-        }
+        plain.add(vr[k], v.data(), at, count);
         continue;
       }
       std::vector<std::vector<fmi3Byte>> bytes(count);
@@ -961,12 +967,10 @@ class Fmi3Driver final : public Driver {
         }
       }
     }
-    if (!plain_vr.empty()) {
-      const int s = to_fmu ? set_string_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size())
-                           : get_string_(c_, plain_vr.data(), plain_vr.size(), plain.data(), plain.size());
-      if (!to_fmu) {
-        for (std::size_t j = 0; j < plain_at.size(); ++j) v[plain_at[j]] = plain[j];
-      }
+    if (!plain.vr.empty()) {
+      const int s = to_fmu ? set_string_(c_, plain.vr.data(), plain.vr.size(), plain.values.data(), plain.values.size())
+                           : get_string_(c_, plain.vr.data(), plain.vr.size(), plain.values.data(), plain.values.size());
+      if (!to_fmu) plain.scatter(v.data());
       worst = std::max(worst, s);
     }
     return worst;

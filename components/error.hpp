@@ -36,6 +36,19 @@ class Error : public std::runtime_error {
   ErrorCode code_;
 };
 
+/// An error about one variable of the component that throws it (e.g. a value that does
+/// not fit an FMU variable's type). The master adds the other end of the connection
+/// that feeds the variable, when one does.
+class VariableError : public Error {
+ public:
+  VariableError(ErrorCode code, std::string variable, const std::string& message)
+      : Error(code, message), variable_(std::move(variable)) {}
+  [[nodiscard]] const std::string& variable() const noexcept { return variable_; }
+
+ private:
+  std::string variable_;
+};
+
 /// Throws Error(code, message) when `condition` is false. The message is built before
 /// the call, so keep it off per-step paths (use a plain if there).
 inline void require(bool condition, ErrorCode code, const std::string& message) {

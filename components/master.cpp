@@ -344,6 +344,17 @@ RunReport Master::run() {
                                         std::to_string(n) + " of " + std::to_string(steps_) + ")"
                                   : std::string("initialisation failed")) +
                      " " + where + ": " + e.what();
+    // A value that did not fit its input: name the output it came from.
+    if (const auto* bad = dynamic_cast<const VariableError*>(&e); bad != nullptr && current_ != kNoComponent) {
+      const auto vr = system_.component(current_).find_variable(bad->variable());
+      for (const auto& c : connections) {
+        if (vr && c.to.component == current_ && c.to.vr == *vr) {
+          const auto& source = system_.component(c.from.component);
+          report.failure += " (the value came from " + source.instance_name() + "." + source.variable(c.from.vr).name +
+                            " through their connection)";
+        }
+      }
+    }
     for (std::size_t i = 0; i < system_.size(); ++i) {
       auto& c = system_.component(i);
       if (c.state() == LifecycleState::stepping) c.terminate();

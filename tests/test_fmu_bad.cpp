@@ -478,6 +478,7 @@ TEST(ForeignFmu3, ValuesOutOfRangeForEitherSideAreErrorsNamingTheVariable) {
   r = cli({"run", (dir / "f.xml").string(), "-o", (dir / "f.csv").string()});
   EXPECT_EQ(r.code, 2);
   EXPECT_HAS(r.err, "f.u: 1e+300 does not fit the FMU's Float32 variable");
+  EXPECT_HAS(r.err, "(the value came from src.y through their connection)");  // both ends named
   // Binary values are set from hex text: two digits per byte.
   write_text(dir / "b.xml", typed_scenario("    <parameter name=\"tag\" value=\"abc\"/>\n"));
   r = cli({"run", (dir / "b.xml").string(), "-o", (dir / "b.csv").string()});

@@ -712,10 +712,13 @@ class Fmi3Driver final : public Driver {
       const auto kind = fmi3_kind(v.fmi3_type);
       if (v.array_size > 1) counts_[v.fmu_vr] = v.array_size;
       if (v.fmi3_type == "Binary") {
-        binary_[v.fmu_vr] = v.name.substr(0, v.array_size > 1 ? v.name.find('[') : v.name.size());
+        auto& names = binary_[v.fmu_vr];
+        for (std::size_t e = 0; e < v.array_size; ++e) names.push_back(m.variables[&v - m.variables.data() + e].name);
       }
       if (kind != Fmi3Kind::float64 && kind != Fmi3Kind::int32) {
-        typed_[v.fmu_vr] = {kind, v.fmi3_type, v.name.substr(0, v.array_size > 1 ? v.name.find('[') : v.name.size())};
+        Typed t{kind, v.fmi3_type, {}};
+        for (std::size_t e = 0; e < v.array_size; ++e) t.names.push_back(m.variables[&v - m.variables.data() + e].name);
+        typed_[v.fmu_vr] = std::move(t);
       }
     }
 #define GPMPC_LOAD_TYPED(Name, Type) \
@@ -817,16 +820,19 @@ class Fmi3Driver final : public Driver {
 
   struct Typed {
     Fmi3Kind kind;
-    std::string type, name;
+    std::string type;
+    std::vector<std::string> names;  ///< the variable's, or each array element's
   };
 
-  /// A value outside the range of the type it goes to: an error naming the variable,
-  /// the value and the range.
-  [[noreturn]] void out_of_range(const Typed& t, const std::string& value, bool to_fmu, const std::string& range) const {
-    throw Error(ErrorCode::fmi_error, instance_ + "." + t.name + ": " + value +
-                                          (to_fmu ? " does not fit the FMU's " + t.type + " variable (" + range + ")"
-                                                  : " from the FMU's " + t.type +
-                                                        " variable does not fit gpmpc's Integer (" + range + ")"));
+  /// A value outside the range of the type it goes to: an error naming the variable
+  /// (element `e`), the value and the range.
+  [[noreturn]] void out_of_range(const Typed& t, std::size_t e, const std::string& value, bool to_fmu,
+                                 const std::string& range) const {
+    throw VariableError(ErrorCode::fmi_error, t.names[e],
+                        instance_ + "." + t.names[e] + ": " + value +
+                            (to_fmu ? " does not fit the FMU's " + t.type + " variable (" + range + ")"
+                                    : " from the FMU's " + t.type + " variable does not fit gpmpc's Integer (" +
+                                          range + ")"));
   }
 
   /// The `count` values of FMI type T at vr (a scalar, or an array's elements), to or
@@ -835,7 +841,7 @@ class Fmi3Driver final : public Driver {
   int block(Get get, Set set, std::uint32_t vr, M* values, std::size_t count, bool to_fmu, const Typed& t) {
     if constexpr (std::is_floating_point_v<T> != std::is_floating_point_v<M>) {
       // A float variable among the integers, or the reverse: the parser never groups so.
-      throw Error(ErrorCode::fmi_error, instance_ + "." + t.name + ": internal error: a " + t.type +
+      throw Error(ErrorCode::fmi_error, instance_ + "." + t.names[0] + ": internal error: a " + t.type +
                                             " variable in the wrong transfer group");
     } else {
       std::vector<T> x(count);
@@ -844,10 +850,10 @@ class Fmi3Driver final : public Driver {
           const M value = values[e];
           if constexpr (std::is_floating_point_v<T>) {
             if (std::isfinite(value) && std::abs(value) > static_cast<double>(std::numeric_limits<T>::max())) {
-              out_of_range(t, format_real(value), true, "|x| <= 3.4028235e38");
+              out_of_range(t, e, format_real(value), true, "|x| <= 3.4028235e38");
             }
           } else if (!std::in_range<T>(value)) {
-            out_of_range(t, std::to_string(value), true,
+            out_of_range(t, e, std::to_string(value), true,
                          std::to_string(+std::numeric_limits<T>::min()) + ".." +
                              std::to_string(+std::numeric_limits<T>::max()));
           }
@@ -858,7 +864,7 @@ class Fmi3Driver final : public Driver {
       const int status = get(c_, &vr, 1, x.data(), count);
       for (std::size_t e = 0; e < count; ++e) {
         if constexpr (!std::is_floating_point_v<T>) {
-          if (!std::in_range<M>(x[e])) out_of_range(t, std::to_string(x[e]), false, "-2147483648..2147483647");
+          if (!std::in_range<M>(x[e])) out_of_range(t, e, std::to_string(x[e]), false, "-2147483648..2147483647");
         }
         values[e] = static_cast<M>(x[e]);
       }
@@ -946,7 +952,7 @@ class Fmi3Driver final : public Driver {
             if (ok) bytes[e].push_back(static_cast<fmi3Byte>(hi * 16 + lo));
           }
           if (!ok) {
-            throw Error(ErrorCode::fmi_error, instance_ + "." + it->second + ": '" + std::string(text.substr(0, 40)) +
+            throw VariableError(ErrorCode::fmi_error, it->second[e], instance_ + "." + it->second[e] + ": '" + std::string(text.substr(0, 40)) +
                                                   "' is not hex text, which the FMU's Binary variable is set from "
                                                   "(two hex digits per byte)");
           }
@@ -984,7 +990,7 @@ class Fmi3Driver final : public Driver {
   std::string instance_;
   std::map<std::uint32_t, Typed> typed_;
   std::map<std::uint32_t, std::size_t> counts_;  ///< arrays' element counts (absent: 1)
-  std::map<std::uint32_t, std::string> binary_;  ///< Binary variables' names
+  std::map<std::uint32_t, std::vector<std::string>> binary_;  ///< Binary variables' (elements') names
   std::vector<std::string> hex_;  ///< the last Binary values got, as hex text (pointed to)
   decltype(&fmi3GetBinary) get_binary_ = nullptr;
   decltype(&fmi3SetBinary) set_binary_ = nullptr;

@@ -112,6 +112,24 @@ TEST(Study, ResultFilesRecordTheCommandThatRemakesThem) {
   EXPECT_EQ(read_csv(dir / "first" / "runs.csv").rows.size(), 4u);
 }
 
+TEST(Study, KeptTrajectoriesAreTheSingleRunsCsvsByteForByte) {
+  const auto dir = test::scratch_dir("study_trajectories");
+  const auto r = test::cli({"run", scenario(), "--runs", "3", "--seed", "20", "--jobs", "2", "--keep-trajectories", "-o",
+                            (dir / "study").string()});
+  ASSERT_EQ(r.code, kExitSuccess) << r.err;
+  for (int k = 0; k < 3; ++k) {
+    const auto kept = dir / "study" / "trajectories" / ("run-" + std::to_string(k) + "-seed-" + std::to_string(20 + k) + ".csv");
+    ASSERT_TRUE(std::filesystem::exists(kept)) << kept;
+    const auto single = dir / ("single" + std::to_string(k) + ".csv");
+    ASSERT_EQ(test::cli({"run", scenario(), "--seed", std::to_string(20 + k), "-o", single.string()}).code, 0);
+    EXPECT_EQ(test::read_text(kept), test::read_text(single)) << k;
+  }
+  // Without the flag there are none, and runs.csv does not depend on it.
+  ASSERT_EQ(test::cli({"run", scenario(), "--runs", "3", "--seed", "20", "-o", (dir / "plain").string()}).code, 0);
+  EXPECT_FALSE(std::filesystem::exists(dir / "plain" / "trajectories"));
+  EXPECT_EQ(test::read_text(dir / "plain" / "runs.csv"), test::read_text(dir / "study" / "runs.csv"));
+}
+
 TEST(Study, SweepPointsAreThePlainStudiesOfTheirValues) {
   const auto dir = test::scratch_dir("study_sweep");
   for (const char* jobs : {"1", "3"}) {

@@ -284,6 +284,9 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
                   "flown with the --runs seeds");
   std::string shard;
   run->add_option("--shard", shard, "K/M: run only the study's runs K, K+M, K+2M, ... (combine with gpmpc merge)");
+  bool keep_trajectories = false;
+  run->add_flag("--keep-trajectories", keep_trajectories,
+                "a study also writes each run's CSV, as the single run writes it, to DIR/trajectories/");
 
   CompareOptions compare_options;
   compare_options.jobs = jobs;
@@ -372,7 +375,7 @@ int run_cli(int argc, char** argv, const Registry& registry, std::ostream& out, 
   try {
     if (run->parsed() && (runs || !sweeps.empty() || !shard.empty())) {
       return run_study({scenario, sets, sweeps, seed, runs.value_or(1), jobs, output,
-                        !quiet && isatty(STDERR_FILENO) != 0, shard},
+                        !quiet && isatty(STDERR_FILENO) != 0, shard, keep_trajectories},
                        registry, out, err);
     }
     if (merge->parsed()) return merge_studies(merge_directories, merge_output, out, err);

@@ -43,7 +43,7 @@ struct RunRow {
 bool is_timing(const std::string& name) { return name.find("_ms_") != std::string::npos || name.find("wall") != std::string::npos; }
 
 RunRow run_once(const ScenarioSpec& spec, const Registry& registry, const std::vector<std::string>& sets,
-                std::uint64_t seed) {
+                std::uint64_t seed, const std::filesystem::path& trajectory = {}) {
   RunRow row;
   row.seed = seed;
   try {
@@ -51,6 +51,11 @@ RunRow run_once(const ScenarioSpec& spec, const Registry& registry, const std::v
     Master master(scenario.system, scenario.experiment);
     RunSummary summary(scenario.metrics, nullptr);
     master.add_observer(summary);
+    std::optional<CsvWriter> csv;  // the single run's CSV writer, on this run's file
+    if (!trajectory.empty()) {
+      csv.emplace(trajectory, scenario.recorded, scenario_inputs(scenario));
+      master.add_observer(*csv);
+    }
     const auto report = master.run();
     row.completed = report.completed;
     row.failure = report.failure;
@@ -555,6 +560,7 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
     }
   }
   std::filesystem::create_directories(o.directory);
+  if (o.keep_trajectories) std::filesystem::create_directories(std::filesystem::path(o.directory) / "trajectories");
 
   // This process's runs: all, or every M-th from K.
   const auto n = layout.runs_per_point;
@@ -580,7 +586,11 @@ int run_study(const StudyOptions& o, const Registry& registry, std::ostream& out
   };
   auto fly = [&](std::size_t i) {
     const auto r = rows[i].run;
-    RunRow row = run_once(spec, registry, joined(o.sets, points[r / n].sets), layout.first_seed + r % n);
+    const std::uint64_t seed = layout.first_seed + r % n;
+    const auto trajectory = o.keep_trajectories ? std::filesystem::path(o.directory) / "trajectories" /
+                                                      ("run-" + std::to_string(r) + "-seed-" + std::to_string(seed) + ".csv")
+                                                : std::filesystem::path();
+    RunRow row = run_once(spec, registry, joined(o.sets, points[r / n].sets), seed, trajectory);
     row.run = r;
     row.point = r / n;
     return row;

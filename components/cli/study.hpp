@@ -51,6 +51,10 @@ struct StudyOptions {
   bool progress = false;
   /// "K/M": run only the runs K, K+M, K+2M, ... of the study (empty: all of them).
   std::string shard;
+  /// Each run's trajectory, as the single run of its seed writes it, in
+  /// DIRECTORY/trajectories/run-R-seed-S.csv (a failed run's rows beside it, as a
+  /// single run leaves them).
+  bool keep_trajectories = false;
 };
 
 int run_study(const StudyOptions& options, const Registry& registry, std::ostream& out, std::ostream& err);

@@ -8,6 +8,7 @@
 
 #include "cli_runner.hpp"
 #include "builtin_registry.hpp"
+#include "controllers/builtin_components.hpp"
 #include "components/cli/study.hpp"
 #include "components/csv.hpp"
 #include "components/error.hpp"
@@ -128,6 +129,56 @@ TEST(Study, KeptTrajectoriesAreTheSingleRunsCsvsByteForByte) {
   ASSERT_EQ(test::cli({"run", scenario(), "--runs", "3", "--seed", "20", "-o", (dir / "plain").string()}).code, 0);
   EXPECT_FALSE(std::filesystem::exists(dir / "plain" / "trajectories"));
   EXPECT_EQ(test::read_text(dir / "plain" / "runs.csv"), test::read_text(dir / "study" / "runs.csv"));
+}
+
+/// Fails in do_step at communication point `fail_at` (a parameter, so a sweep sets it).
+class FailsAtStep final : public Component {
+ public:
+  explicit FailsAtStep(std::string name) : Component(std::move(name)) {
+    declare("fail_at", &fail_at_, Causality::parameter, Variability::fixed, "the step that fails");
+    declare("y", &y_, Causality::output, Variability::discrete, "", "steps done");
+  }
+  std::string_view type_name() const override { return "fails_at_step"; }
+
+ private:
+  void on_do_step(double /*t*/, double /*h*/) override {
+    if (steps_ == fail_at_) throw Error(ErrorCode::solver_error, "deliberate failure at step " + std::to_string(steps_));
+    y_ = ++steps_;
+  }
+  std::int32_t fail_at_ = -1;
+  std::int32_t steps_ = 0;
+  double y_ = 0;
+};
+
+// A run that fails does not stop the study: it is reported with its seed and error,
+// counted, the others' rows are kept, and the exit code is 2.
+TEST(Study, AFailedRunIsReportedAndTheOthersAreKept) {
+  const auto dir = test::scratch_dir("study_failures");
+  Registry registry;
+  register_builtin_components(registry);
+  registry.add({"fails_at_step", "fails at a given step",
+                [](std::string name, const StructuralValues&) { return std::make_unique<FailsAtStep>(std::move(name)); },
+                {}});
+  test::write_text(dir / "s.xml", "<scenario name=\"f\">\n  <experiment stop=\"0.2\" step=\"0.01\" seed=\"7\"/>\n"
+                                  "  <component name=\"f\" type=\"fails_at_step\"/>\n"
+                                  "  <component name=\"noise\" type=\"gaussian_noise\"/>\n"
+                                  "  <metric name=\"e\" output=\"noise.w1\" reference=\"f.y\"/>\n</scenario>\n");
+  StudyOptions o;
+  o.scenario = (dir / "s.xml").string();
+  o.runs = 2;
+  o.jobs = 2;
+  o.sweeps = {"f.fail_at=5,-1"};  // the first point's two runs fail, the second's complete
+  o.directory = (dir / "out").string();
+  std::ostringstream out, err;
+  EXPECT_EQ(run_study(o, registry, out, err), kExitRunFailed);
+  EXPECT_NE(err.str().find("run 0 (seed 7, f.fail_at=5) failed: "), std::string::npos) << err.str();
+  EXPECT_NE(err.str().find("run 1 (seed 8, f.fail_at=5) failed: "), std::string::npos) << err.str();
+  EXPECT_NE(err.str().find("deliberate failure at step 5"), std::string::npos) << err.str();
+  EXPECT_NE(out.str().find("2 of 4 runs completed"), std::string::npos) << out.str();
+  const auto rows = read_csv(dir / "out" / "runs.csv");
+  ASSERT_EQ(rows.rows.size(), 2u);  // the completed runs, 2 and 3
+  EXPECT_EQ(rows.rows[0][0], 2.0);
+  EXPECT_EQ(rows.rows[1][0], 3.0);
 }
 
 TEST(Study, SweepPointsAreThePlainStudiesOfTheirValues) {

@@ -29,7 +29,8 @@ const gpmpc::Registry& registry() {
 double sum_of_run_walls(const std::filesystem::path& timing) {
   std::ifstream in(timing);
   std::string line;
-  std::getline(in, line);
+  while (std::getline(in, line) && line.rfind('#', 0) == 0) {
+  }  // the provenance comments, then the header
   std::size_t column = 0;
   {
     std::istringstream h(line);

@@ -240,6 +240,9 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
   auto panels = [&](const std::string& file, const std::vector<const Pair*>& group, bool errors) {
     if (group.empty()) return;
     gp += drawing.output(file);
+    // Fixed margins (in characters), so that every panel's time axis lines up whatever
+    // the width of its tick labels and of its legend on the right.
+    gp += "set lmargin 12\nset rmargin 32\n";
     gp += "set multiplot layout " + std::to_string(group.size()) + ",1\n";
     for (std::size_t i = 0; i < group.size(); ++i) {
       const auto& p = *group[i];
@@ -255,7 +258,7 @@ int run_plot(const PlotOptions& o, std::ostream& out) {
               " with lines lw 1.5 title " + quoted(p.output_name) + "\n";
       }
     }
-    gp += "unset multiplot\nset output\n";
+    gp += "unset multiplot\nset output\nunset lmargin\nunset rmargin\n";
   };
   std::vector<const Pair*> position, attitude, all;
   std::map<std::string, const Pair*> by_label;

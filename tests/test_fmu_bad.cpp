@@ -286,6 +286,38 @@ TEST(BadFmu, InAScenarioIsReportedWithFileAndLine) {
   EXPECT_HAS(both.err, "exactly one of the attributes 'type' and 'fmu'");
 }
 
+// A value reference outside the unsigned 32-bit range of fmi2ValueReference /
+// fmi3ValueReference: validate refuses it as run does, with exit code 1 and the
+// modelDescription's line (issue: run must never be the first to reject bad input).
+TEST(BadFmu, OutOfRangeValueReferencesAreRefusedByValidateAsByRun) {
+  const auto dir = scratch_dir("bad_value_reference");
+  for (const int version : {2, 3}) {
+    const auto exported = scratch_dir("bad_value_reference_" + std::to_string(version));
+    const auto good = good_entries("signal", version, exported);
+    for (const std::string bad : {"4294967296", "-1", "1e3", ""}) {
+      auto entries = good;
+      for (auto& e : entries) {
+        if (e.name != "modelDescription.xml") continue;
+        const auto at = e.data.find("valueReference=\"");
+        ASSERT_NE(at, std::string::npos);
+        const auto end = e.data.find('"', at + 16);
+        e.data.replace(at + 16, end - at - 16, bad);
+      }
+      const std::string name = "vr" + std::to_string(version) + "_" + std::to_string(bad.size()) + ".fmu";
+      make_zip(dir / name, entries);
+      write_text(dir / "s.xml", "<scenario name=\"s\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n"
+                                "  <component name=\"a\" fmu=\"" + name + "\"/>\n</scenario>\n");
+      for (const bool validate : {true, false}) {
+        const auto r = validate ? cli({"validate", (dir / "s.xml").string()})
+                                : cli({"run", (dir / "s.xml").string(), "-o", (dir / "s.csv").string()});
+        EXPECT_EQ(r.code, 1) << (validate ? "validate " : "run ") << bad << ": " << r.err;
+        EXPECT_HAS(r.err, "s.xml:3: component 'a': " + (dir / name).string() + ": modelDescription.xml:");
+        EXPECT_HAS(r.err, "valueReference '" + bad + "' is not an unsigned 32-bit integer");
+      }
+    }
+  }
+}
+
 // An FMU made by hand (tests/fmu/foreign_fmi2.cpp), not by gpmpc: an independent
 // `time` first (so ScalarVariable indices are not value references), its own value
 // references (FMI 2 counts them per type), an output whose dependencies attribute is

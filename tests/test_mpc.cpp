@@ -599,6 +599,42 @@ TEST(GaussNewton, ReachesTheMinimiserOfANonlinearProblem) {
   }
 }
 
+/// x' = x + sin(u): one state, one control, any reference within 1 reachable exactly.
+class SineModel final : public StepModel {
+ public:
+  [[nodiscard]] Eigen::Index state_size() const override { return 1; }
+  [[nodiscard]] Eigen::Index control_size() const override { return 1; }
+  [[nodiscard]] StateDistribution step(const StateDistribution& s, const Vector& u, bool) const override {
+    return {s.mean + u.array().sin().matrix(), s.covariance};
+  }
+  [[nodiscard]] StepAdjoint step_vjp(const StateDistribution&, const Vector& u, const Vector& mb,
+                                     const Matrix& cb) const override {
+    return {mb, cb, (mb.array() * u.array().cos()).matrix()};
+  }
+};
+
+// A cost whose minimum is 0 (the reference reached exactly) with atol = 0, so only the
+// relative tests can stop the solver: it converges quadratically to the minimiser and
+// stops there, without a line search in rounding noise.
+TEST(GaussNewton, ConvergesQuadraticallyToACostOfZeroAndStops) {
+  const SineModel model;
+  ExpectedCost cost(model, {Vector::Ones(1), Vector::Zero(1), Vector::Zero(1)}, 1);
+  cost.set_initial_state({Vector::Zero(1), Matrix::Zero(1, 1)});
+  for (const double reference : {0.3, 0.7, 1.0 / 3.0, 0.123456789, -0.55, 0.9}) {
+    cost.set_reference(Matrix::Constant(1, 1, reference));
+    SolverOptions o;
+    o.algorithm = Algorithm::gauss_newton;
+    o.atol = 0;
+    o.rtol = 1e-12;
+    const auto r = solve(cost, std::vector<double>{-1.5}, std::vector<double>{1.5}, std::vector<double>{0}, o);
+    ASSERT_TRUE(r.success) << r.message;
+    EXPECT_NEAR(r.controls[0], std::asin(reference), 1e-8) << reference;  // quadratic convergence
+    EXPECT_LT(r.cost, 1e-16) << reference;
+    // A start and a few Newton steps, no line search in the noise.
+    EXPECT_LE(r.evaluations, 7) << reference;
+  }
+}
+
 TEST(Solvers, ActiveBoundsAreHonoured) {
   const LinearProblem lp;
   const GpStepModel step(lp.model, PropagationMode::mean, false);

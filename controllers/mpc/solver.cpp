@@ -238,7 +238,8 @@ void run_gauss_newton(ScaledProblem& problem, std::vector<double> z_start, const
     if (!(slope < 0) || predicted <= tolerance) return;  // the model sees no decrease left
     bool accepted = false;
     double alpha = 1;
-    for (int halving = 0; halving < 30 && problem.evaluations() < o.max_evaluations; ++halving, alpha *= 0.5) {
+    // Twelve halvings (a step of 1/4096): a Gauss-Newton step that far off is no step.
+    for (int halving = 0; halving < 12 && problem.evaluations() < o.max_evaluations; ++halving, alpha *= 0.5) {
       for (Eigen::Index j = 0; j < n; ++j) trial[static_cast<std::size_t>(j)] = std::clamp(z(j) + alpha * d(j), -1.0, 1.0);
       const double J_trial = problem(trial, g_trial);
       if (!std::isfinite(J_trial)) {

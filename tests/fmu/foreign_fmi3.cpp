@@ -146,34 +146,20 @@ EXPORT fmi3Status fmi3GetInt8(fmi3Instance c, const fmi3ValueReference vr[], siz
   }
   return fmi3OK;
 }
-EXPORT fmi3Status fmi3GetUInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt32 v[], size_t) {
-  for (size_t i = 0; i < n; ++i) {
-    if (vr[i] != 6) return fmi3Error;
-    v[i] = m(c)->scale;
+// The outputs of one variable each, computed when read.
+#define COMPUTED(Name, Type, reference, expression)                                                        \
+  EXPORT fmi3Status fmi3Get##Name(fmi3Instance c, const fmi3ValueReference vr[], size_t n, Type v[], size_t) { \
+    for (size_t i = 0; i < n; ++i) {                                                                          \
+      if (vr[i] != (reference)) return fmi3Error;                                                             \
+      v[i] = static_cast<Type>(expression);                                                                   \
+    }                                                                                                         \
+    return fmi3OK;                                                                                            \
   }
-  return fmi3OK;
-}
-EXPORT fmi3Status fmi3GetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt64 v[], size_t) {
-  for (size_t i = 0; i < n; ++i) {
-    if (vr[i] != 5) return fmi3Error;
-    v[i] = static_cast<fmi3UInt64>(m(c)->count) * m(c)->scale;
-  }
-  return fmi3OK;
-}
-EXPORT fmi3Status fmi3GetUInt16(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt16 v[], size_t) {
-  for (size_t i = 0; i < n; ++i) {
-    if (vr[i] != 7) return fmi3Error;
-    v[i] = m(c)->count;
-  }
-  return fmi3OK;
-}
-EXPORT fmi3Status fmi3GetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Int64 v[], size_t) {
-  for (size_t i = 0; i < n; ++i) {
-    if (vr[i] != 8) return fmi3Error;
-    v[i] = m(c)->count % 3;
-  }
-  return fmi3OK;
-}
+COMPUTED(UInt32, fmi3UInt32, 6, m(c)->scale)
+COMPUTED(UInt64, fmi3UInt64, 5, static_cast<fmi3UInt64>(m(c)->count) * m(c)->scale)
+COMPUTED(UInt16, fmi3UInt16, 7, m(c)->count)
+COMPUTED(Int64, fmi3Int64, 8, m(c)->count % 3)
+#undef COMPUTED
 
 // Types it has no variables of: every call is an error.
 #define ABSENT_GET(Name, Type)                                                                                \

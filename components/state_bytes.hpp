@@ -57,6 +57,8 @@ class StateReader {
  public:
   /// `owner` names the component in messages.
   StateReader(std::string_view bytes, std::string owner) : bytes_(bytes), owner_(std::move(owner)) {}
+  /// The reader views the bytes: a temporary string would be gone before they are read.
+  StateReader(std::string&& bytes, std::string owner) = delete;
   template <class T>
   T pod() {
     static_assert(std::is_trivially_copyable_v<T>);

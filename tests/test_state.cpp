@@ -181,7 +181,8 @@ TEST(StateCopy, ValuesRoundTripWithTheirTypeAndAWrongTypeIsRefused) {
   r.expect_end();
   StateWriter bad;
   bad.pod(std::int32_t{4});
-  StateReader unknown(bad.take(), "test");
+  const std::string bad_bytes = bad.take();  // the reader views its bytes: keep them alive
+  StateReader unknown(bad_bytes, "test");
   EXPECT_THROW((void)unknown.value(), Error);
 
   // A plant state whose first variable (a Real) is stored with the Integer tag.

@@ -1,8 +1,11 @@
 #include "components/component.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <mutex>
 #include <type_traits>
+#include <typeinfo>
 #include <utility>
 
 #include "components/error.hpp"
@@ -44,24 +47,26 @@ constexpr ValueType value_type_of() {
 Component::Component(std::string instance_name) : instance_name_(std::move(instance_name)) {}
 
 const VariableDescription& Component::variable(ValueReference vr) const {
-  if (vr >= descriptions_.size()) {
+  const auto& descriptions = table().descriptions;
+  if (vr >= descriptions.size()) {
     throw Error(ErrorCode::bad_argument, instance_name_ + ": unknown value reference " +
                                              std::to_string(vr) + " (valid: 0.." +
-                                             std::to_string(descriptions_.size()) + ")");
+                                             std::to_string(descriptions.size()) + ")");
   }
-  return descriptions_[vr];
+  return descriptions[vr];
 }
 
 std::optional<ValueReference> Component::find_variable(std::string_view name) const {
-  const auto it = by_name_.find(std::string(name));
-  if (it == by_name_.end()) return std::nullopt;
+  const auto& by_name = table().by_name;
+  const auto it = by_name.find(std::string(name));
+  if (it == by_name.end()) return std::nullopt;
   return it->second;
 }
 
 ValueReference Component::value_reference(std::string_view name) const {
   if (auto vr = find_variable(name)) return *vr;
   std::string names;
-  for (const auto& d : descriptions_) names += (names.empty() ? "" : ", ") + d.name;
+  for (const auto& d : variables()) names += (names.empty() ? "" : ", ") + d.name;
   throw Error(ErrorCode::bad_argument, "component '" + instance_name_ + "' (type " +
                                            std::string(type_name()) + ") has no variable '" +
                                            std::string(name) + "'; valid variables are: " + names);
@@ -71,8 +76,9 @@ std::string Component::qualified_name(ValueReference vr) const {
   return instance_name_ + "." + variable(vr).name;
 }
 
-bool Component::has_direct_feedthrough() const noexcept {
-  return std::any_of(descriptions_.begin(), descriptions_.end(),
+bool Component::has_direct_feedthrough() const {
+  const auto& descriptions = variables();
+  return std::any_of(descriptions.begin(), descriptions.end(),
                      [](const VariableDescription& d) { return !d.dependencies.empty(); });
 }
 
@@ -256,8 +262,9 @@ Value Component::get_value(ValueReference vr) const {
 
 std::vector<ParameterProblem> Component::check_parameters() const {
   std::vector<ParameterProblem> problems;
-  for (std::size_t i = 0; i < descriptions_.size(); ++i) {
-    const auto& d = descriptions_[i];
+  const auto& descriptions = variables();
+  for (std::size_t i = 0; i < descriptions.size(); ++i) {
+    const auto& d = descriptions[i];
     if (d.type != ValueType::real) continue;
     if (d.causality != Causality::parameter && d.causality != Causality::input) continue;
     const double v = *std::get<double*>(storage_[i]);
@@ -272,12 +279,13 @@ std::vector<ParameterProblem> Component::check_parameters() const {
 
 void Component::set_state(LifecycleState state) {
   state_ = state;
-  for (std::size_t i = 0; i < descriptions_.size(); ++i) update_permissions(i);
+  for (std::size_t i = 0; i < storage_.size(); ++i) update_permissions(i);
 }
 
 void Component::update_permissions(std::size_t i) {
   auto& f = fast_real_[i];
-  const auto& d = descriptions_[i];
+  // Also called while the constructor declares, before the table is finished.
+  const auto& d = building_ ? building_->descriptions[i] : table_->descriptions[i];
   f.gettable = f.storage != nullptr && state_in(state_, kGettableStates);
   bool settable = false;
   if (d.causality == Causality::input) {
@@ -289,15 +297,135 @@ void Component::update_permissions(std::size_t i) {
   f.settable = f.storage != nullptr && settable;
 }
 
-ValueReference Component::add(VariableDescription description, Storage storage) {
-  const auto vr = static_cast<ValueReference>(descriptions_.size());
-  description.value_reference = vr;
-  const bool inserted = by_name_.emplace(description.name, vr).second;
-  if (!inserted) {
-    throw Error(ErrorCode::bad_argument,
-                "duplicate variable name '" + description.name + "' in " + std::string(type_name()));
+namespace {
+/// The last finished variable table of each component class, for the next instance to
+/// share. Weak, so that a table lives only as long as an instance uses it.
+struct TableCache {
+  std::mutex mutex;
+  std::unordered_map<std::type_index, std::weak_ptr<const void>> tables;
+};
+TableCache& table_cache() {
+  static TableCache cache;
+  return cache;
+}
+
+bool same_start(const Value& a, const Value& b) {
+  if (a.index() != b.index()) return false;
+  // Reals bit for bit: -0 is not 0, and a NaN start equals the same NaN.
+  if (const auto* x = std::get_if<double>(&a)) return std::bit_cast<std::uint64_t>(*x) == std::bit_cast<std::uint64_t>(std::get<double>(b));
+  return a == b;
+}
+
+bool same_declaration(const VariableDescription& d, std::string_view name, ValueType type, Causality causality,
+                      Variability variability, const Value& start, std::string_view unit,
+                      std::string_view description) {
+  return d.type == type && d.causality == causality && d.variability == variability && d.name == name &&
+         d.unit == unit && d.description == description && same_start(d.start, start);
+}
+}  // namespace
+
+const VariableDescription* Component::declared_variable(std::string_view name) const {
+  if (building_) {
+    const auto it = building_->by_name.find(std::string(name));
+    return it == building_->by_name.end() ? nullptr : &building_->descriptions[it->second];
   }
-  descriptions_.push_back(std::move(description));
+  if (!table_) return nullptr;
+  const auto it = table_->by_name.find(std::string(name));
+  if (it == table_->by_name.end() || it->second >= declared_) return nullptr;
+  return &table_->descriptions[it->second];
+}
+
+void Component::build_own_table() const {
+  auto own = std::make_unique<VariableTable>();
+  if (table_) {
+    own->descriptions.assign(table_->descriptions.begin(),
+                             table_->descriptions.begin() + static_cast<std::ptrdiff_t>(declared_));
+    for (auto& d : own->descriptions) {
+      d.dependencies.clear();
+      own->by_name.emplace(d.name, d.value_reference);
+    }
+    for (const auto& [output, input] : pending_dependencies_) own->descriptions[output].dependencies.push_back(input);
+  }
+  pending_dependencies_.clear();
+  pending_dependencies_.shrink_to_fit();
+  table_.reset();
+  building_ = std::move(own);
+}
+
+void Component::finish_table() const {
+  if (!building_ && table_ && declared_ == table_->descriptions.size()) {
+    // Sharing so far: the dependencies declared must be the table's, output by output.
+    auto pending = pending_dependencies_;
+    std::stable_sort(pending.begin(), pending.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::size_t k = 0;
+    bool same = true;
+    for (const auto& d : table_->descriptions) {
+      for (const auto input : d.dependencies) {
+        if (k == pending.size() || pending[k].first != d.value_reference || pending[k].second != input) same = false;
+        ++k;
+      }
+      if (k < pending.size() && pending[k].first == d.value_reference) same = false;
+      if (!same) break;
+    }
+    if (same && k == pending.size()) {
+      pending_dependencies_.clear();
+      pending_dependencies_.shrink_to_fit();
+      finished_ = true;
+      return;
+    }
+  }
+  if (!building_) build_own_table();
+  std::shared_ptr<const VariableTable> finished = std::move(building_);
+  table_ = finished;
+  declared_ = finished->descriptions.size();
+  finished_ = true;
+  if (table_class_) {
+    auto& cache = table_cache();
+    const std::lock_guard lock(cache.mutex);
+    cache.tables[*table_class_] = finished;
+  }
+}
+
+void Component::reopen_table() {
+  if (!finished_) return;
+  // A declaration after the table was used (a constructor that looked a variable up
+  // midway): carry on as an instance sharing the finished table so far.
+  for (const auto& d : table_->descriptions) {
+    for (const auto input : d.dependencies) pending_dependencies_.emplace_back(d.value_reference, input);
+  }
+  finished_ = false;
+}
+
+ValueReference Component::add(const Declaration& x, Storage storage) {
+  reopen_table();
+  const auto vr = static_cast<ValueReference>(declared_);
+  if (!table_class_) {
+    // The first declaration: find the table the last finished instance of this class
+    // made. (typeid during construction names the class whose constructor runs.)
+    table_class_.emplace(typeid(*this));
+    auto& cache = table_cache();
+    const std::lock_guard lock(cache.mutex);
+    const auto it = cache.tables.find(*table_class_);
+    if (it != cache.tables.end()) table_ = std::static_pointer_cast<const VariableTable>(it->second.lock());
+    if (table_) {
+      storage_.reserve(table_->descriptions.size());
+      fast_real_.reserve(table_->descriptions.size());
+    }
+  }
+  const bool shares = !building_ && table_ && vr < table_->descriptions.size() &&
+                      same_declaration(table_->descriptions[vr], x.name, x.type, x.causality, x.variability,
+                                       x.start, x.unit, x.description);
+  if (!shares) {
+    if (!building_) build_own_table();
+    std::string name(x.name);
+    if (!building_->by_name.emplace(name, vr).second) {
+      throw Error(ErrorCode::bad_argument, "duplicate variable name '" + name + "' in " + std::string(type_name()));
+    }
+    building_->descriptions.push_back({std::move(name), vr, x.type, x.causality, x.variability, x.start,
+                                       std::string(x.unit), std::string(x.description), {}});
+  }
+  ++declared_;
   storage_.push_back(storage);
   fast_real_.push_back({std::holds_alternative<double*>(storage) ? std::get<double*>(storage) : nullptr,
                         false, false});
@@ -305,44 +433,49 @@ ValueReference Component::add(VariableDescription description, Storage storage) 
   return vr;
 }
 
-ValueReference Component::declare(std::string name, double* storage, Causality causality,
-                                  Variability variability, std::string unit,
-                                  std::string description) {
-  return add({std::move(name), 0, value_type_of<double>(), causality, variability, *storage,
-              std::move(unit), std::move(description), {}},
-             storage);
+ValueReference Component::declare(std::string_view name, double* storage, Causality causality,
+                                  Variability variability, std::string_view unit,
+                                  std::string_view description) {
+  return add({name, ValueType::real, causality, variability, *storage, unit, description}, storage);
 }
-ValueReference Component::declare(std::string name, std::int32_t* storage, Causality causality,
-                                  Variability variability, std::string description) {
-  return add({std::move(name), 0, ValueType::integer, causality, variability, *storage, "",
-              std::move(description), {}},
-             storage);
+ValueReference Component::declare(std::string_view name, std::int32_t* storage, Causality causality,
+                                  Variability variability, std::string_view description) {
+  return add({name, ValueType::integer, causality, variability, *storage, {}, description}, storage);
 }
-ValueReference Component::declare(std::string name, bool* storage, Causality causality,
-                                  Variability variability, std::string description) {
-  return add({std::move(name), 0, ValueType::boolean, causality, variability, *storage, "",
-              std::move(description), {}},
-             storage);
+ValueReference Component::declare(std::string_view name, bool* storage, Causality causality,
+                                  Variability variability, std::string_view description) {
+  return add({name, ValueType::boolean, causality, variability, *storage, {}, description}, storage);
 }
-ValueReference Component::declare(std::string name, std::string* storage, Causality causality,
-                                  Variability variability, std::string description) {
-  return add({std::move(name), 0, ValueType::string, causality, variability, *storage, "",
-              std::move(description), {}},
-             storage);
+ValueReference Component::declare(std::string_view name, std::string* storage, Causality causality,
+                                  Variability variability, std::string_view description) {
+  return add({name, ValueType::string, causality, variability, *storage, {}, description}, storage);
 }
 
 void Component::declare_dependencies(std::string_view output, std::span<const std::string_view> inputs) {
-  auto& d = descriptions_.at(value_reference(output));
-  if (d.causality != Causality::output) {
-    throw Error(ErrorCode::bad_argument, "declare_dependencies: '" + d.name + "' is not an output");
+  reopen_table();
+  auto unknown = [&](std::string_view name) {
+    std::string names;
+    for (std::size_t i = 0; i < declared_; ++i) {
+      names += (names.empty() ? "" : ", ") + (building_ ? building_->descriptions[i] : table_->descriptions[i]).name;
+    }
+    return Error(ErrorCode::bad_argument, "declare_dependencies: component type " + std::string(type_name()) +
+                                              " has no variable '" + std::string(name) + "' (declared: " + names + ")");
+  };
+  const auto* out = declared_variable(output);
+  if (!out) throw unknown(output);
+  if (out->causality != Causality::output) {
+    throw Error(ErrorCode::bad_argument, "declare_dependencies: '" + out->name + "' is not an output");
   }
+  const auto out_vr = out->value_reference;
   for (auto name : inputs) {
-    const auto vr = value_reference(name);
-    if (descriptions_[vr].causality != Causality::input) {
+    const auto* in = declared_variable(name);
+    if (!in) throw unknown(name);
+    if (in->causality != Causality::input) {
       throw Error(ErrorCode::bad_argument,
                   "declare_dependencies: '" + std::string(name) + "' is not an input");
     }
-    d.dependencies.push_back(vr);
+    if (building_) building_->descriptions[out_vr].dependencies.push_back(in->value_reference);
+    else pending_dependencies_.emplace_back(out_vr, in->value_reference);
   }
 }
 
@@ -358,7 +491,7 @@ std::string Component::save_state() const {
   StateWriter w;
   w.text(kStateMagic);
   w.text(type_name());
-  w.pod(static_cast<std::uint64_t>(descriptions_.size()));
+  w.pod(static_cast<std::uint64_t>(storage_.size()));
   w.pod(static_cast<std::int32_t>(state_));
   w.pod(start_time_);
   w.pod(time_);
@@ -377,7 +510,7 @@ void Component::restore_state(std::string_view bytes) {
   StateReader r(bytes, instance_name_);
   if (r.text() != kStateMagic) r.fail("no state header");
   if (r.text() != type_name()) r.fail("saved from another component type");
-  if (r.pod<std::uint64_t>() != descriptions_.size()) r.fail("another number of variables");
+  if (r.pod<std::uint64_t>() != storage_.size()) r.fail("another number of variables");
   const auto state = r.pod<std::int32_t>();
   if (state < 0 || state > static_cast<std::int32_t>(LifecycleState::error)) r.fail("bad lifecycle state");
   const auto start_time = r.pod<double>();

@@ -30,6 +30,13 @@
 ///
 /// Variables are declared once, by the derived class's constructor, bound to member
 /// storage. That declaration is the single description of the component's interface.
+///
+/// Instances of one type with the same declarations share one immutable variable table
+/// (descriptions and name index); each instance keeps only its storage pointers. A
+/// constructor that declares what the last finished instance of its class declared, in
+/// the same order and with the same start values, allocates no description of its own.
+/// The first difference gives the instance a table of its own. So a system of 100k
+/// components holds a few tables, not 100k.
 
 #include <cstdint>
 #include <filesystem>
@@ -39,7 +46,9 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <typeindex>
 #include <unordered_map>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -85,9 +94,7 @@ class Component {
   [[nodiscard]] const std::string& instance_name() const noexcept { return instance_name_; }
 
   // --- variable description -------------------------------------------------------
-  [[nodiscard]] const std::vector<VariableDescription>& variables() const noexcept {
-    return descriptions_;
-  }
+  [[nodiscard]] const std::vector<VariableDescription>& variables() const { return table().descriptions; }
   /// Throws bad_argument naming the reference when it is unknown.
   [[nodiscard]] const VariableDescription& variable(ValueReference vr) const;
   [[nodiscard]] std::optional<ValueReference> find_variable(std::string_view name) const;
@@ -96,7 +103,7 @@ class Component {
   /// "instance.variable"
   [[nodiscard]] std::string qualified_name(ValueReference vr) const;
   /// True when any output declares dependencies on inputs.
-  [[nodiscard]] bool has_direct_feedthrough() const noexcept;
+  [[nodiscard]] bool has_direct_feedthrough() const;
 
   // --- lifecycle --------------------------------------------------------------------
   void setup_experiment(double start_time, std::optional<double> stop_time,
@@ -189,14 +196,14 @@ class Component {
  protected:
   /// Declares a variable bound to `storage`, whose current value becomes the start value.
   /// Only for use in the derived class's constructor.
-  ValueReference declare(std::string name, double* storage, Causality causality,
-                         Variability variability, std::string unit, std::string description);
-  ValueReference declare(std::string name, std::int32_t* storage, Causality causality,
-                         Variability variability, std::string description);
-  ValueReference declare(std::string name, bool* storage, Causality causality,
-                         Variability variability, std::string description);
-  ValueReference declare(std::string name, std::string* storage, Causality causality,
-                         Variability variability, std::string description);
+  ValueReference declare(std::string_view name, double* storage, Causality causality,
+                         Variability variability, std::string_view unit, std::string_view description);
+  ValueReference declare(std::string_view name, std::int32_t* storage, Causality causality,
+                         Variability variability, std::string_view description);
+  ValueReference declare(std::string_view name, bool* storage, Causality causality,
+                         Variability variability, std::string_view description);
+  ValueReference declare(std::string_view name, std::string* storage, Causality causality,
+                         Variability variability, std::string_view description);
   /// Declares that `output` depends directly on `inputs` (see the timing convention).
   void declare_dependencies(std::string_view output, std::span<const std::string_view> inputs);
   void declare_dependencies(std::string_view output, std::initializer_list<std::string_view> inputs) {
@@ -225,7 +232,32 @@ class Component {
 
  private:
   using Storage = std::variant<double*, std::int32_t*, bool*, std::string*>;
-  ValueReference add(VariableDescription description, Storage storage);
+  /// The descriptions and the name index: immutable once finished, shared by instances.
+  struct VariableTable {
+    std::vector<VariableDescription> descriptions;
+    std::unordered_map<std::string, ValueReference> by_name;
+  };
+  /// What one declare() call says, before it is matched or stored.
+  struct Declaration {
+    std::string_view name;
+    ValueType type;
+    Causality causality;
+    Variability variability;
+    Value start;
+    std::string_view unit;
+    std::string_view description;
+  };
+  ValueReference add(const Declaration& declaration, Storage storage);
+  /// The finished table; finishes it on the first call after construction.
+  [[nodiscard]] const VariableTable& table() const {
+    if (!finished_) [[unlikely]] finish_table();
+    return *table_;
+  }
+  void finish_table() const;
+  /// The table as declared so far (during construction).
+  [[nodiscard]] const VariableDescription* declared_variable(std::string_view name) const;
+  void build_own_table() const;
+  void reopen_table();
   void require_state(std::string_view call, std::initializer_list<LifecycleState> allowed) const;
   const VariableDescription& settable(std::string_view call, ValueReference vr, ValueType type) const;
   const VariableDescription& gettable(std::string_view call, ValueReference vr, ValueType type) const;
@@ -247,9 +279,17 @@ class Component {
 
   std::string instance_name_;
   std::filesystem::path resource_directory_;
-  std::vector<VariableDescription> descriptions_;
+  // The variable table. While the constructor declares, either `building_` holds this
+  // instance's own table, or `table_` is a finished table of the same class whose first
+  // `declared_` entries equal what was declared, with the dependencies declared so far
+  // in `pending_dependencies_` (output, input) until they are compared at the finish.
+  mutable std::shared_ptr<const VariableTable> table_;
+  mutable std::unique_ptr<VariableTable> building_;
+  mutable std::size_t declared_ = 0;
+  mutable bool finished_ = false;  ///< construction is over: `table_` is this instance's table
+  mutable std::vector<std::pair<ValueReference, ValueReference>> pending_dependencies_;
+  std::optional<std::type_index> table_class_;  ///< the class whose finished tables this one shares
   std::vector<Storage> storage_;
-  std::unordered_map<std::string, ValueReference> by_name_;
   LifecycleState state_ = LifecycleState::instantiated;
   double start_time_ = 0;
   std::optional<double> stop_time_;

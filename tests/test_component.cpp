@@ -1,6 +1,13 @@
 // The component interface: enforced call order, value access rules and messages.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <bit>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <thread>
+
 #include "components/error.hpp"
 #include "test_components_fixtures.hpp"
 #include "test_support.hpp"
@@ -103,6 +110,195 @@ TEST(Component, NonFiniteParametersAreRejectedBeforeInitialisation) {
   expect_error([&] { g.enter_initialization_mode(); }, ErrorCode::component_error,
                {"g.k: value nan is not a finite number"});
   EXPECT_EQ(g.state(), LifecycleState::instantiated);
+}
+
+
+// --- shared variable tables --------------------------------------------------------
+
+/// How a Shaped instance declares: the defaults, or one difference from them.
+struct Shape {
+  double k_start = 2;
+  std::string k_unit = "m";
+  std::string k_description = "gain";
+  Causality u_causality = Causality::input;
+  bool extra = false;           ///< one more variable at the end
+  bool drop_last = false;       ///< one variable fewer
+  bool depends = true;          ///< y depends on u
+  bool duplicate = false;       ///< the extra variable repeats the name "k"
+  bool look_up_midway = false;  ///< the constructor looks "k" up between declarations
+};
+
+class Shaped final : public Component {
+ public:
+  Shaped(std::string name, const Shape& shape) : Component(std::move(name)), k_(shape.k_start) {
+    declare("k", &k_, Causality::parameter, Variability::fixed, shape.k_unit, shape.k_description);
+    if (shape.look_up_midway) {
+      EXPECT_EQ(find_variable("k"), 0u);
+    }
+    declare("u", &u_, shape.u_causality, Variability::continuous, "", "input");
+    declare("y", &y_, Causality::output, Variability::discrete, "", "k u");
+    if (!shape.drop_last) declare("n", &n_, Causality::local, Variability::discrete, "count");
+    if (shape.extra || shape.duplicate) {
+      declare(shape.duplicate ? "k" : "z", &z_, Causality::local, Variability::discrete, "", "extra");
+    }
+    if (shape.depends && shape.u_causality == Causality::input) declare_dependencies("y", {"u"});
+  }
+  [[nodiscard]] std::string_view type_name() const override { return "shaped"; }
+
+ private:
+  void on_do_step(double, double) override { y_ = k_ * u_; }
+  double k_, u_ = 0, y_ = 0, z_ = 0;
+  std::int32_t n_ = 0;
+};
+
+/// The descriptions a Shaped instance must have, written out by hand from Shape.
+std::vector<VariableDescription> expected_variables(const Shape& s) {
+  std::vector<VariableDescription> v;
+  v.push_back({"k", 0, ValueType::real, Causality::parameter, Variability::fixed, s.k_start, s.k_unit,
+               s.k_description, {}});
+  v.push_back({"u", 1, ValueType::real, s.u_causality, Variability::continuous, 0.0, "", "input", {}});
+  v.push_back({"y", 2, ValueType::real, Causality::output, Variability::discrete, 0.0, "", "k u", {}});
+  if (s.depends && s.u_causality == Causality::input) v.back().dependencies = {1};
+  if (!s.drop_last) v.push_back({"n", 3, ValueType::integer, Causality::local, Variability::discrete, 0, "", "count", {}});
+  if (s.extra) {
+    v.push_back({"z", static_cast<ValueReference>(v.size()), ValueType::real, Causality::local,
+                 Variability::discrete, 0.0, "", "extra", {}});
+  }
+  return v;
+}
+
+void expect_variables(const Component& c, const std::vector<VariableDescription>& expected) {
+  const auto& got = c.variables();
+  ASSERT_EQ(got.size(), expected.size()) << c.instance_name();
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    const auto& g = got[i];
+    const auto& e = expected[i];
+    EXPECT_EQ(g.name, e.name);
+    EXPECT_EQ(g.value_reference, e.value_reference) << e.name;
+    EXPECT_EQ(g.type, e.type) << e.name;
+    EXPECT_EQ(g.causality, e.causality) << e.name;
+    EXPECT_EQ(g.variability, e.variability) << e.name;
+    EXPECT_EQ(g.unit, e.unit) << e.name;
+    EXPECT_EQ(g.description, e.description) << e.name;
+    EXPECT_EQ(g.dependencies, e.dependencies) << e.name;
+    ASSERT_EQ(g.start.index(), e.start.index()) << e.name;
+    if (const auto* x = std::get_if<double>(&g.start)) {
+      // Bit for bit: a table with start 0 must not serve an instance that starts at -0.
+      EXPECT_EQ(std::bit_cast<std::uint64_t>(*x), std::bit_cast<std::uint64_t>(std::get<double>(e.start))) << e.name;
+    } else {
+      EXPECT_EQ(g.start, e.start) << e.name;
+    }
+    EXPECT_EQ(c.find_variable(e.name), e.value_reference) << e.name;
+  }
+}
+
+TEST(ComponentTable, InstancesThatDeclareAlikeShareOneTable) {
+  const Shape shape;
+  auto a = std::make_unique<Shaped>("a", shape);
+  expect_variables(*a, expected_variables(shape));
+  Shaped b("b", shape);
+  EXPECT_EQ(&a->variables(), &b.variables());
+  expect_variables(b, expected_variables(shape));
+  // The table outlives the instance that built it while another uses it.
+  a.reset();
+  expect_variables(b, expected_variables(shape));
+  // Values stay per instance.
+  b.set_real(0, 5);
+  b.setup_experiment(0, 1, std::nullopt);
+  b.enter_initialization_mode();
+  b.exit_initialization_mode();
+  b.set_real(1, 3);
+  b.do_step(0, 0.1);
+  EXPECT_EQ(b.get_real(2), 15.0);
+}
+
+TEST(ComponentTable, EveryDifferenceGivesTheInstanceItsOwnCorrectTable) {
+  std::vector<std::pair<std::string, Shape>> variants;
+  auto with = [&](std::string what, auto change) {
+    Shape s;
+    change(s);
+    variants.emplace_back(std::move(what), s);
+  };
+  with("start", [](Shape& s) { s.k_start = 3; });
+  with("negative zero start", [](Shape& s) { s.k_start = -0.0; });
+  with("NaN start", [](Shape& s) { s.k_start = std::numeric_limits<double>::quiet_NaN(); });
+  with("unit", [](Shape& s) { s.k_unit = "kg"; });
+  with("description", [](Shape& s) { s.k_description = "another gain"; });
+  with("causality", [](Shape& s) { s.u_causality = Causality::parameter; });
+  with("one more variable", [](Shape& s) { s.extra = true; });
+  with("one variable fewer", [](Shape& s) { s.drop_last = true; });
+  with("no dependency", [](Shape& s) { s.depends = false; });
+  const Shape plain;
+  for (const auto& [what, variant] : variants) {
+    SCOPED_TRACE(what);
+    Shaped first("first", plain);
+    expect_variables(first, expected_variables(plain));
+    Shaped other("other", variant);
+    if (!std::isnan(variant.k_start)) expect_variables(other, expected_variables(variant));
+    EXPECT_NE(&first.variables(), &other.variables());
+    expect_variables(first, expected_variables(plain));
+    // The variant's table is now the one to share.
+    Shaped other2("other2", variant);
+    EXPECT_EQ(&other.variables(), &other2.variables());
+    // And back: the plain shape again, after the variant finished last.
+    Shaped again("again", plain);
+    expect_variables(again, expected_variables(plain));
+  }
+  // A NaN start is kept as such (compared apart: NaN != NaN).
+  Shape nan;
+  nan.k_start = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(std::isnan(std::get<double>(Shaped("n", nan).variables()[0].start)));
+}
+
+TEST(ComponentTable, AConstructorThatLooksUpMidwayStillDeclaresEverything) {
+  Shape midway;
+  midway.look_up_midway = true;
+  const auto expected = expected_variables(Shape{});  // the same variables as the plain shape
+  Shaped plain("plain", Shape{});
+  expect_variables(plain, expected);
+  Shaped a("a", midway);
+  expect_variables(a, expected);
+  Shaped b("b", midway);
+  expect_variables(b, expected);
+  Shaped c("c", Shape{});
+  expect_variables(c, expected);
+  expect_variables(plain, expected);
+}
+
+TEST(ComponentTable, ADuplicateNameIsRefusedAfterASharedPrefix) {
+  Shaped first("first", Shape{});
+  (void)first.variables();
+  Shape dup;
+  dup.duplicate = true;
+  expect_error([&] { Shaped bad("bad", dup); }, ErrorCode::bad_argument, {"duplicate variable name 'k' in shaped"});
+}
+
+TEST(ComponentTable, InstancesBuiltOnManyThreadsEachGetTheirDeclarations) {
+  // Two shapes alternate, so the per-class cache changes hands all the time.
+  Shape other;
+  other.k_start = 7;
+  other.extra = true;
+  const Shape plain;
+  std::vector<std::thread> threads;
+  std::atomic<int> wrong{0};
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < 500; ++i) {
+        const bool odd = (i + t) % 2 == 1;
+        Shaped c("c", odd ? other : plain);
+        const auto& v = c.variables();
+        const auto expected = expected_variables(odd ? other : plain);
+        bool ok = v.size() == expected.size();
+        for (std::size_t k = 0; ok && k < v.size(); ++k) {
+          ok = v[k].name == expected[k].name && v[k].start == expected[k].start &&
+               v[k].dependencies == expected[k].dependencies;
+        }
+        if (!ok) ++wrong;
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  EXPECT_EQ(wrong.load(), 0);
 }
 
 }  // namespace

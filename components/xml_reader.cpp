@@ -115,7 +115,7 @@ ReadResult read_xml(std::string_view content, const std::string& file) {
     const Scope scope(&result.messages, parser.get());
     // No XML_PARSE_NOENT (entities stay unexpanded), no DTD loading, no network.
     result.doc.reset(xmlCtxtReadMemory(parser.get(), content.data(), static_cast<int>(content.size()), file.c_str(),
-                                       nullptr, XML_PARSE_NONET | XML_PARSE_NOCDATA | XML_PARSE_BIG_LINES));
+                                       nullptr, XML_PARSE_NONET | XML_PARSE_NOCDATA | XML_PARSE_BIG_LINES | XML_PARSE_COMPACT));
     stop_line = parser->input != nullptr ? parser->input->line : 0;
   }
   // A parse that stopped early (an error libxml2 reports only through errNo) returns a

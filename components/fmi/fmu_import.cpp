@@ -21,6 +21,7 @@
 #include <limits>
 
 #include "components/error.hpp"
+#include "components/input_file.hpp"
 #include "components/xml_line.hpp"
 #include "components/xml_reader.hpp"
 #include "components/fmi/fmi2_api.h"
@@ -217,6 +218,8 @@ class ModelParser {
     }
     xmlNode* vars = child(root, "ModelVariables");
     if (vars == nullptr) fail(root, "no <ModelVariables>");
+    // One ParsedVariable per element, at least: no regrowth (and copy) of the list.
+    m.variables.reserve(static_cast<std::size_t>(xmlChildElementCount(vars)));
     if (m.version == 2) parse_variables2(vars, m); else parse_variables3(vars, m);
     if (xmlNode* structure = child(root, "ModelStructure")) parse_structure(structure, m);
     // An alias output depends on what its original depends on: ModelStructure lists
@@ -1132,11 +1135,13 @@ class FmuComponent final : public Component {
       : Component(instance_name), fmu_name_(fmu.string()), directory_("gpmpc-fmu-") {
     unpack_archive(fmu, directory_.path());
     const auto md_path = directory_.path() / "modelDescription.xml";
-    std::ifstream in(md_path, std::ios::binary);
-    if (!in) throw Error(ErrorCode::fmi_error, fmu_name_ + ": the archive has no modelDescription.xml at its root");
-    std::ostringstream text;
-    text << in.rdbuf();
-    model_ = ModelParser(fmu_name_ + ": modelDescription.xml").parse(text.str());
+    std::error_code md_error;
+    if (!std::filesystem::exists(md_path, md_error)) {
+      throw Error(ErrorCode::fmi_error, fmu_name_ + ": the archive has no modelDescription.xml at its root");
+    }
+    // Read in one piece, at its size: a stream copy would regrow and copy it twice.
+    model_ = ModelParser(fmu_name_ + ": modelDescription.xml")
+                 .parse(read_input_file(md_path, fmu_name_ + ": modelDescription.xml", kMaxModelBytes, ErrorCode::fmi_error));
     type_name_ = "fmu:" + model_.model_identifier;
     declare_variables();
 

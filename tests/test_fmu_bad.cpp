@@ -4,6 +4,8 @@
 // only a partial CSV.
 
 #include <gtest/gtest.h>
+
+#include <sstream>
 #include <sys/stat.h>
 #include <zip.h>
 
@@ -443,6 +445,47 @@ TEST(ForeignFmu, AnFmuThatEndsTheSimulationEndsTheRun) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(r.out.find("ended the simulation"), std::string::npos) << r.out;
   EXPECT_NE(read_text(dir / "s2.csv").find("\n1,10\n"), std::string::npos);
+
+  // In a study, a run the FMU ended early is completed, but its metrics cover a
+  // shorter flight: runs.csv says when it ended, and the study says so plainly.
+  r = cli({"run", (dir / "s.xml").string(), "--runs", "1", "--sweep", "f.end_at=0.55,5", "-o", (dir / "study").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_HAS(r.err, "run 0 (seed 1, f.end_at=0.55) ended early: component 'f' ended the simulation at t = "
+                    "0.6000000000000001 s, before the stop time (6 of 10 steps)");
+  EXPECT_EQ(r.err.find("run 1 (seed"), std::string::npos) << r.err;
+  EXPECT_HAS(r.out, "2 of 2 runs completed");
+  EXPECT_HAS(r.out, "1 of them ended before the stop time");
+  const auto runs = read_text(dir / "study" / "runs.csv");
+  EXPECT_HAS(runs, "run.ended_at_s");
+  EXPECT_HAS(runs, "\n0,1,0.55,");
+  // The early run has the time, the full run an empty cell in that column.
+  std::istringstream lines(runs);
+  std::string line, head;
+  std::vector<std::string> rows;
+  while (std::getline(lines, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (head.empty()) head = line; else rows.push_back(line);
+  }
+  ASSERT_EQ(rows.size(), 2u) << runs;
+  auto cell = [](const std::string& text, std::size_t k) {
+    std::vector<std::string> cells;
+    std::string c;
+    std::istringstream in(text);
+    while (std::getline(in, c, ',')) cells.push_back(c);
+    if (!text.empty() && text.back() == ',') cells.emplace_back();
+    return k < cells.size() ? cells[k] : std::string("<none>");
+  };
+  std::size_t column = 0;
+  for (std::size_t k = 0;; ++k) {
+    const auto name = cell(head, k);
+    ASSERT_NE(name, "<none>") << head;
+    if (name == "run.ended_at_s") {
+      column = k;
+      break;
+    }
+  }
+  EXPECT_EQ(cell(rows[0], column), "0.6000000000000001");
+  EXPECT_EQ(cell(rows[1], column), "");
 }
 
 // FMI 2 aliases: variables that share a value reference and base type (FMI 2.0.1

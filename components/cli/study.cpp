@@ -35,6 +35,8 @@ struct RunRow {
   std::size_t point = 0;  ///< index of its sweep point
   std::uint64_t seed = 0;
   bool completed = false;
+  /// Why the run failed; for a completed run that a component ended before the stop
+  /// time (an FMU's own end), that note instead, and its values hold run.ended_at_s.
   std::string failure;
   std::vector<std::pair<std::string, double>> values;
   std::vector<std::pair<std::string, double>> timing;
@@ -60,6 +62,13 @@ RunRow run_once(const ScenarioSpec& spec, const Registry& registry, const std::v
     const auto report = master.run();
     row.completed = report.completed;
     row.failure = report.failure;
+    if (report.completed && !report.ended_by.empty()) {
+      // Its metrics cover a shorter flight than the others': say so in runs.csv.
+      row.values.emplace_back("run.ended_at_s", report.time_reached);
+      row.failure = "component '" + report.ended_by + "' ended the simulation at t = " +
+                    format_real(report.time_reached) + " s, before the stop time (" +
+                    std::to_string(report.steps_done) + " of " + std::to_string(report.steps_planned) + " steps)";
+    }
     for (const auto& m : summary.results()) {
       row.values.emplace_back(m.label + "_mse", m.mse);
       row.values.emplace_back(m.label + "_rms", std::sqrt(m.mse));
@@ -383,12 +392,17 @@ StudyLayout parse_layout(const std::filesystem::path& file) {
 /// shard's runs, in run order; failed ones reported) and prints the Table-I block.
 int write_results(const StudyLayout& layout, const std::vector<RunRow>& rows, const std::filesystem::path& dir,
                   std::size_t threads, std::ostream& out, std::ostream& err) {
-  std::size_t failed = 0;
+  std::size_t failed = 0, ended_early = 0;
   for (const auto& row : rows) {
+    const std::string which = "run " + std::to_string(row.run) + " (seed " + std::to_string(row.seed) +
+                              (layout.swept.empty() ? "" : ", " + layout.point_text(row.point)) + ")";
     if (!row.completed) {
       ++failed;
-      err << "gpmpc run: run " << row.run << " (seed " << row.seed
-          << (layout.swept.empty() ? "" : ", " + layout.point_text(row.point)) << ") failed: " << row.failure << "\n";
+      err << "gpmpc run: " << which << " failed: " << row.failure << "\n";
+    } else if (!row.failure.empty()) {
+      ++ended_early;
+      err << "gpmpc run: " << which << " ended early: " << row.failure
+          << "; its metrics cover that shorter flight (run.ended_at_s in runs.csv)\n";
     }
   }
   std::filesystem::create_directories(dir);
@@ -449,6 +463,9 @@ int write_results(const StudyLayout& layout, const std::vector<RunRow>& rows, co
   if (layout.shards > 1) out << ", shard " << layout.shard << " of " << layout.shards;
   if (threads > 0) out << ", " << threads << " jobs";
   out << ")\n";
+  if (ended_early > 0) {
+    out << "  " << ended_early << " of them ended before the stop time, ended by a component: see run.ended_at_s\n";
+  }
   for (std::size_t p = 0; p < layout.points.size(); ++p) {
     if (expected[p] == 0) continue;
     if (!layout.swept.empty()) out << layout.point_text(p) << ": " << done[p] << " of " << expected[p] << " runs\n";

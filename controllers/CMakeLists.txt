@@ -63,6 +63,7 @@ gpmpc_set_warnings(gpmpc_gp_kernels)
 add_library(gpmpc_gp_core STATIC
   $<TARGET_OBJECTS:gpmpc_gp_kernels>
   gp/gaussian_process.cpp
+  gp/sparse.cpp
   gp/training.cpp
   gp/moment_matching.cpp
   gp/gp_model.cpp

@@ -109,6 +109,19 @@ GaussianProcess::PointMoments GaussianProcess::moments(const Eigen::Ref<const Ve
   // grows with cond(L) = sqrt(cond(K)), not with cond(K) as k^T K^-1 k through the
   // stored K^-1 would (that loses the gradient's digits when sf/sn is in the hundreds).
   const Eigen::Index n = X_.rows(), d = X_.cols();
+  if (sparse_) {
+    // var = sf^2 - k^T S k with the sparse S (no triangular factor: S is a difference
+    // of two inverses); d k_i / dx = k_i Lambda^-1 (z_i - x).
+    const Vector k = kernel_vector(x);
+    const Vector Sk = K_inv_ * k;
+    const Eigen::ArrayXd inv_l2 = (-2.0 * hyper_.log_lengthscale.array()).exp();
+    const Matrix diff = (-(X_.rowwise() - x.transpose())).transpose();  // d x n: x - z_i
+    if (mean_gradient != nullptr) *mean_gradient = -(inv_l2 * (diff * k.cwiseProduct(beta_)).array()).matrix();
+    if (variance_gradient != nullptr) *variance_gradient = 2.0 * (inv_l2 * (diff * k.cwiseProduct(Sk)).array()).matrix();
+    if (kernel != nullptr) *kernel = k;
+    const double variance = std::max(0.0, hyper_.signal_variance() - k.dot(Sk));
+    return {k.dot(beta_), variance + (with_noise ? hyper_.noise_variance() : 0.0)};
+  }
   thread_local Vector work;
   work.resize(4 * kernels::panel_padded(n));
   const Vector xv = x;

@@ -55,8 +55,11 @@ class GaussianProcess {
   /// (K + sn^2 I + jitter I)^-1, kept for the moment-matching trace term.
   [[nodiscard]] const Matrix& inverse_kernel() const noexcept { return K_inv_; }
   [[nodiscard]] double jitter() const noexcept { return jitter_; }
-  /// log p(y | X, hyper)
+  /// log p(y | X, hyper); for a sparse GP the VFE bound F (sparse.hpp).
   [[nodiscard]] double log_marginal_likelihood() const noexcept { return lml_; }
+  /// A sparse GP (made by make_sparse_gp): inputs() are its M inducing inputs, beta()
+  /// and inverse_kernel() their sparse counterparts, targets() empty.
+  [[nodiscard]] bool is_sparse() const noexcept { return sparse_; }
 
   /// k(X_i, x) for every training row.
   [[nodiscard]] Vector kernel_vector(const Eigen::Ref<const Vector>& x) const;
@@ -83,6 +86,9 @@ class GaussianProcess {
                                             const Vector* kernel = nullptr) const;
 
  private:
+  GaussianProcess() = default;
+  friend GaussianProcess make_sparse_gp(const Matrix& X, const Vector& y, const Matrix& Z,
+                                        const Hyperparameters& hyper);
   Matrix X_;
   Vector y_;
   Hyperparameters hyper_;
@@ -92,6 +98,7 @@ class GaussianProcess {
   Vector L_inv_panels_;  ///< L^-1 (lower triangular) in the kernels' panel form
   double jitter_ = 0;
   double lml_ = 0;
+  bool sparse_ = false;  ///< moments() from K_inv_ (the sparse S), not L_inv_panels_
 };
 
 /// Kernel matrix of rows of A against rows of B (no noise).

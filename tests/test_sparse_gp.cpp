@@ -1,0 +1,286 @@
+// Sparse (VFE) GPs against independent answers: a plain dense implementation of the
+// bound and of the predictive distribution written here, the full GP when the inducing
+// inputs are the training inputs, central finite differences and Monte Carlo.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <numbers>
+
+#include "components/error.hpp"
+#include "controllers/gp/moment_matching.hpp"
+#include "controllers/gp/sparse.hpp"
+#include "gp_test_support.hpp"
+
+namespace gpmpc::gp {
+namespace {
+using namespace gpmpc::gp::fixtures;  // random_inputs, DenseGp, monte_carlo (gp_test_support.hpp)
+
+/// The VFE quantities by their textbook formulas, with dense N x N matrices.
+struct DenseVfe {
+  Matrix X, Z;
+  Vector y;
+  Hyperparameters h;
+  [[nodiscard]] Matrix k(const Matrix& A, const Matrix& B) const {
+    const DenseGp plain{Matrix(), Vector(), h};
+    Matrix K(A.rows(), B.rows());
+    for (Eigen::Index i = 0; i < A.rows(); ++i) {
+      for (Eigen::Index j = 0; j < B.rows(); ++j) K(i, j) = plain.k(A.row(i), B.row(j));
+    }
+    return K;
+  }
+  [[nodiscard]] double bound() const {
+    const double sn2 = std::exp(2 * h.log_noise_std);
+    const Matrix Kmm = k(Z, Z), Kmn = k(Z, X), Knn = k(X, X);
+    const Matrix Q = Kmn.transpose() * Kmm.inverse() * Kmn;
+    const Matrix S = Q + sn2 * Matrix::Identity(X.rows(), X.rows());
+    const auto n = static_cast<double>(X.rows());
+    return -0.5 * y.dot(S.inverse() * y) - 0.5 * std::log(S.determinant()) - 0.5 * n * std::log(2 * std::numbers::pi) -
+           (Knn - Q).trace() / (2 * sn2);
+  }
+  /// Titsias' predictive mean and latent variance at x.
+  [[nodiscard]] std::pair<double, double> predict(const Vector& x) const {
+    const double sn2 = std::exp(2 * h.log_noise_std);
+    const Matrix Kmm = k(Z, Z), Kmn = k(Z, X);
+    const Matrix Sigma = (Kmm + Kmn * Kmn.transpose() / sn2).inverse();
+    const Vector ks = k(Z, x.transpose()).col(0);
+    const double mean = ks.dot(Sigma * Kmn * y) / sn2;
+    const double var = std::exp(2 * h.log_signal_std) - ks.dot((Kmm.inverse() - Sigma) * ks);
+    return {mean, var};
+  }
+};
+
+struct Problem {
+  Matrix X;
+  Vector y;
+  Matrix Z;
+  Hyperparameters h;
+};
+
+Problem problem(Eigen::Index n, Eigen::Index m, int which = 0) {
+  Problem p;
+  p.X = random_inputs(n, 3, 11 + static_cast<std::uint64_t>(which));
+  p.y.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) p.y(i) = smooth_function(p.X.row(i).transpose(), which);
+  p.Z = select_inducing_inputs(p.X, m, InducingSelection::kmeans, 5);
+  p.h = some_hyper(3);
+  if (which == 1) p.h.log_lengthscale = p.h.log_lengthscale.reverse();
+  return p;
+}
+
+TEST(SparseGp, BoundMatchesAPlainDenseImplementation) {
+  for (const Eigen::Index m : {1, 5, 12}) {
+    const auto p = problem(40, m);
+    const DenseVfe dense{p.X, p.Z, p.y, p.h};
+    const SparseEvidence evidence(p.X, p.y, p.Z);
+    // Tolerance: the dense version inverts N x N matrices of condition ~1e4.
+    EXPECT_NEAR(-evidence.evaluate(p.h.pack(), nullptr), dense.bound(), 1e-8 * std::abs(dense.bound())) << "M = " << m;
+    EXPECT_NEAR(make_sparse_gp(p.X, p.y, p.Z, p.h).log_marginal_likelihood(), dense.bound(), 1e-8 * std::abs(dense.bound()));
+  }
+}
+
+TEST(SparseGp, TheBoundIsBelowTheEvidenceAndReachesItWhenTheInducingInputsAreTheData) {
+  const auto p = problem(30, 8);
+  const GaussianProcess full(p.X, p.y, p.h);
+  EXPECT_LT(make_sparse_gp(p.X, p.y, p.Z, p.h).log_marginal_likelihood(), full.log_marginal_likelihood());
+  // Tolerance: the two factorise differently conditioned matrices (K_mm, then I + A A^T).
+  EXPECT_NEAR(make_sparse_gp(p.X, p.y, p.X, p.h).log_marginal_likelihood(), full.log_marginal_likelihood(), 1e-7);
+}
+
+TEST(SparseGp, BoundGradientMatchesCentralDifferences) {
+  for (int which : {0, 1}) {
+    const auto p = problem(50, 10, which);
+    const SparseEvidence evidence(p.X, p.y, p.Z);
+    const Vector theta = p.h.pack();
+    Vector g;
+    (void)evidence.evaluate(theta, &g);
+    ASSERT_EQ(g.size(), theta.size());
+    for (Eigen::Index i = 0; i < theta.size(); ++i) {
+      const double step = 1e-5;
+      Vector a = theta, b = theta;
+      a(i) += step;
+      b(i) -= step;
+      const double fd = (evidence.evaluate(a, nullptr) - evidence.evaluate(b, nullptr)) / (2 * step);
+      // Tolerance: central differences of a value ~1e2 carry ~1e-9 / 1e-5 round-off plus O(h^2).
+      EXPECT_NEAR(g(i), fd, 1e-5 * std::max(1.0, std::abs(fd))) << "target " << which << ", theta " << i;
+    }
+  }
+}
+
+TEST(SparseGp, PredictionMatchesTheDenseFormulasWithGradientsMatchingDifferences) {
+  const auto p = problem(40, 9);
+  const DenseVfe dense{p.X, p.Z, p.y, p.h};
+  const auto gp = make_sparse_gp(p.X, p.y, p.Z, p.h);
+  ASSERT_TRUE(gp.is_sparse());
+  ASSERT_EQ(gp.training_size(), 9);
+  const Matrix tests = random_inputs(6, 3, 77, -2.5, 2.5);
+  for (Eigen::Index t = 0; t < tests.rows(); ++t) {
+    const Vector x = tests.row(t).transpose();
+    const auto [mean, var] = dense.predict(x);
+    Vector gm, gv;
+    const auto moments = gp.moments(x, false, &gm, &gv);
+    // Tolerance: the dense formulas invert K_mm (condition up to ~1e6 for 9 clustered centres).
+    EXPECT_NEAR(moments.mean, mean, 1e-8);
+    EXPECT_NEAR(moments.variance, var, 1e-8);
+    EXPECT_NEAR(gp.variance(x, true), var + p.h.noise_variance(), 1e-8);
+    for (Eigen::Index d = 0; d < 3; ++d) {
+      const double step = 1e-6;
+      Vector a = x, b = x;
+      a(d) += step;
+      b(d) -= step;
+      // Tolerance: central differences, O(h^2) plus 1e-16 / h round-off.
+      EXPECT_NEAR(gm(d), (gp.mean(a) - gp.mean(b)) / (2 * step), 1e-7);
+      EXPECT_NEAR(gv(d), (gp.variance(a, false) - gp.variance(b, false)) / (2 * step), 1e-7);
+    }
+  }
+}
+
+TEST(SparseGp, WithTheTrainingInputsAsInducingInputsItIsTheFullGp) {
+  const auto p = problem(25, 5);
+  std::vector<GaussianProcess> full, sparse;
+  for (int which : {0, 1}) {
+    auto q = problem(25, 5, which);
+    q.X = p.X;  // shared inputs, as the targets of one model have
+    for (Eigen::Index i = 0; i < q.X.rows(); ++i) q.y(i) = smooth_function(q.X.row(i).transpose(), which);
+    full.emplace_back(q.X, q.y, q.h);
+    sparse.push_back(make_sparse_gp(q.X, q.y, q.X, q.h));
+  }
+  const Matrix tests = random_inputs(5, 3, 78);
+  // Tolerance: S = K^-1 - (K + K K / sn^2)^-1 against (K + sn^2 I)^-1: differences of
+  // inverses of a matrix of condition ~1e5 leave ~1e-10 of sf^2.
+  constexpr double tol = 1e-8;
+  for (Eigen::Index t = 0; t < tests.rows(); ++t) {
+    const Vector x = tests.row(t).transpose();
+    for (std::size_t a = 0; a < 2; ++a) {
+      Vector gf, gs, vf, vs;
+      const auto f = full[a].moments(x, true, &gf, &vf);
+      const auto s = sparse[a].moments(x, true, &gs, &vs);
+      EXPECT_NEAR(s.mean, f.mean, tol);
+      EXPECT_NEAR(s.variance, f.variance, tol);
+      EXPECT_LT((gs - gf).norm(), tol);
+      EXPECT_LT((vs - vf).norm(), tol);
+    }
+  }
+  // Moment matching, Taylor and mean modes, and the reverse pass: the same code on
+  // the same numbers.
+  const Vector mu = (Vector(3) << 0.3, -0.2, 0.4).finished();
+  const Matrix Sigma = (Vector(3) << 0.2, 0.1, 0.3).finished().asDiagonal();
+  for (const auto mode : {PropagationMode::exact, PropagationMode::taylor, PropagationMode::mean}) {
+    const auto f = predict_gaussian(full, mu, Sigma, mode, true);
+    const auto s = predict_gaussian(sparse, mu, Sigma, mode, true);
+    EXPECT_LT((s.mean - f.mean).norm(), tol);
+    EXPECT_LT((s.covariance - f.covariance).norm(), tol);
+    EXPECT_LT((s.input_output_covariance - f.input_output_covariance).norm(), tol);
+    PredictionAdjoint adjoint{Vector::Ones(2), Matrix::Identity(2, 2), Matrix::Ones(3, 2)};
+    const auto af = predict_gaussian_vjp(full, mu, Sigma, mode, adjoint);
+    const auto as = predict_gaussian_vjp(sparse, mu, Sigma, mode, adjoint);
+    EXPECT_LT((as.mu - af.mu).norm(), 1e-7);
+    EXPECT_LT((as.Sigma - af.Sigma).norm(), 1e-7);
+  }
+}
+
+TEST(SparseGp, ExactMomentMatchingAgreesWithMonteCarlo) {
+  // Two targets on shared inputs and shared inducing inputs, as in a model.
+  const Matrix X = random_inputs(200, 3, 21);
+  const Matrix Z = select_inducing_inputs(X, 15, InducingSelection::kmeans, 3);
+  std::vector<GaussianProcess> gps;
+  for (int which : {0, 1}) {
+    Vector y(X.rows());
+    for (Eigen::Index i = 0; i < X.rows(); ++i) y(i) = smooth_function(X.row(i).transpose(), which);
+    Hyperparameters h = some_hyper(3);
+    if (which == 1) h.log_lengthscale = h.log_lengthscale.reverse();
+    gps.push_back(make_sparse_gp(X, y, Z, h));
+  }
+  const Vector mu = (Vector(3) << 0.2, -0.3, 0.5).finished();
+  Matrix C(3, 3);
+  C << 1.0, 0.6, -0.4, 0.6, 1.0, -0.3, -0.4, -0.3, 1.0;
+  const Vector sd = (Vector(3) << 0.5, 0.4, 0.6).finished();
+  const Matrix Sigma = sd.asDiagonal() * C * sd.asDiagonal();
+  const auto mm = moment_match(gps, mu, Sigma, false);
+  const auto mc = monte_carlo(gps, mu, Sigma, 100000);
+  for (Eigen::Index a = 0; a < 2; ++a) {
+    // Tolerance: 4 Monte Carlo standard errors (a false alarm about once in 16,000).
+    EXPECT_NEAR(mm.mean(a), mc.mean(a), 4 * mc.mean_se(a)) << "mean " << a;
+    for (Eigen::Index b = 0; b < 2; ++b) EXPECT_NEAR(mm.covariance(a, b), mc.cov(a, b), 4 * mc.cov_se(a, b));
+    for (Eigen::Index d = 0; d < 3; ++d) {
+      EXPECT_NEAR(mm.input_output_covariance(d, a), mc.cross(d, a), 4 * mc.cross_se(d, a));
+    }
+  }
+}
+
+TEST(SparseGp, ReverseModeMomentMatchingMatchesCentralDifferences) {
+  const auto p = problem(60, 8);
+  std::vector<GaussianProcess> gps{make_sparse_gp(p.X, p.y, p.Z, p.h)};
+  const Vector mu = (Vector(3) << 0.1, 0.4, -0.2).finished();
+  Matrix Sigma(3, 3);
+  Sigma << 0.3, 0.05, 0.0, 0.05, 0.2, -0.04, 0.0, -0.04, 0.25;
+  // loss = mean + 2 cov + sum(cross)
+  auto loss = [&](const Vector& m, const Matrix& S) {
+    const auto r = moment_match(gps, m, S, false);
+    return r.mean(0) + 2 * r.covariance(0, 0) + r.input_output_covariance.sum();
+  };
+  PredictionAdjoint adjoint{Vector::Ones(1), 2 * Matrix::Ones(1, 1), Matrix::Ones(3, 1)};
+  const auto a = moment_match_vjp(gps, mu, Sigma, adjoint);
+  const double step = 1e-6;
+  for (Eigen::Index d = 0; d < 3; ++d) {
+    Vector up = mu, down = mu;
+    up(d) += step;
+    down(d) -= step;
+    // Tolerance: central differences, O(h^2) plus 1e-16 / h round-off.
+    EXPECT_NEAR(a.mu(d), (loss(up, Sigma) - loss(down, Sigma)) / (2 * step), 1e-6) << d;
+  }
+  for (Eigen::Index i = 0; i < 3; ++i) {
+    for (Eigen::Index j = 0; j <= i; ++j) {
+      Matrix up = Sigma, down = Sigma;  // a symmetric perturbation of entries (i, j) and (j, i)
+      up(i, j) += step;
+      down(i, j) -= step;
+      if (i != j) {
+        up(j, i) += step;
+        down(j, i) -= step;
+      }
+      const double fd = (loss(mu, up) - loss(mu, down)) / (2 * step);
+      EXPECT_NEAR(i == j ? a.Sigma(i, i) : a.Sigma(i, j) + a.Sigma(j, i), fd, 1e-6) << i << j;
+    }
+  }
+}
+
+TEST(SparseGp, InducingInputsAreDeterministicDistinctAndChecked) {
+  const Matrix X = random_inputs(300, 4, 31);
+  for (const auto selection : {InducingSelection::kmeans, InducingSelection::greedy}) {
+    const Matrix Z = select_inducing_inputs(X, 20, selection, 9);
+    EXPECT_EQ(Z.rows(), 20);
+    EXPECT_EQ(Z.cols(), 4);
+    EXPECT_EQ(Z, select_inducing_inputs(X, 20, selection, 9)) << "the same seed gives the same points";
+    for (Eigen::Index m = 0; m < Z.rows(); ++m) {
+      for (Eigen::Index n = 0; n < m; ++n) EXPECT_GT((Z.row(m) - Z.row(n)).norm(), 1e-6) << "points " << m << ", " << n;
+    }
+  }
+  // Lloyd's iterations end at a fixed point: every centre is the mean of its cluster.
+  const Matrix Z = select_inducing_inputs(X, 10, InducingSelection::kmeans, 2);
+  Matrix sums = Matrix::Zero(10, 4);
+  Vector counts = Vector::Zero(10);
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    Eigen::Index best = 0;
+    (Z.rowwise() - X.row(i)).rowwise().squaredNorm().minCoeff(&best);
+    sums.row(best) += X.row(i);
+    counts(best) += 1;
+  }
+  for (Eigen::Index m = 0; m < 10; ++m) {
+    ASSERT_GT(counts(m), 0);
+    EXPECT_LT((sums.row(m) / counts(m) - Z.row(m)).norm(), 1e-12) << m;
+  }
+  for (const Eigen::Index bad : {0, 301}) {
+    try {
+      (void)select_inducing_inputs(X, bad, InducingSelection::kmeans, 1);
+      ADD_FAILURE() << "M = " << bad << " accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(std::to_string(bad) + " inducing points requested; expected 1 to the number "
+                                                                  "of training points (300)"),
+                std::string::npos)
+          << e.what();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace gpmpc::gp

@@ -8,6 +8,7 @@
 #include <numbers>
 
 #include "components/error.hpp"
+#include "controllers/gp/kernels/kernels.hpp"
 #include "controllers/gp/moment_matching.hpp"
 #include "controllers/gp/sparse.hpp"
 #include "gp_test_support.hpp"
@@ -76,6 +77,32 @@ TEST(SparseGp, BoundMatchesAPlainDenseImplementation) {
     // Tolerance: the dense version inverts N x N matrices of condition ~1e4.
     EXPECT_NEAR(-evidence.evaluate(p.h.pack(), nullptr), dense.bound(), 1e-8 * std::abs(dense.bound())) << "M = " << m;
     EXPECT_NEAR(make_sparse_gp(p.X, p.y, p.Z, p.h).log_marginal_likelihood(), dense.bound(), 1e-8 * std::abs(dense.bound()));
+  }
+}
+
+TEST(SparseGp, EveryInstructionSetVariantGivesTheSameBoundAndGradient) {
+  const auto p = problem(70, 9);
+  const Vector theta = p.h.pack();
+  const DenseVfe dense{p.X, p.Z, p.y, p.h};
+  for (std::size_t v = 0; v < kernels::available_count(); ++v) {
+    const auto& table = kernels::available(v);
+    Vector g(theta.size());
+    kernels::SparseEvidenceArgs args;
+    args.n = p.X.rows();
+    args.m = p.Z.rows();
+    args.d = p.X.cols();
+    args.X = p.X.data();
+    args.Z = p.Z.data();
+    args.y = p.y.data();
+    args.theta = theta.data();
+    args.gradient = g.data();
+    const auto r = table.sparse_evidence(args);
+    ASSERT_TRUE(r.factorised) << table.name;
+    // Tolerance: the variants round differently (FMA, vector widths) in sums of ~1e4 terms.
+    EXPECT_NEAR(-r.value, dense.bound(), 1e-8 * std::abs(dense.bound())) << table.name;
+    Vector reference;
+    (void)SparseEvidence(p.X, p.y, p.Z).evaluate(theta, &reference);
+    EXPECT_LT((g - reference).norm(), 1e-8 * std::max(1.0, reference.norm())) << table.name;
   }
 }
 

@@ -52,6 +52,8 @@ struct TrainArgs {
   std::uint64_t seed = 1;
   double noise_floor = 1e-6;
   std::optional<double> period;
+  std::optional<std::size_t> sparse;  ///< inducing points of a sparse (VFE) model
+  std::string inducing = "kmeans";
 };
 
 /// The sample period of the training data: --period, else the constant `period` column
@@ -122,6 +124,15 @@ int train(const TrainArgs& a, std::ostream& out) {
   for (std::size_t i = 0; i < total; ++i) {
     if (!used[i]) held_out.push_back(i);
   }
+  const auto inducing = parse_inducing_selection(a.inducing);
+  require(inducing.has_value(), ErrorCode::bad_argument, "--inducing " + a.inducing + ": expected kmeans or greedy");
+  if (a.sparse) {
+    require(*a.sparse <= n, ErrorCode::bad_argument,
+            "--sparse " + std::to_string(*a.sparse) + ": more inducing points than the " + std::to_string(n) +
+                " training rows; expected 1 to " + std::to_string(n));
+    require(a.noise_floor > 0, ErrorCode::bad_argument,
+            "--sparse needs a noise floor above 0 (--noise-floor): the VFE bound divides by the noise variance");
+  }
   const Matrix X = columns(table, inputs, chosen);
   const Matrix Y = columns(table, targets, chosen);
   if (a.noise_floor == 0) {
@@ -142,6 +153,8 @@ int train(const TrainArgs& a, std::ostream& out) {
   options.threads = a.jobs;
   options.seed = a.seed;
   options.noise_floor = a.noise_floor;
+  options.sparse_points = a.sparse ? static_cast<Eigen::Index>(*a.sparse) : 0;
+  options.inducing = *inducing;
   std::vector<TrainingResult> results;
   const auto start = std::chrono::steady_clock::now();
   GpModel model = [&] {
@@ -154,9 +167,10 @@ int train(const TrainArgs& a, std::ostream& out) {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   model.set_sample_period(period);
 
-  out << "trained " << targets.size() << " GPs on " << n << " of " << total << " rows of " << a.data
-      << " (" << inputs.size() << " inputs, scaling " << a.scale << ") in " << std::fixed
-      << std::setprecision(3) << seconds << " s\n";
+  out << "trained " << targets.size() << (a.sparse ? " sparse" : "") << " GPs on " << n << " of " << total << " rows of "
+      << a.data << " (" << inputs.size() << " inputs, scaling " << a.scale;
+  if (a.sparse) out << ", " << *a.sparse << " inducing points by " << a.inducing << ", VFE bound";
+  out << ") in " << std::fixed << std::setprecision(3) << seconds << " s\n";
   const Matrix Xh = columns(table, inputs, held_out);
   const Matrix Yh = columns(table, targets, held_out);
   // Training and hold-out errors in physical units, through the scaled GPs' means.
@@ -175,7 +189,8 @@ int train(const TrainArgs& a, std::ostream& out) {
       hold_se += e * e;
     }
     const auto& h = model.gps()[t].hyperparameters();
-    out << "  " << targets[t] << ": log ML = " << std::setprecision(4) << results[t].log_marginal_likelihood
+    out << "  " << targets[t] << (a.sparse ? ": log ML bound = " : ": log ML = ") << std::setprecision(4)
+        << results[t].log_marginal_likelihood
         << std::scientific << std::setprecision(3) << ", sf = " << sy * std::exp(h.log_signal_std)
         << ", sn = " << sy * std::exp(h.log_noise_std) << ", training MSE = " << train_se / static_cast<double>(X.rows())
         << ", hold-out MSE = ";
@@ -408,6 +423,11 @@ std::vector<CommandExtension> gp_commands() {
                             ->capture_default_str();
                         c.add_option("--period", args->period,
                                      "sample period [s] of the data (default: its 'period' column)");
+                        c.add_option("--sparse", args->sparse,
+                                     "a sparse (VFE) GP on M inducing points, for large data and fast moment matching")
+                            ->check(unsigned_in(1, 10'000'000));
+                        c.add_option("--inducing", args->inducing, "how the inducing points are chosen: kmeans or greedy")
+                            ->capture_default_str();
                         c.add_option("-o,--output", args->output, "model file to write")->required();
                         return [args](std::ostream& out, std::ostream&) { return train(*args, out); };
                       }});

@@ -62,14 +62,15 @@ Matrix AffineScaling::to_scaled(const Matrix& physical) const {
 
 GpModel::GpModel(std::vector<std::string> input_names, std::vector<std::string> target_names, Scaling scaling,
                  AffineScaling input_scaling, AffineScaling target_scaling, Matrix X, Matrix Y,
-                 std::vector<Hyperparameters> hyperparameters)
+                 std::vector<Hyperparameters> hyperparameters, std::optional<Matrix> inducing_inputs)
     : input_names_(std::move(input_names)),
       target_names_(std::move(target_names)),
       scaling_(scaling),
       input_scaling_(std::move(input_scaling)),
       target_scaling_(std::move(target_scaling)),
       X_(std::move(X)),
-      Y_(std::move(Y)) {
+      Y_(std::move(Y)),
+      inducing_(std::move(inducing_inputs)) {
   require(static_cast<Eigen::Index>(input_names_.size()) == X_.cols() &&
               static_cast<Eigen::Index>(target_names_.size()) == Y_.cols() && X_.rows() == Y_.rows() &&
               hyperparameters.size() == target_names_.size(),
@@ -110,11 +111,24 @@ GpModel::GpModel(std::vector<std::string> input_names, std::vector<std::string> 
                 "' = " + format_real(h.log_lengthscale(d)) + " is outside [-30, 30]");
     }
   }
+  if (inducing_) {
+    check(inducing_->cols() == X_.cols(), "inducing_inputs: " + std::to_string(inducing_->cols()) +
+                                              " columns; expected one per input (" + std::to_string(X_.cols()) + ")");
+    check(inducing_->rows() >= 1 && inducing_->rows() <= X_.rows(),
+          "inducing_inputs: " + std::to_string(inducing_->rows()) +
+              " rows; expected 1 to the number of training points (" + std::to_string(X_.rows()) + ")");
+    check(inducing_->allFinite(), "inducing_inputs: a value that is not a finite number");
+  }
   const Matrix Xs = input_scaling_.to_scaled(X_);
   const Matrix Ys = target_scaling_.to_scaled(Y_);
   gps_.reserve(target_names_.size());
+  const Matrix Zs = inducing_ ? input_scaling_.to_scaled(*inducing_) : Matrix();
   for (std::size_t a = 0; a < target_names_.size(); ++a) {
-    gps_.emplace_back(Xs, Ys.col(static_cast<Eigen::Index>(a)), std::move(hyperparameters[a]));
+    if (inducing_) {
+      gps_.push_back(make_sparse_gp(Xs, Ys.col(static_cast<Eigen::Index>(a)), Zs, hyperparameters[a]));
+    } else {
+      gps_.emplace_back(Xs, Ys.col(static_cast<Eigen::Index>(a)), std::move(hyperparameters[a]));
+    }
   }
 }
 
@@ -125,7 +139,12 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
   auto target_scaling = AffineScaling::fit(Y, scaling, target_names);
   const Matrix Xs = input_scaling.to_scaled(X);
   const Matrix Ys = target_scaling.to_scaled(Y);
-  const PairwiseDifferences differences(Xs);  // shared by every target, read only
+  // Shared by every target, read only: the pairwise input differences of the full GP
+  // (N^2 per input), or a sparse model's inducing inputs.
+  const bool sparse = options.sparse_points > 0;
+  const std::optional<PairwiseDifferences> differences =
+      sparse ? std::nullopt : std::optional<PairwiseDifferences>(std::in_place, Xs);
+  const Matrix Zs = sparse ? select_inducing_inputs(Xs, options.sparse_points, options.inducing, options.seed) : Matrix();
   const auto E = static_cast<std::size_t>(Y.cols());
   std::vector<TrainingResult> trained(E);
   std::vector<std::exception_ptr> errors(E);
@@ -135,7 +154,14 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
       try {
         TrainingOptions o = options;
         o.seed = options.seed + static_cast<std::uint64_t>(a);
-        trained[a] = train_hyperparameters(differences, Xs, Ys.col(static_cast<Eigen::Index>(a)), o);
+        const Vector y = Ys.col(static_cast<Eigen::Index>(a));
+        if (sparse) {
+          const SparseEvidence bound(Xs, y, Zs);
+          trained[a] = train_hyperparameters(
+              [&](const Vector& theta, Vector* gradient) { return bound.evaluate(theta, gradient); }, Xs, y, o);
+        } else {
+          trained[a] = train_hyperparameters(*differences, Xs, y, o);
+        }
       } catch (...) {
         errors[a] = std::current_exception();
       }
@@ -169,8 +195,14 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
     reports.push_back(std::move(report));
   }
   if (results != nullptr) *results = std::move(trained);
+  std::optional<Matrix> inducing;
+  if (sparse) {  // back to physical units: offset + scale * scaled
+    inducing = ((Zs.array().rowwise() * input_scaling.scale.transpose().array()).rowwise() +
+                input_scaling.offset.transpose().array())
+                   .matrix();
+  }
   GpModel model(std::move(input_names), std::move(target_names), scaling, std::move(input_scaling),
-                std::move(target_scaling), X, Y, std::move(hyper));
+                std::move(target_scaling), X, Y, std::move(hyper), std::move(inducing));
   model.set_training_reports(std::move(reports));
   return model;
 }

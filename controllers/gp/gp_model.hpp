@@ -35,9 +35,11 @@ class GpModel {
  public:
   /// Conditions one GP per target column of Y (physical units) on X with the given
   /// hyperparameters (scaled units).
+  /// With `inducing_inputs` (M x inputs, physical units) every target is a sparse VFE
+  /// GP on them (sparse.hpp), conditioned on the same X and Y.
   GpModel(std::vector<std::string> input_names, std::vector<std::string> target_names, Scaling scaling,
           AffineScaling input_scaling, AffineScaling target_scaling, Matrix X, Matrix Y,
-          std::vector<Hyperparameters> hyperparameters);
+          std::vector<Hyperparameters> hyperparameters, std::optional<Matrix> inducing_inputs = std::nullopt);
 
   /// Fits the scaling, trains every target's hyperparameters by evidence
   /// maximisation (sharing the pairwise input differences) and conditions the model.
@@ -53,6 +55,8 @@ class GpModel {
   [[nodiscard]] const Matrix& training_inputs() const noexcept { return X_; }   ///< physical
   [[nodiscard]] const Matrix& training_targets() const noexcept { return Y_; }  ///< physical
   [[nodiscard]] const std::vector<GaussianProcess>& gps() const noexcept { return gps_; }  ///< scaled
+  /// A sparse model's inducing inputs (physical units); nullopt for the full GP.
+  [[nodiscard]] const std::optional<Matrix>& inducing_inputs() const noexcept { return inducing_; }
 
   /// The sample period [s] the targets are differences over, when known: a controller
   /// of another period must not use the model.
@@ -101,6 +105,7 @@ class GpModel {
   Matrix X_;
   Matrix Y_;
   std::vector<GaussianProcess> gps_;
+  std::optional<Matrix> inducing_;
   std::optional<double> sample_period_;
   std::vector<TrainingReport> training_reports_;
 };

@@ -108,6 +108,7 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
   xmlDocSetRootElement(doc.get(), root);
   set(root, "format", "gpmpc-gp/1");
   set(root, "scaling", std::string(to_string(model.scaling())));
+  set(root, "kind", model.inducing_inputs() ? "sparse" : "full");
   if (model.sample_period()) set(root, "period", format_real(*model.sample_period()));
   for (std::size_t j = 0; j < model.input_names().size(); ++j) {
     xmlNode* n = xmlNewChild(root, nullptr, X("input"), nullptr);
@@ -140,6 +141,10 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
   set(xi, "rows", std::to_string(model.training_inputs().rows()));
   xmlNode* yi = xmlNewTextChild(root, nullptr, X("training_targets"), X(rows_text(model.training_targets()).c_str()));
   set(yi, "rows", std::to_string(model.training_targets().rows()));
+  if (const auto& Z = model.inducing_inputs()) {
+    xmlNode* zi = xmlNewTextChild(root, nullptr, X("inducing_inputs"), X(rows_text(*Z).c_str()));
+    set(zi, "rows", std::to_string(Z->rows()));
+  }
   xmlChar* buffer = nullptr;
   int size = 0;
   xmlDocDumpFormatMemoryEnc(doc.get(), &buffer, &size, "UTF-8", 1);
@@ -182,8 +187,14 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
   std::vector<Hyperparameters> hyper;
   std::vector<GpModel::TrainingReport> reports;
   std::size_t reported = 0;  // targets with a <training> report
-  std::vector<double> X_values, Y_values;
-  long X_rows = -1, Y_rows = -1;
+  std::vector<double> X_values, Y_values, Z_values;
+  long X_rows = -1, Y_rows = -1, Z_rows = -1;
+  xmlNode* Z_node = nullptr;
+  // kind: "full" (also when absent, as in files before sparse models) or "sparse".
+  const bool sparse = xmlHasProp(root, X("kind")) != nullptr && r.attribute(root, "kind") == "sparse";
+  if (xmlHasProp(root, X("kind")) != nullptr && !sparse && r.attribute(root, "kind") != "full") {
+    r.fail(root, "kind=\"" + r.attribute(root, "kind") + "\": expected full or sparse");
+  }
   // A row count: the project's unsigned parser, at most 10^7 rows (a GP of that many
   // points would need 800 TB for its kernel matrix; any real model is far below).
   auto rows_of = [&](xmlNode* n) {
@@ -226,6 +237,11 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
     } else if (named(n, "training_targets")) {
       Y_rows = rows_of(n);
       Y_values = r.numbers(n);
+    } else if (named(n, "inducing_inputs")) {
+      if (!sparse) r.fail(n, "<inducing_inputs> in a model whose kind is not sparse");
+      Z_node = n;
+      Z_rows = rows_of(n);
+      Z_values = r.numbers(n);
     }
   }
   const auto D = static_cast<long>(inputs.size()), E = static_cast<long>(targets.size());
@@ -243,12 +259,23 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
     r.fail(root, "<training_targets> must hold " + std::to_string(X_rows) + " x " + std::to_string(E) + " values");
   }
   if (reported != 0 && reported != hyper.size()) r.fail(root, "either every <target> or none has a <training> report");
+  if (sparse && Z_node == nullptr) r.fail(root, "a sparse model needs its <inducing_inputs>");
+  if (sparse && static_cast<long>(Z_values.size()) != Z_rows * D) {
+    r.fail(Z_node, "<inducing_inputs rows=\"" + std::to_string(Z_rows) + "\"> must hold " + std::to_string(Z_rows) + " x " +
+                       std::to_string(D) + " values (one per input); it holds " + std::to_string(Z_values.size()));
+  }
+  if (sparse && Z_rows > X_rows) {
+    r.fail(Z_node, "<inducing_inputs>: " + std::to_string(Z_rows) + " inducing points for " + std::to_string(X_rows) +
+                       " training points; expected at most as many");
+  }
   using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   Matrix Xm = Eigen::Map<const RowMajor>(X_values.data(), X_rows, D);
   Matrix Ym = Eigen::Map<const RowMajor>(Y_values.data(), Y_rows, E);
+  std::optional<Matrix> Zm;
+  if (sparse) Zm = Matrix(Eigen::Map<const RowMajor>(Z_values.data(), Z_rows, D));
   GpModel model = assemble_model({std::move(inputs), std::move(targets), scaling, std::move(in_off), std::move(in_scale),
                                   std::move(out_off), std::move(out_scale), std::move(Xm), std::move(Ym), std::move(hyper),
-                                  period},
+                                  period, std::move(Zm)},
                                  file);
   model.set_training_reports(std::move(reports));
   return model;

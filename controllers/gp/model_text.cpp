@@ -138,6 +138,16 @@ std::string model_text(const GpModel& model) {
     }
     out += '\n';
   }
+  if (const auto& Z = model.inducing_inputs()) {
+    out += "inducing " + std::to_string(Z->rows()) + "\n";
+    for (Eigen::Index r = 0; r < Z->rows(); ++r) {
+      for (Eigen::Index c = 0; c < Z->cols(); ++c) {
+        if (c != 0) out += ' ';
+        append_real(out, (*Z)(r, c));
+      }
+      out += '\n';
+    }
+  }
   return out;
 }
 
@@ -204,9 +214,27 @@ GpModel parse_model_text(std::string_view text, const std::string& source) {
     for (Eigen::Index c = 0; c < D; ++c) X(r, c) = p.real(f[c], "training input");
     for (Eigen::Index c = 0; c < E; ++c) Y(r, c) = p.real(f[D + c], "training target");
   }
-  if (!p.next().empty()) p.fail("unexpected content after the " + std::to_string(n) + " training rows");
+  std::optional<Matrix> inducing;
+  f = p.next();
+  if (!f.empty() && f[0] == "inducing") {
+    if (f.size() != 2) p.fail("expected 'inducing M'");
+    const long m = p.count(f[1], "inducing");
+    if (m > n) p.fail("inducing " + std::to_string(m) + ": more inducing points than the " + std::to_string(n) + " training rows");
+    inducing.emplace(m, D);
+    for (long r = 0; r < m; ++r) {
+      f = p.next();
+      if (f.size() != static_cast<std::size_t>(D)) {
+        p.fail("inducing row " + std::to_string(r + 1) + " of " + std::to_string(m) + ": expected " + std::to_string(D) +
+               " values (one per input), found " + std::to_string(f.size()));
+      }
+      for (Eigen::Index c = 0; c < D; ++c) (*inducing)(r, c) = p.real(f[c], "inducing input");
+    }
+    f = p.next();
+  }
+  if (!f.empty()) p.fail("unexpected content after the " + std::to_string(n) + " training rows");
   return assemble_model({std::move(inputs), std::move(targets), scaling, std::move(in_off), std::move(in_scale),
-                         std::move(out_off), std::move(out_scale), std::move(X), std::move(Y), std::move(hyper), period},
+                         std::move(out_off), std::move(out_scale), std::move(X), std::move(Y), std::move(hyper), period,
+                         std::move(inducing)},
                         source);
 }
 
@@ -217,7 +245,7 @@ GpModel assemble_model(ModelParts parts, const std::string& source) {
   try {
     GpModel model(std::move(parts.inputs), std::move(parts.targets), parts.scaling,
                   {vec(parts.input_offset), vec(parts.input_scale)}, {vec(parts.target_offset), vec(parts.target_scale)},
-                  std::move(parts.X), std::move(parts.Y), std::move(parts.hyper));
+                  std::move(parts.X), std::move(parts.Y), std::move(parts.hyper), std::move(parts.inducing));
     model.set_sample_period(parts.period);
     return model;
   } catch (const Error& e) {

@@ -13,6 +13,8 @@
 ///   target NAME OFFSET SCALE LOG_SIGNAL_STD LOG_NOISE_STD L_1 ... L_D
 ///   rows N
 ///   X_1 ... X_D Y_1 ... Y_E                            N lines of physical values
+///   inducing M                                        a sparse model only:
+///   Z_1 ... Z_D                                       M lines, its inducing inputs
 ///
 /// Blank lines and lines starting with '#' are ignored.
 
@@ -48,6 +50,7 @@ struct ModelParts {
   Matrix X, Y;
   std::vector<Hyperparameters> hyper;
   std::optional<double> period;
+  std::optional<Matrix> inducing;  ///< a sparse model's inducing inputs (physical)
 };
 GpModel assemble_model(ModelParts parts, const std::string& source);
 /// Reads the text form from a file; throws Error(bad_model_file) naming the file.

@@ -8,6 +8,7 @@
 
 #include "components/error.hpp"
 #include "components/random.hpp"
+#include "controllers/gp/kernels/kernels.hpp"
 
 namespace gpmpc::gp {
 
@@ -141,17 +142,6 @@ VfeParts vfe_parts(const Matrix& X, const Vector& y, const Matrix& Z, const Hype
   return p;
 }
 
-/// sum_ij E_ij (a_id - b_jd)^2 for every d, E = M x N weights on rows of Amat and Bmat.
-Vector weighted_squared_differences(const Matrix& E, const Matrix& Amat, const Matrix& Bmat) {
-  const Vector rows = E.rowwise().sum(), cols = E.colwise().sum().transpose();
-  const Matrix EB = E * Bmat;  // M x D
-  Vector out(Amat.cols());
-  for (Eigen::Index d = 0; d < Amat.cols(); ++d) {
-    out(d) = rows.dot(Amat.col(d).cwiseAbs2()) - 2.0 * Amat.col(d).dot(EB.col(d)) + cols.dot(Bmat.col(d).cwiseAbs2());
-  }
-  return out;
-}
-
 }  // namespace
 
 Matrix select_inducing_inputs(const Matrix& X, Eigen::Index M, InducingSelection selection, std::uint64_t seed) {
@@ -167,39 +157,27 @@ SparseEvidence::SparseEvidence(const Matrix& X, const Vector& y, const Matrix& Z
 }
 
 double SparseEvidence::evaluate(const Vector& theta, Vector* gradient) const {
-  const auto hyper = Hyperparameters::unpack(theta);
-  const auto p = vfe_parts(X_, y_, Z_, hyper);
-  if (gradient == nullptr) return -p.bound;
-  // dF/dQ = G = 1/2 alpha alpha^T + 1/(2 sn^2) A^T B^-1 A (low rank: never formed),
-  // alpha = (Q + sn^2 I)^-1 y. With P = K_mm^-1 K_mn = sn L^-T A:
-  //   dF/dK_mn = 2 P G = (P alpha) alpha^T + sn^-2 (P A^T) B^-1 A,
-  //   dF/dK_mm = -P G P^T = -1/2 (P alpha)(P alpha)^T - 1/2 sn^-2 (P A^T) B^-1 (P A^T)^T.
-  const auto N = static_cast<double>(X_.rows());
-  const auto M = static_cast<double>(Z_.rows());
-  const double sn = std::exp(hyper.log_noise_std), sn2 = sn * sn, sf2 = hyper.signal_variance();
-  const auto LT = p.L.matrixU();
-  const Vector v = p.LB.solve(p.A * y_);                  // B^-1 A y
-  const Vector alpha = (y_ - p.A.transpose() * v) / sn2;  // N
-  const Vector Palpha = sn * LT.solve(p.A * alpha);       // M
-  const Matrix PAt = sn * LT.solve(p.AAt);                // M x M
-  const Matrix BinvA = p.LB.solve(p.A);                   // M x N
-  const Matrix Wmn = Palpha * alpha.transpose() + (PAt * BinvA) / sn2;
-  const Matrix Wmm = -0.5 * Palpha * Palpha.transpose() - 0.5 * (PAt * p.LB.solve(PAt.transpose())) / sn2;
-  const Matrix Emn = Wmn.cwiseProduct(p.Kmn), Emm = Wmm.cwiseProduct(p.Kmm);
-  const Eigen::ArrayXd inv_l2 = (-2.0 * hyper.log_lengthscale.array()).exp();
-  gradient->resize(theta.size());
-  const Eigen::Index D = X_.cols();
-  gradient->head(D) = (inv_l2 * (weighted_squared_differences(Emn, Z_, X_) + weighted_squared_differences(Emm, Z_, Z_)).array())
-                          .matrix();
-  (*gradient)(D) = 2.0 * Emn.sum() + 2.0 * Emm.sum() - N * sf2 / sn2;
-  // Explicit in sn^2 (Q fixed): 1/2 (|alpha|^2 - tr (Q + sn^2 I)^-1) + tr(K_nn - Q) / (2 sn^4),
-  // tr (Q + sn^2 I)^-1 = (N - M + tr B^-1) / sn^2, tr Q = sn^2 tr(A A^T).
-  const double trace_Binv = p.LB.solve(Matrix::Identity(Z_.rows(), Z_.rows())).trace();
-  const double dF_dsn2 = 0.5 * (alpha.squaredNorm() - (N - M + trace_Binv) / sn2) +
-                         (N * sf2 - sn2 * p.AAt.trace()) / (2 * sn2 * sn2);
-  (*gradient)(D + 1) = 2.0 * sn2 * dF_dsn2;
-  *gradient = -*gradient;
-  return -p.bound;
+  // In the dispatched kernel (kernels_impl.inc: the O(N M^2) products in the CPU's
+  // widest instruction set), with K_mm's jitter escalated as factorise_with_jitter
+  // does, so that the bound is the one make_sparse_gp conditions on.
+  require(theta.size() == X_.cols() + 2, ErrorCode::bad_argument, "sparse GP: theta must hold D + 2 values");
+  const double sf2 = std::exp(2 * theta(X_.cols()));
+  if (gradient != nullptr) gradient->resize(theta.size());
+  kernels::SparseEvidenceArgs args;
+  args.n = X_.rows();
+  args.m = Z_.rows();
+  args.d = X_.cols();
+  args.X = X_.data();
+  args.Z = Z_.data();
+  args.y = y_.data();
+  args.theta = theta.data();
+  args.gradient = gradient != nullptr ? gradient->data() : nullptr;
+  for (double relative = 0; relative <= 1e-4 * 1.0001; relative = relative == 0 ? 1e-10 : relative * 10) {
+    args.jitter = relative * sf2;
+    const auto r = kernels::active().sparse_evidence(args);
+    if (r.factorised) return r.value;
+  }
+  throw not_positive_definite(Z_.rows());
 }
 
 GaussianProcess make_sparse_gp(const Matrix& X, const Vector& y, const Matrix& Z, const Hyperparameters& hyper) {

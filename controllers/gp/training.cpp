@@ -80,11 +80,9 @@ double training_penalty(const Vector& theta, const Vector& log_input_spread, con
 namespace {
 
 struct Objective {
-  const PairwiseDifferences* differences;
-  const Vector* y;
+  const NegativeEvidence* evidence;
   const Vector* log_spread;
   const TrainingOptions* options;
-  EvidenceWorkspace* workspace;
   int evaluations = 0;
   std::exception_ptr error;
   // Per run: its evaluations so far, and the best value among its first `checkpoint`.
@@ -94,7 +92,7 @@ struct Objective {
 };
 
 double penalised(Objective& o, const Vector& theta, Vector* gradient) {
-  double value = o.workspace->evaluate(*o.differences, *o.y, theta, gradient);
+  double value = (*o.evidence)(theta, gradient);
   value += training_penalty(theta, *o.log_spread, *o.options, gradient);
   return value;
 }
@@ -125,6 +123,15 @@ double spread(const Eigen::Ref<const Vector>& v) {
 
 TrainingResult train_hyperparameters(const PairwiseDifferences& differences, const Matrix& X,
                                      const Vector& y, const TrainingOptions& options) {
+  EvidenceWorkspace workspace(differences.size());
+  const NegativeEvidence evidence = [&](const Vector& theta, Vector* gradient) {
+    return workspace.evaluate(differences, y, theta, gradient);
+  };
+  return train_hyperparameters(evidence, X, y, options);
+}
+
+TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Matrix& X, const Vector& y,
+                                     const TrainingOptions& options) {
   const Eigen::Index D = X.cols();
   const auto P = static_cast<unsigned>(D + 2);
   const double y_sd = spread(y);
@@ -147,9 +154,7 @@ TrainingResult train_hyperparameters(const PairwiseDifferences& differences, con
   upper[D + 1] = std::log(y_sd);
   guess[D + 1] = std::max(std::log(1e-2 * y_sd), lower[D + 1]);
 
-  EvidenceWorkspace workspace(differences.size());
-  Objective data{&differences, &y, &log_spread, &options, &workspace, 0, nullptr, 0, 0,
-                 std::numeric_limits<double>::infinity()};
+  Objective data{&evidence, &log_spread, &options, 0, nullptr, 0, 0, std::numeric_limits<double>::infinity()};
   Random random(options.seed);
   // One L-BFGS run from x, at most `evaluations` objective calls; returns the value
   // reached (x is updated), +inf when the start failed outright.
@@ -230,7 +235,7 @@ TrainingResult train_hyperparameters(const PairwiseDifferences& differences, con
     // optimum of the penalised objective, so each respects the curbs; choosing by the
     // evidence itself makes the reported evidence, not just the objective, monotone in R.
     if (record.converged && std::isfinite(record.final_objective)) {
-      record.log_evidence = -workspace.evaluate(differences, y, Eigen::Map<const Vector>(x.data(), P), nullptr);
+      record.log_evidence = -evidence(Eigen::Map<const Vector>(x.data(), P), nullptr);
       if (best_x.empty() || record.log_evidence > best_evidence) {
         best_evidence = record.log_evidence;
         best_value = record.final_objective;

@@ -4,9 +4,11 @@
 /// analytic gradient, minimised by NLopt's L-BFGS from several deterministic starts.
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "controllers/gp/gaussian_process.hpp"
+#include "controllers/gp/sparse.hpp"
 
 namespace gpmpc::gp {
 
@@ -65,6 +67,11 @@ struct TrainingOptions {
   /// max_lengthscale_ratio makes a dimension irrelevant in name only.
   double max_signal_to_noise = 500;
   double max_lengthscale_ratio = 100;
+  /// 0: the full GP. M > 0: a sparse (VFE) GP on M inducing inputs chosen by
+  /// `inducing` from the training inputs, shared by every target; the hyperparameters
+  /// then maximise the VFE bound (sparse.hpp).
+  Eigen::Index sparse_points = 0;
+  InducingSelection inducing = InducingSelection::kmeans;
 };
 
 /// The penalty above, with its gradient added into `gradient` when given.
@@ -101,5 +108,12 @@ struct TrainingResult {
 /// counts as on it.
 TrainingResult train_hyperparameters(const PairwiseDifferences& differences, const Matrix& X,
                                      const Vector& y, const TrainingOptions& options);
+
+/// -log evidence (or -bound) and its gradient at packed log hyperparameters.
+using NegativeEvidence = std::function<double(const Vector& theta, Vector* gradient)>;
+/// The same multi-start on any evidence: the full GP's above, the sparse bound's.
+/// `log_marginal_likelihood` and the start records then report -evidence(theta).
+TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Matrix& X, const Vector& y,
+                                     const TrainingOptions& options);
 
 }  // namespace gpmpc::gp

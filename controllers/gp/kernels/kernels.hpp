@@ -73,6 +73,21 @@ struct EvidenceResult {
   bool factorised = false;  ///< false: not positive definite even with 1e-4 jitter
 };
 
+/// -F, the negative VFE bound of a sparse GP (controllers/gp/sparse.hpp), with its
+/// gradient with respect to theta = [log l, log sf, log sn]: O(n m^2) time, O(n m)
+/// memory in per-thread buffers kept between calls.
+struct SparseEvidenceArgs {
+  std::ptrdiff_t n = 0;  ///< training points
+  std::ptrdiff_t m = 0;  ///< inducing points
+  std::ptrdiff_t d = 0;  ///< inputs
+  const double* X = nullptr;  ///< n x d, column-major
+  const double* Z = nullptr;  ///< m x d, column-major
+  const double* y = nullptr;  ///< n
+  const double* theta = nullptr;
+  double jitter = 0;            ///< added to the diagonal of K_mm
+  double* gradient = nullptr;   ///< d + 2 entries, or null for the value only
+};
+
 /// The inverse Cholesky factor L_inv (lower triangular) as point_moments reads it: row
 /// panels of kPanelRows rows. Panel p holds rows [8p, 8p+8) and columns [0, 8p+8) as
 /// p + 1 tiles of 8 x 8, one after the other, each row-major, with zeros above the
@@ -125,6 +140,7 @@ struct KernelTable {
   PointResult (*point_moments)(const PointArgs&);
   void (*moment_pair_vjp)(const PairVjpArgs&);
   void (*kernel_vector)(const KernelVectorArgs&);
+  EvidenceResult (*sparse_evidence)(const SparseEvidenceArgs&);  ///< factorised false: K_mm needs more jitter
 };
 
 /// The table for this CPU (the best variant it supports). GPMPC_ISA=x86-64 |

@@ -250,4 +250,91 @@ PointResult point_moments(const PointArgs& a) {
   return r;
 }
 
+
+namespace {
+/// sum_ij E_ij (a_id - b_jd)^2 for every d: E (rows of A x rows of B) weights.
+void weighted_squared_differences(const Mat& E, const Mat& A, const Mat& B, double scale, const double* inv_l2,
+                                  double* out) {
+  const Eigen::VectorXd rows = E.rowwise().sum(), cols = E.colwise().sum().transpose();
+  const Mat EB = E * B;
+  for (Eigen::Index d = 0; d < A.cols(); ++d) {
+    out[d] += scale * inv_l2[d] *
+              (rows.dot(A.col(d).cwiseAbs2()) - 2.0 * A.col(d).dot(EB.col(d)) + cols.dot(B.col(d).cwiseAbs2()));
+  }
+}
+
+/// k(P, Q) of rows, into K (resized): exp(log sf^2 - 1/2 |p/l - q/l|^2).
+void se_kernel(const Mat& Ps, const Mat& Qs, double log_sf2, Mat& K) {
+  K.noalias() = Ps * Qs.transpose();
+  K *= -2.0;
+  K.colwise() += Ps.rowwise().squaredNorm();
+  K.rowwise() += Qs.rowwise().squaredNorm().transpose();
+  K = (log_sf2 - 0.5 * K.array().max(0.0)).exp().matrix();
+}
+}  // namespace
+
+EvidenceResult sparse_evidence(const SparseEvidenceArgs& a) {
+  // The formulas are those of controllers/gp/sparse.cpp (SparseEvidence::evaluate).
+  const FlushSubnormals flush;
+  const Eigen::Index n = a.n, m = a.m, D = a.d;
+  const CMapM X(a.X, n, D), Z(a.Z, m, D);
+  const CMapV y(a.y, n);
+  const double log_sf2 = 2 * a.theta[D], sf2 = std::exp(log_sf2);
+  const double sn = std::exp(a.theta[D + 1]), sn2 = sn * sn;
+  thread_local Mat Kmm, Kmn, A, AAt, W;
+  Eigen::ArrayXd inv_l(D), inv_l2(D);
+  for (Eigen::Index d = 0; d < D; ++d) {
+    inv_l(d) = std::exp(-a.theta[d]);
+    inv_l2(d) = inv_l(d) * inv_l(d);
+  }
+  const Mat Xs = X.array().rowwise() * inv_l.transpose();
+  const Mat Zs = Z.array().rowwise() * inv_l.transpose();
+  se_kernel(Zs, Zs, log_sf2, Kmm);
+  se_kernel(Zs, Xs, log_sf2, Kmn);
+  Mat Kj = Kmm;
+  Kj.diagonal().array() += a.jitter;
+  const Eigen::LLT<Mat> L(Kj);
+  if (L.info() != Eigen::Success) return {0, false};
+  A = Kmn / sn;
+  L.matrixL().solveInPlace(A);  // A = L^-1 K_mn / sn
+  AAt.setZero(m, m);
+  AAt.selfadjointView<Eigen::Lower>().rankUpdate(A);
+  AAt = AAt.selfadjointView<Eigen::Lower>();
+  Mat B = AAt;
+  B.diagonal().array() += 1.0;
+  const Eigen::LLT<Mat> LB(B);
+  if (LB.info() != Eigen::Success) return {0, false};
+  const Eigen::VectorXd Ay = A * y;
+  const Eigen::VectorXd c = LB.matrixL().solve(Ay) / sn;
+  const double N = static_cast<double>(n);
+  const double log_det_B = 2.0 * LB.matrixLLT().diagonal().array().log().sum();
+  const double bound = -0.5 * N * std::log(2 * 3.14159265358979323846) - 0.5 * log_det_B - N * std::log(sn) -
+                       0.5 * y.squaredNorm() / sn2 + 0.5 * c.squaredNorm() - 0.5 * N * sf2 / sn2 + 0.5 * AAt.trace();
+  if (a.gradient == nullptr) return {-bound, true};
+  // dF/dK_mn = (P alpha) alpha^T + sn^-2 C A and dF/dK_mm = -1/2 (P alpha)(P alpha)^T -
+  // 1/2 sn^-2 C (P A^T)^T, with P = sn L^-T A, C = (P A^T) B^-1.
+  const auto LT = L.matrixU();
+  const Eigen::VectorXd v = LB.solve(Ay);
+  const Eigen::VectorXd alpha = (y - A.transpose() * v) / sn2;
+  const Eigen::VectorXd Palpha = sn * LT.solve(A * alpha);
+  const Mat PAt = sn * LT.solve(AAt);
+  const Mat C = LB.solve(PAt.transpose()).transpose();
+  W.noalias() = C * A;
+  W /= sn2;
+  W.noalias() += Palpha * alpha.transpose();
+  W.array() *= Kmn.array();  // E_mn = W_mn o K_mn
+  Mat Emm = (-0.5 * Palpha * Palpha.transpose() - (0.5 / sn2) * C * PAt.transpose()).cwiseProduct(Kmm);
+  double* g = a.gradient;
+  for (Eigen::Index d = 0; d < D + 2; ++d) g[d] = 0;
+  weighted_squared_differences(W, Z, X, 1.0, inv_l2.data(), g);
+  weighted_squared_differences(Emm, Z, Z, 1.0, inv_l2.data(), g);
+  g[D] = 2.0 * W.sum() + 2.0 * Emm.sum() - N * sf2 / sn2;
+  const double trace_Binv = LB.solve(Mat::Identity(m, m)).trace();
+  const double M = static_cast<double>(m);
+  const double dF_dsn2 = 0.5 * (alpha.squaredNorm() - (N - M + trace_Binv) / sn2) + (N * sf2 - sn2 * AAt.trace()) / (2 * sn2 * sn2);
+  g[D + 1] = 2.0 * sn2 * dF_dsn2;
+  for (Eigen::Index d = 0; d < D + 2; ++d) g[d] = -g[d];
+  return {-bound, true};
+}
+
 }  // namespace gpmpc::gp::kernels::GPMPC_KERNEL_NAMESPACE

@@ -12,6 +12,7 @@
 #include "components/scenario.hpp"
 #include "controllers/builtin_components.hpp"
 #include "controllers/gp/gp_model.hpp"
+#include "controllers/gp/sparse.hpp"
 #include "controllers/gp/training.hpp"
 
 namespace {
@@ -187,5 +188,85 @@ BENCHMARK(BM_TrainAllTwelveGps)
     ->Unit(benchmark::kMillisecond)
     ->Iterations(3)
     ->UseRealTime();
+
+// --- sparse (VFE) GPs ---------------------------------------------------------------
+
+/// The synthetic model's data, as a sparse model on M k-means inducing points.
+GpModel synthetic_sparse_model(Eigen::Index n, Eigen::Index m) {
+  const auto full = synthetic_model(n);
+  std::vector<Hyperparameters> hyper;
+  for (const auto& g : full.gps()) hyper.push_back(g.hyperparameters());
+  return GpModel(full.input_names(), full.target_names(), Scaling::none, full.input_scaling(), full.target_scaling(),
+                 full.training_inputs(), full.training_targets(), std::move(hyper),
+                 select_inducing_inputs(full.training_inputs(), m, InducingSelection::kmeans, 1));
+}
+
+// The VFE bound with its gradient, as training evaluates it: O(N M^2).
+void BM_SparseEvidence(benchmark::State& state) {
+  const auto n = state.range(0), m = state.range(1);
+  Random r(5);
+  Matrix X(n, kInputs);
+  Vector y(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (int d = 0; d < kInputs; ++d) X(i, d) = r.uniform();
+    y(i) = std::sin(3 * X(i, 0) + X(i, 3)) + 0.01 * r.normal();
+  }
+  const Matrix Z = select_inducing_inputs(X, m, InducingSelection::kmeans, 1);
+  const SparseEvidence bound(X, y, Z);
+  const Vector theta = Hyperparameters{Vector::Constant(kInputs, std::log(0.6)), 0.0, std::log(0.01)}.pack();
+  Vector g;
+  for (auto _ : state) benchmark::DoNotOptimize(bound.evaluate(theta, &g));
+  state.counters["GFLOP/s"] = benchmark::Counter(4e-9 * static_cast<double>(n * m * m),
+                                                 benchmark::Counter::kIsIterationInvariantRate);
+  state.SetLabel("value + gradient, N x M");
+}
+BENCHMARK(BM_SparseEvidence)
+    ->ArgsProduct({{1000, 10000}, {25, 50, 100, 200}})
+    ->Unit(benchmark::kMillisecond);
+
+// The case: 6 targets, 9 inputs, N = 10,000 Lorenz transitions, M = 100, the
+// default multi-start, one target per thread.
+void BM_TrainSparseModel(benchmark::State& state) {
+  static const LorenzData data;
+  const auto n = static_cast<std::size_t>(state.range(0));
+  TrainingOptions options;
+  options.sparse_points = state.range(1);
+  options.threads = static_cast<int>(state.range(2));
+  std::vector<std::string> in(9), out(6);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(
+        GpModel::train(in, out, take(data.translation, 0, 9, n), take(data.translation, 9, 6, n), Scaling::minmax, options));
+  }
+  state.SetLabel("translation, 6 targets, threads = " + std::to_string(state.range(2)));
+}
+BENCHMARK(BM_TrainSparseModel)
+    ->Args({10000, 100, 2})
+    ->Args({1000, 100, 2})
+    ->Args({10000, 50, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->UseRealTime();
+
+// One exact moment-matching step and its reverse pass on a sparse model: the full GP's
+// code with the M inducing points in place of the training points.
+void BM_SparseMomentMatchingStep(benchmark::State& state) {
+  const auto model = synthetic_sparse_model(1000, state.range(0));
+  const Vector mu = Vector::Constant(kInputs, 0.5);
+  const Matrix S = input_covariance();
+  for (auto _ : state) benchmark::DoNotOptimize(model.predict(mu, S, PropagationMode::exact, false));
+  state.SetLabel("M inducing points, N = 1000, 6 targets");
+}
+BENCHMARK(BM_SparseMomentMatchingStep)->Arg(25)->Arg(50)->Arg(100)->Arg(200)->Unit(benchmark::kMicrosecond);
+
+void BM_SparseMomentMatchingReverse(benchmark::State& state) {
+  const auto model = synthetic_sparse_model(1000, state.range(0));
+  const Vector mu = Vector::Constant(kInputs, 0.5);
+  const Matrix S = input_covariance();
+  const PredictionAdjoint adjoint{Vector::Ones(kTargets), Matrix::Identity(kTargets, kTargets),
+                                  Matrix::Constant(kInputs, kTargets, 0.1)};
+  for (auto _ : state) benchmark::DoNotOptimize(model.predict_vjp(mu, S, adjoint));
+  state.SetLabel("vector-Jacobian product, M inducing points");
+}
+BENCHMARK(BM_SparseMomentMatchingReverse)->Arg(25)->Arg(50)->Arg(100)->Arg(200)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

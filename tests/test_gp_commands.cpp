@@ -301,3 +301,117 @@ TEST(GpCommands, ShippedModelsAreWhatTheirCommandsRegenerate) {
 
 }  // namespace
 }  // namespace gpmpc
+
+namespace gpmpc {
+namespace {
+
+// Sparse (VFE) models end to end: train --sparse, both model-file forms bit-exact, a
+// flight's prediction path, and the bad input of issue 12 §5.
+TEST(GpCommands, SparseModelsTrainRoundTripAndRefuseBadInput) {
+  const auto dir = test::scratch_dir("gp_sparse");
+  const auto file = (dir / "sparse.xml").string();
+  auto r = cli({"train", data("good.csv"), "--inputs", "a,b", "--targets", "f,g", "--points", "40", "--sparse", "10",
+                "-o", file});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("trained 2 sparse GPs on 40 of 60 rows"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("10 inducing points by kmeans, VFE bound"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("log ML bound = "), std::string::npos) << r.out;
+  const auto model = gp::read_model(file);
+  ASSERT_TRUE(model.inducing_inputs().has_value());
+  EXPECT_EQ(model.inducing_inputs()->rows(), 10);
+  for (const auto& g : model.gps()) {
+    EXPECT_TRUE(g.is_sparse());
+    EXPECT_EQ(g.training_size(), 10);
+  }
+  EXPECT_NE(test::read_text(file).find("kind=\"sparse\""), std::string::npos);
+  // XML again: the same bytes. The text twin: the same predictions, bit for bit.
+  gp::write_model(model, dir / "again.xml");
+  EXPECT_EQ(test::read_text(file), test::read_text(dir / "again.xml"));
+  const auto twin = gp::parse_model_text(gp::model_text(model), "twin");
+  ASSERT_TRUE(twin.inducing_inputs().has_value());
+  const gp::Vector x = (gp::Vector(2) << 0.3, -0.7).finished();
+  const gp::Matrix Sigma = (gp::Vector(2) << 0.01, 0.02).finished().asDiagonal();
+  for (const auto* m : {&twin, &model}) {
+    EXPECT_EQ(m->predict(x, true).mean, model.predict(x, true).mean);
+    EXPECT_EQ(m->predict(x, true).variance, model.predict(x, true).variance);
+    EXPECT_EQ(m->predict(x, Sigma, gp::PropagationMode::exact, true).covariance,
+              model.predict(x, Sigma, gp::PropagationMode::exact, true).covariance);
+  }
+  // predict takes it like any model.
+  r = cli({"predict", file, data("points.csv"), "--input-cov", data("cov.csv"), "-o", (dir / "p.csv").string()});
+  EXPECT_EQ(r.code, 0) << r.err;
+  r = cli({"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--sparse", "7", "--inducing", "greedy", "-o",
+           (dir / "greedy.xml").string()});
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("7 inducing points by greedy"), std::string::npos) << r.out;
+
+  const auto out = (dir / "bad.xml").string();
+  const std::vector<BadData> cases = {
+      {{"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--points", "40", "--sparse", "41", "-o", out},
+       "--sparse 41: more inducing points than the 40 training rows; expected 1 to 40"},
+      {{"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--sparse", "5", "--inducing", "random", "-o", out},
+       "--inducing random: expected kmeans or greedy"},
+      {{"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--sparse", "5", "--noise-floor", "0", "-o", out},
+       "--sparse needs a noise floor above 0"},
+  };
+  for (const auto& c : cases) {
+    const auto bad = cli(c.args);
+    EXPECT_EQ(bad.code, kExitBadInput) << c.fragment;
+    EXPECT_NE(bad.err.find(c.fragment), std::string::npos) << bad.err;
+    EXPECT_FALSE(std::filesystem::exists(out)) << c.fragment;
+  }
+  const auto zero = cli({"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--sparse", "0", "-o", out});
+  EXPECT_EQ(zero.code, kExitBadInput);
+  EXPECT_NE(zero.err.find("--sparse"), std::string::npos) << zero.err;
+
+  // Bad sparse model files, refused at load naming the element (XML) or the line (text).
+  const std::string good = test::read_text(file);
+  auto replaced = [](std::string t, const std::string& from, const std::string& to) {
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return at == std::string::npos ? t : t.replace(at, from.size(), to);
+  };
+  const auto z_open = good.find("<inducing_inputs");
+  const auto z_close = good.find("</inducing_inputs>") + std::string("</inducing_inputs>").size();
+  const std::string without_z = good.substr(0, z_open) + good.substr(z_close);
+  const std::vector<std::pair<std::string, std::string>> files = {
+      {replaced(good, "<inducing_inputs rows=\"10\">", "<inducing_inputs rows=\"11\">"),
+       "<inducing_inputs rows=\"11\"> must hold 11 x 2 values (one per input); it holds 20"},
+      {without_z, "a sparse model needs its <inducing_inputs>"},
+      {replaced(good, "kind=\"sparse\"", "kind=\"full\""), "<inducing_inputs> in a model whose kind is not sparse"},
+      {replaced(good, "kind=\"sparse\"", "kind=\"fitc\""), "kind=\"fitc\": expected full or sparse"},
+  };
+  for (const auto& [text, fragment] : files) {
+    test::write_text(dir / "m.xml", text);
+    try {
+      (void)gp::read_model(dir / "m.xml");
+      ADD_FAILURE() << "accepted: " << fragment;
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ErrorCode::bad_model_file);
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("m.xml:"), std::string::npos) << e.what();
+    }
+  }
+  const std::string text = gp::model_text(model);
+  const auto at = text.find("\ninducing 10\n") + 1;
+  ASSERT_GT(at, 0u);
+  const auto first_row = text.find('\n', at) + 1;
+  const std::vector<std::pair<std::string, std::string>> texts = {
+      {text.substr(0, at) + "inducing 41\n", "inducing 41: more inducing points than the 40 training rows"},
+      {text.substr(0, first_row) + "0.5\n" + text.substr(text.find('\n', first_row) + 1),
+       "inducing row 1 of 10: expected 2 values (one per input), found 1"},
+      {text.substr(0, at) + "inducing 10\n", "inducing row 1 of 10: expected 2 values"},
+  };
+  for (const auto& [t, fragment] : texts) {
+    try {
+      (void)gp::parse_model_text(t, "m.gpmodel");
+      ADD_FAILURE() << "accepted: " << fragment;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("m.gpmodel:"), std::string::npos) << e.what();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace gpmpc

@@ -9,6 +9,7 @@
 
 #include "components/error.hpp"
 #include "controllers/gp/kernels/kernels.hpp"
+#include "controllers/gp/gp_model.hpp"
 #include "controllers/gp/moment_matching.hpp"
 #include "controllers/gp/sparse.hpp"
 #include "gp_test_support.hpp"
@@ -307,6 +308,52 @@ TEST(SparseGp, InducingInputsAreDeterministicDistinctAndChecked) {
           << e.what();
     }
   }
+}
+
+}  // namespace
+}  // namespace gpmpc::gp
+
+namespace gpmpc::gp {
+namespace {
+
+// Trained end to end (GpModel::train with sparse_points): on a nonlinear 2-D function
+// that M = 40 inducing points can resolve, the sparse model's hold-out error is within
+// 5 % of the full GP's, and its bound lies below the full GP's evidence.
+TEST(SparseGp, TrainedOnNonlinearDataItPredictsAsWellAsTheFullGp) {
+  Random r(41);
+  auto f = [](double a, double b) { return std::sin(3 * a) * std::cos(2 * b) + 0.3 * a; };
+  auto sample = [&](Eigen::Index n, Matrix& X, Matrix& Y, double noise) {
+    X.resize(n, 2);
+    Y.resize(n, 1);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      X(i, 0) = -1.5 + 3 * r.uniform();
+      X(i, 1) = -1.5 + 3 * r.uniform();
+      Y(i, 0) = f(X(i, 0), X(i, 1)) + noise * r.normal();
+    }
+  };
+  Matrix X, Y, Xt, Yt;
+  sample(300, X, Y, 0.05);
+  sample(500, Xt, Yt, 0.0);
+  TrainingOptions options;
+  std::vector<TrainingResult> full_results, sparse_results;
+  const auto full = GpModel::train({"a", "b"}, {"f"}, X, Y, Scaling::standard, options, &full_results);
+  options.sparse_points = 40;
+  const auto sparse = GpModel::train({"a", "b"}, {"f"}, X, Y, Scaling::standard, options, &sparse_results);
+  ASSERT_TRUE(sparse.inducing_inputs().has_value());
+  EXPECT_LT(sparse_results[0].log_marginal_likelihood, full_results[0].log_marginal_likelihood);
+  auto rmse = [&](const GpModel& m) {
+    double se = 0;
+    for (Eigen::Index i = 0; i < Xt.rows(); ++i) {
+      const double e = m.predict(Xt.row(i).transpose(), false).mean(0) - Yt(i, 0);
+      se += e * e;
+    }
+    return std::sqrt(se / static_cast<double>(Xt.rows()));
+  };
+  const double full_rmse = rmse(full), sparse_rmse = rmse(sparse);
+  // The target: within 5 % of the full GP's hold-out RMSE. The data's noise
+  // (0.05) is not in the hold-out targets, so both errors are the fit's alone.
+  EXPECT_LT(sparse_rmse, 1.05 * full_rmse) << "full " << full_rmse << ", sparse " << sparse_rmse;
+  EXPECT_LT(full_rmse, 0.05);  // the full GP itself fits: well below the noise
 }
 
 }  // namespace

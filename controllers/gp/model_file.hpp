@@ -3,7 +3,7 @@
 /// The GP model file: everything needed to predict, in XML, reals in their shortest
 /// round-trip form so that write -> read is bit-exact.
 ///
-///   <gp_model format="gpmpc-gp/1" scaling="minmax" period="0.01">
+///   <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
 ///     <input name="x" offset="..." scale="..."/>              one per input, in order
 ///     <target name="d_x" offset="..." scale="..."
 ///             log_signal_std="..." log_noise_std="...">       one per target, in order
@@ -12,10 +12,12 @@
 ///     <training_inputs rows="n">row 1 values ...              n rows of D physical values
 ///     </training_inputs>
 ///     <training_targets rows="n"> ... </training_targets>      n rows of E physical values
-///   </gp_model>
+///     <inducing_inputs rows="m"> ... </inducing_inputs>        kind="sparse" only: m rows of
+///   </gp_model>                                                D physical values (sparse.hpp)
 ///
 /// physical = offset + scale * scaled; hyperparameters are those of the scaled GPs.
 /// `period` (optional) is the sample period [s] the targets are differences over.
+/// `kind` is "full" (also when absent) or "sparse", a VFE model on the inducing inputs.
 /// Files are parsed without network access and with DOCTYPEs rejected.
 
 #include <filesystem>

@@ -64,14 +64,14 @@ GaussianProcess::GaussianProcess(Matrix X, Vector y, Hyperparameters hyper)
   Matrix K = kernel_matrix(X_, X_, hyper_);
   K.diagonal().array() += hyper_.noise_variance();
   auto factor = factorise_with_jitter(std::move(K));
-  llt_ = std::move(factor.llt);
+  const auto& llt = factor.llt;  // needed here only: beta, K^-1 and L^-1 are kept
   jitter_ = factor.jitter;
-  beta_ = llt_.solve(y_);
-  K_inv_ = llt_.solve(Matrix::Identity(X_.rows(), X_.rows()));
-  const Matrix L_inv = llt_.matrixL().solve(Matrix::Identity(X_.rows(), X_.rows()));
+  beta_ = llt.solve(y_);
+  K_inv_ = llt.solve(Matrix::Identity(X_.rows(), X_.rows()));
+  const Matrix L_inv = llt.matrixL().solve(Matrix::Identity(X_.rows(), X_.rows()));
   L_inv_panels_.resize(static_cast<Eigen::Index>(kernels::panel_storage_size(X_.rows())));
   kernels::pack_triangle_panels(X_.rows(), L_inv.data(), L_inv_panels_.data());
-  const double log_det = 2.0 * llt_.matrixLLT().diagonal().array().log().sum();
+  const double log_det = 2.0 * llt.matrixLLT().diagonal().array().log().sum();
   lml_ = -0.5 * y_.dot(beta_) - 0.5 * log_det -
          0.5 * static_cast<double>(X_.rows()) * std::log(2 * std::numbers::pi);
 }

@@ -92,7 +92,6 @@ class GaussianProcess {
   Matrix X_;
   Vector y_;
   Hyperparameters hyper_;
-  Eigen::LLT<Matrix> llt_;
   Vector beta_;
   Matrix K_inv_;
   Vector L_inv_panels_;  ///< L^-1 (lower triangular) in the kernels' panel form

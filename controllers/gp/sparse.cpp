@@ -36,7 +36,6 @@ Vector squared_distances(const Matrix& X, const Eigen::Ref<const Vector>& point)
 Matrix farthest_points(const Matrix& X, Eigen::Index M) {
   // Start at the row nearest the data mean; then each next point is the row farthest
   // from the points chosen so far (ties: the lowest row).
-  const Eigen::Index N = X.rows();
   Matrix Z(M, X.cols());
   Eigen::Index first = 0;
   squared_distances(X, X.colwise().mean().transpose()).minCoeff(&first);
@@ -48,7 +47,6 @@ Matrix farthest_points(const Matrix& X, Eigen::Index M) {
     Z.row(m) = X.row(next);
     nearest = nearest.cwiseMin(squared_distances(X, X.row(next).transpose()));
   }
-  (void)N;
   return Z;
 }
 

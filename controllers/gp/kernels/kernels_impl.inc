@@ -274,7 +274,7 @@ void se_kernel(const Mat& Ps, const Mat& Qs, double log_sf2, Mat& K) {
 }  // namespace
 
 EvidenceResult sparse_evidence(const SparseEvidenceArgs& a) {
-  // The formulas are those of controllers/gp/sparse.cpp (SparseEvidence::evaluate).
+  // -F, the VFE bound of controllers/gp/sparse.hpp, with its gradient (derived below).
   const FlushSubnormals flush;
   const Eigen::Index n = a.n, m = a.m, D = a.d;
   const CMapM X(a.X, n, D), Z(a.Z, m, D);

@@ -24,8 +24,8 @@ std::string data(const char* name) { return (test::source_dir() / "tests" / "dat
 /// (ctest runs every test as a separate process, in parallel).
 const std::string& trained_model() {
   static const std::string path = [] {
-    const auto dir = test::scratch_dir(std::string("gp_model_") +
-                                       testing::UnitTest::GetInstance()->current_test_info()->name());
+    const auto dir = test::scratch_dir(
+        std::string("gp_model_") + testing::UnitTest::GetInstance()->current_test_info()->name(), true);
     const auto file = (dir / "model.xml").string();
     const auto r = cli({"train", data("good.csv"), "--inputs", "a,b", "--targets", "f,g", "--points", "40", "-o", file});
     EXPECT_EQ(r.code, 0) << r.err;

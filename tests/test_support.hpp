@@ -36,11 +36,52 @@ inline std::filesystem::path scenario_path(const std::string& name) {
   return source_dir() / "tests" / "data" / "scenarios" / name;
 }
 
-/// A fresh, empty directory under the build tree for one test's files.
-inline std::filesystem::path scratch_dir(const std::string& name) {
+/// Removes the scratch directories a test made once it ends without failing; a failed
+/// test's stay for a look. Those made outside any test (a suite's set-up) go at the end of
+/// a program that passed. Without this the sanitizer build's FMUs alone filled gigabytes.
+class ScratchCleaner : public testing::EmptyTestEventListener {
+ public:
+  /// `for_the_process`: a fixture later tests reuse, kept to the end of the program.
+  void made(const std::filesystem::path& dir, bool for_the_process) {
+    const bool in_test = testing::UnitTest::GetInstance()->current_test_info() != nullptr;
+    (in_test && !for_the_process ? in_test_ : outside_).push_back(dir);
+  }
+  void OnTestEnd(const testing::TestInfo& info) override {
+    if (!info.result()->Failed()) remove(in_test_);
+    in_test_.clear();
+  }
+  void OnTestProgramEnd(const testing::UnitTest& unit_test) override {
+    if (unit_test.Passed()) remove(outside_);
+  }
+
+ private:
+  static void remove(const std::vector<std::filesystem::path>& dirs) {
+    std::error_code ignored;  // a directory a test removed itself is no failure
+    for (const auto& dir : dirs) std::filesystem::remove_all(dir, ignored);
+  }
+  std::vector<std::filesystem::path> in_test_, outside_;
+};
+
+/// The one cleaner of the test program; Google Test owns (and deletes) its listeners.
+inline ScratchCleaner& scratch_cleaner() {
+  static ScratchCleaner* const cleaner = [] {
+    auto* c = new ScratchCleaner;
+    testing::UnitTest::GetInstance()->listeners().Append(c);
+    return c;
+  }();
+  return *cleaner;
+}
+// Registered before main runs the tests, as Google Test asks of listeners.
+inline const bool scratch_cleaner_registered = (scratch_cleaner(), true);
+
+/// A fresh, empty directory under the build tree for one test's files, removed when the
+/// test passes (ScratchCleaner). `for_the_process`: it holds a fixture that the tests
+/// after it in the same process reuse, so it stays until the program ends.
+inline std::filesystem::path scratch_dir(const std::string& name, bool for_the_process = false) {
   const auto dir = std::filesystem::path(GPMPC_BINARY_DIR) / "test-scratch" / name;
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
+  scratch_cleaner().made(dir, for_the_process);
   return dir;
 }
 

@@ -525,6 +525,30 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const Registry& registry
     }
   }
 
+  // An SSD's connectors against the variables they name. A name the component lacks
+  // is left to the connections that use it (resolve names it there).
+  for (const auto& k : spec.connectors) {
+    const auto dot = k.variable.find('.');
+    const auto index = out.system.find_component(std::string_view(k.variable).substr(0, dot));
+    if (!index) continue;  // the component failed to build: reported above
+    const auto& component = out.system.component(*index);
+    const auto vr = component.find_variable(k.variable.substr(dot + 1));
+    if (!vr) continue;
+    const auto& v = component.variable(*vr);
+    const bool causal_kind = k.kind == "input" || k.kind == "output" || k.kind == "parameter" ||
+                             k.kind == "calculatedParameter";  // inout fits any; another kind was refused already
+    if (causal_kind && k.kind != to_string(v.causality)) {
+      problems.add(k.line, "connector '" + k.variable + "': kind=\"" + k.kind + "\", but the variable is " +
+                               (v.causality == Causality::input || v.causality == Causality::output ? "an " : "a ") +
+                               std::string(to_string(v.causality)) + " of the FMU");
+    }
+    const std::string type = k.type == "Enumeration" ? "Integer" : k.type == "Binary" ? "String" : k.type;
+    if (!type.empty() && type != to_string(v.type)) {
+      problems.add(k.line, "connector '" + k.variable + "': declared " + k.type + ", but the FMU's variable is " +
+                               std::string(to_string(v.type)));
+    }
+  }
+
   std::vector<int> connection_lines;
   for (const auto& cs : expand_bus_prefixes(out.system, spec.connections, problems)) {
     const auto from = resolve(out.system, cs.from, cs.line, {Causality::output}, "connection source", problems);

@@ -76,6 +76,16 @@ struct DatasetSpec {
   int line = 0;
 };
 
+/// A connector an SSD declares on a component: once the component is built, its kind
+/// must be the variable's causality and its type the variable's (Enumeration counts as
+/// Integer and Binary as String, as FMU import maps them).
+struct ConnectorSpec {
+  std::string variable;  ///< "component.variable"
+  std::string kind;      ///< SSP 1.0's: input, output, parameter, calculatedParameter, inout
+  std::string type;      ///< Real, Integer, Boolean, String, Enumeration, Binary; empty when not given
+  int line = 0;
+};
+
 /// A scenario file as written, with the line of every element.
 struct ScenarioSpec {
   std::string path;
@@ -86,6 +96,7 @@ struct ScenarioSpec {
   int experiment_line = 0;
   std::vector<ComponentSpec> components;
   std::vector<ConnectionSpec> connections;
+  std::vector<ConnectorSpec> connectors;  ///< an SSD's declared connectors (none in a scenario file)
   std::string output_file;
   int output_line = 0;
   std::vector<RecordSpec> records;

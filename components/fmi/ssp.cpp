@@ -599,6 +599,8 @@ ScenarioSpec read_ssp(const std::filesystem::path& path) {
           ConnectorInfo info{*kind, {}};
           if (!typed.empty() && local_name(typed.front()) == "Real") info.unit = attribute(typed.front(), "unit").value_or("");
           connectors[c.name + "." + *name] = std::move(info);
+          spec.connectors.push_back(
+              {c.name + "." + *name, *kind, typed.empty() ? std::string() : std::string(local_name(typed.front())), line_of(k)});
         }
       }
       if (!sub[2].empty()) read_bindings(problems, sub[2].front(), c.name, base, in_package, component_bindings, other_files);

@@ -232,17 +232,21 @@ void BM_TrainSparseModel(benchmark::State& state) {
   TrainingOptions options;
   options.sparse_points = state.range(1);
   options.threads = static_cast<int>(state.range(2));
+  if (state.range(3) != 0) options.inducing = InducingSelection::optimised;
   std::vector<std::string> in(9), out(6);
   for (auto _ : state) {
     benchmark::DoNotOptimize(
         GpModel::train(in, out, take(data.translation, 0, 9, n), take(data.translation, 9, 6, n), Scaling::minmax, options));
   }
-  state.SetLabel("translation, 6 targets, threads = " + std::to_string(state.range(2)));
+  state.SetLabel("translation, 6 targets, threads = " + std::to_string(state.range(2)) +
+                 (state.range(3) != 0 ? ", inducing inputs optimised" : ", k-means inducing inputs"));
 }
 BENCHMARK(BM_TrainSparseModel)
-    ->Args({10000, 100, 2})
-    ->Args({1000, 100, 2})
-    ->Args({10000, 50, 2})
+    ->Args({10000, 100, 2, 0})
+    ->Args({1000, 100, 2, 0})
+    ->Args({10000, 50, 2, 0})
+    ->Args({1000, 100, 2, 1})
+    ->Args({10000, 100, 2, 1})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(1)
     ->UseRealTime();

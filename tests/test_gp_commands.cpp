@@ -344,13 +344,27 @@ TEST(GpCommands, SparseModelsTrainRoundTripAndRefuseBadInput) {
            (dir / "greedy.xml").string()});
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("7 inducing points by greedy"), std::string::npos) << r.out;
+  // optimise: the k-means start moved with the hyperparameters, every bound at least
+  // as high as the k-means model's (the joint run keeps its best point).
+  r = cli({"train", data("good.csv"), "--inputs", "a,b", "--targets", "f,g", "--points", "40", "--sparse", "10",
+           "--inducing", "optimise", "-o", (dir / "optimised.xml").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("10 inducing points by optimise"), std::string::npos) << r.out;
+  const auto optimised = gp::read_model(dir / "optimised.xml");
+  EXPECT_NE(*optimised.inducing_inputs(), *model.inducing_inputs());
+  double sum_kmeans = 0, sum_optimised = 0;
+  for (std::size_t t = 0; t < 2; ++t) {
+    sum_kmeans += model.gps()[t].log_marginal_likelihood();
+    sum_optimised += optimised.gps()[t].log_marginal_likelihood();
+  }
+  EXPECT_GE(sum_optimised, sum_kmeans);
 
   const auto out = (dir / "bad.xml").string();
   const std::vector<BadData> cases = {
       {{"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--points", "40", "--sparse", "41", "-o", out},
        "--sparse 41: more inducing points than the 40 training rows; expected 1 to 40"},
       {{"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--sparse", "5", "--inducing", "random", "-o", out},
-       "--inducing random: expected kmeans or greedy"},
+       "--inducing random: expected kmeans, greedy or optimise"},
       {{"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--sparse", "5", "--noise-floor", "0", "-o", out},
        "--sparse needs a noise floor above 0"},
   };

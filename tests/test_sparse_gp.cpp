@@ -102,8 +102,14 @@ TEST(SparseGp, EveryInstructionSetVariantGivesTheSameBoundAndGradient) {
     // Tolerance: the variants round differently (FMA, vector widths) in sums of ~1e4 terms.
     EXPECT_NEAR(-r.value, dense.bound(), 1e-8 * std::abs(dense.bound())) << table.name;
     Vector reference;
-    (void)SparseEvidence(p.X, p.y, p.Z).evaluate(theta, &reference);
+    Matrix z_reference;
+    (void)SparseEvidence(p.X, p.y, p.Z).evaluate(theta, &reference, &z_reference);
     EXPECT_LT((g - reference).norm(), 1e-8 * std::max(1.0, reference.norm())) << table.name;
+    Matrix gz(p.Z.rows(), p.Z.cols());
+    args.gradient = nullptr;  // the inducing-input gradient alone
+    args.z_gradient = gz.data();
+    ASSERT_TRUE(table.sparse_evidence(args).factorised) << table.name;
+    EXPECT_LT((gz - z_reference).norm(), 1e-8 * std::max(1.0, z_reference.norm())) << table.name;
   }
 }
 
@@ -132,6 +138,94 @@ TEST(SparseGp, BoundGradientMatchesCentralDifferences) {
       // Tolerance: central differences of a value ~1e2 carry ~1e-9 / 1e-5 round-off plus O(h^2).
       EXPECT_NEAR(g(i), fd, 1e-5 * std::max(1.0, std::abs(fd))) << "target " << which << ", theta " << i;
     }
+  }
+}
+
+TEST(SparseGp, InducingInputGradientMatchesCentralDifferences) {
+  for (int which : {0, 1}) {
+    const auto p = problem(50, 10, which);
+    const Vector theta = p.h.pack();
+    Vector g;
+    Matrix gz;
+    (void)SparseEvidence(p.X, p.y, p.Z).evaluate(theta, &g, &gz);
+    ASSERT_EQ(gz.rows(), p.Z.rows());
+    ASSERT_EQ(gz.cols(), p.Z.cols());
+    EXPECT_GT(gz.norm(), 1e-3);  // k-means centres are no optimum: the gradient is not 0
+    for (Eigen::Index i = 0; i < p.Z.rows(); ++i) {
+      for (Eigen::Index d = 0; d < p.Z.cols(); ++d) {
+        const double step = 1e-5;
+        Matrix a = p.Z, b = p.Z;
+        a(i, d) += step;
+        b(i, d) -= step;
+        const double fd = (SparseEvidence(p.X, p.y, a).evaluate(theta, nullptr) -
+                           SparseEvidence(p.X, p.y, b).evaluate(theta, nullptr)) / (2 * step);
+        // Tolerance: as for theta above (a value ~1e2, step 1e-5).
+        EXPECT_NEAR(gz(i, d), fd, 1e-5 * std::max(1.0, std::abs(fd))) << "target " << which << ", z(" << i << ", " << d << ")";
+      }
+    }
+  }
+}
+
+// --inducing optimise: k-means centres, then Z and both targets' hyperparameters moved
+// together. Few inducing points for a wiggly function, so where they sit matters.
+TEST(SparseGp, OptimisingTheInducingInputsRaisesTheBoundsTogether) {
+  Random r(7);
+  Matrix X(200, 2), Y(200, 2), Xt(400, 2), Yt(400, 2);
+  auto fill = [&](Matrix& A, Matrix& B, double noise) {
+    for (Eigen::Index i = 0; i < A.rows(); ++i) {
+      A(i, 0) = -2 + 4 * r.uniform();
+      A(i, 1) = -1 + 2 * r.uniform();
+      B(i, 0) = std::sin(2 * A(i, 0)) + 0.5 * A(i, 1) + noise * r.normal();
+      B(i, 1) = std::exp(-A(i, 0) * A(i, 0)) * std::cos(3 * A(i, 1)) + noise * r.normal();
+    }
+  };
+  fill(X, Y, 0.05);
+  fill(Xt, Yt, 0.0);
+  TrainingOptions options;
+  options.sparse_points = 8;
+  std::vector<TrainingResult> fixed, moved;
+  const auto kmeans = GpModel::train({"a", "b"}, {"f", "g"}, X, Y, Scaling::standard, options, &fixed);
+  options.inducing = InducingSelection::optimised;
+  options.threads = 2;  // the joint evaluation splits the targets over threads; the result must not change
+  const auto optimised = GpModel::train({"a", "b"}, {"f", "g"}, X, Y, Scaling::standard, options, &moved);
+  options.threads = 1;
+  std::vector<TrainingResult> moved_one_thread;
+  const auto optimised_one = GpModel::train({"a", "b"}, {"f", "g"}, X, Y, Scaling::standard, options, &moved_one_thread);
+  ASSERT_EQ(moved.size(), 2u);
+  EXPECT_EQ(*optimised.inducing_inputs(), *optimised_one.inducing_inputs());
+  double sum_fixed = 0, sum_moved = 0;
+  for (std::size_t t = 0; t < 2; ++t) {
+    sum_fixed += fixed[t].log_marginal_likelihood;
+    sum_moved += moved[t].log_marginal_likelihood;
+    EXPECT_EQ(moved[t].log_marginal_likelihood, moved_one_thread[t].log_marginal_likelihood);
+    // The reported bound is the one the model conditions on. Tolerance: the model takes
+    // Z back to physical units and scales it again (a few ulps per coordinate).
+    EXPECT_NEAR(optimised.gps()[t].log_marginal_likelihood(), moved[t].log_marginal_likelihood,
+                1e-8 * std::abs(moved[t].log_marginal_likelihood));
+    EXPECT_GT(moved[t].evaluations, fixed[t].evaluations);
+  }
+  // Measured: the sum rises from -174.4 to +80.0 nats; 50 leaves room for another
+  // build's rounding to stop the optimiser elsewhere.
+  EXPECT_GT(sum_moved, sum_fixed + 50) << "k-means " << sum_fixed << ", optimised " << sum_moved;
+  const Matrix& Z = *optimised.inducing_inputs();
+  ASSERT_EQ(Z.rows(), 8);
+  for (Eigen::Index d = 0; d < 2; ++d) {
+    EXPECT_GE(Z.col(d).minCoeff(), X.col(d).minCoeff() - 1e-12);  // within the data's box
+    EXPECT_LE(Z.col(d).maxCoeff(), X.col(d).maxCoeff() + 1e-12);
+  }
+  EXPECT_NE(Z, *kmeans.inducing_inputs());
+  auto rmse = [&](const GpModel& m, Eigen::Index t) {
+    double se = 0;
+    for (Eigen::Index i = 0; i < Xt.rows(); ++i) {
+      const double e = m.predict(Xt.row(i).transpose(), false).mean(t) - Yt(i, t);
+      se += e * e;
+    }
+    return std::sqrt(se / static_cast<double>(Xt.rows()));
+  };
+  for (Eigen::Index t = 0; t < 2; ++t) {
+    // A higher bound is a better fit here: the hold-out error falls too (measured:
+    // 0.098 -> 0.016 and 0.202 -> 0.052), asked here to at least halve.
+    EXPECT_LT(rmse(optimised, t), 0.5 * rmse(kmeans, t)) << "target " << t;
   }
 }
 

@@ -125,7 +125,7 @@ int train(const TrainArgs& a, std::ostream& out) {
     if (!used[i]) held_out.push_back(i);
   }
   const auto inducing = parse_inducing_selection(a.inducing);
-  require(inducing.has_value(), ErrorCode::bad_argument, "--inducing " + a.inducing + ": expected kmeans or greedy");
+  require(inducing.has_value(), ErrorCode::bad_argument, "--inducing " + a.inducing + ": expected kmeans, greedy or optimise");
   if (a.sparse) {
     require(*a.sparse <= n, ErrorCode::bad_argument,
             "--sparse " + std::to_string(*a.sparse) + ": more inducing points than the " + std::to_string(n) +
@@ -426,7 +426,7 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_option("--sparse", args->sparse,
                                      "a sparse (VFE) GP on M inducing points, for large data and fast moment matching")
                             ->check(unsigned_in(1, 10'000'000));
-                        c.add_option("--inducing", args->inducing, "how the inducing points are chosen: kmeans or greedy")
+                        c.add_option("--inducing", args->inducing, "how the inducing points are chosen: kmeans, greedy, or optimise (k-means, then moved with the hyperparameters)")
                             ->capture_default_str();
                         c.add_option("-o,--output", args->output, "model file to write")->required();
                         return [args](std::ostream& out, std::ostream&) { return train(*args, out); };

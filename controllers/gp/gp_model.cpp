@@ -1,10 +1,7 @@
 #include "controllers/gp/gp_model.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <exception>
-#include <thread>
 
 #include "components/error.hpp"
 
@@ -144,37 +141,25 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
   const bool sparse = options.sparse_points > 0;
   const std::optional<PairwiseDifferences> differences =
       sparse ? std::nullopt : std::optional<PairwiseDifferences>(std::in_place, Xs);
-  const Matrix Zs = sparse ? select_inducing_inputs(Xs, options.sparse_points, options.inducing, options.seed) : Matrix();
+  Matrix Zs = sparse ? select_inducing_inputs(Xs, options.sparse_points, options.inducing, options.seed) : Matrix();
   const auto E = static_cast<std::size_t>(Y.cols());
   std::vector<TrainingResult> trained(E);
-  std::vector<std::exception_ptr> errors(E);
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    for (std::size_t a; (a = next.fetch_add(1)) < E;) {
-      try {
-        TrainingOptions o = options;
-        o.seed = options.seed + static_cast<std::uint64_t>(a);
-        const Vector y = Ys.col(static_cast<Eigen::Index>(a));
-        if (sparse) {
-          const SparseEvidence bound(Xs, y, Zs);
-          trained[a] = train_hyperparameters(
-              [&](const Vector& theta, Vector* gradient) { return bound.evaluate(theta, gradient); }, Xs, y, o);
-        } else {
-          trained[a] = train_hyperparameters(*differences, Xs, y, o);
-        }
-      } catch (...) {
-        errors[a] = std::current_exception();
-      }
+  // The targets are independent (each has its own seed, workspace and optimiser), so
+  // the result does not depend on the thread count.
+  for_each_target(E, options.threads, [&](std::size_t a) {
+    TrainingOptions o = options;
+    o.seed = options.seed + static_cast<std::uint64_t>(a);
+    const Vector y = Ys.col(static_cast<Eigen::Index>(a));
+    if (sparse) {
+      const SparseEvidence bound(Xs, y, Zs);
+      trained[a] = train_hyperparameters(
+          [&](const Vector& theta, Vector* gradient) { return bound.evaluate(theta, gradient); }, Xs, y, o);
+    } else {
+      trained[a] = train_hyperparameters(*differences, Xs, y, o);
     }
-  };
-  const auto threads = std::min<std::size_t>(E, static_cast<std::size_t>(std::max(1, options.threads)));
-  {
-    std::vector<std::jthread> pool;
-    for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(work);
-    work();
-  }
-  for (const auto& e : errors) {
-    if (e) std::rethrow_exception(e);  // the first target's error, whatever the thread count
+  });
+  if (sparse && options.inducing == InducingSelection::optimised) {
+    optimise_inducing_inputs(Xs, Ys, Zs, trained, options);
   }
   std::vector<Hyperparameters> hyper;
   std::vector<TrainingReport> reports;

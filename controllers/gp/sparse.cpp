@@ -16,6 +16,7 @@ std::string_view to_string(InducingSelection selection) noexcept {
   switch (selection) {
     case InducingSelection::kmeans: return "kmeans";
     case InducingSelection::greedy: return "greedy";
+    case InducingSelection::optimised: return "optimise";
   }
   return "?";
 }
@@ -23,6 +24,7 @@ std::string_view to_string(InducingSelection selection) noexcept {
 std::optional<InducingSelection> parse_inducing_selection(std::string_view text) noexcept {
   if (text == "kmeans") return InducingSelection::kmeans;
   if (text == "greedy") return InducingSelection::greedy;
+  if (text == "optimise") return InducingSelection::optimised;
   return std::nullopt;
 }
 
@@ -154,7 +156,7 @@ SparseEvidence::SparseEvidence(const Matrix& X, const Vector& y, const Matrix& Z
           "sparse GP: inputs, targets and inducing inputs do not fit together");
 }
 
-double SparseEvidence::evaluate(const Vector& theta, Vector* gradient) const {
+double SparseEvidence::evaluate(const Vector& theta, Vector* gradient, Matrix* z_gradient) const {
   // In the dispatched kernel (kernels_impl.inc: the O(N M^2) products in the CPU's
   // widest instruction set), with K_mm's jitter escalated as factorise_with_jitter
   // does, so that the bound is the one make_sparse_gp conditions on.
@@ -170,6 +172,10 @@ double SparseEvidence::evaluate(const Vector& theta, Vector* gradient) const {
   args.y = y_.data();
   args.theta = theta.data();
   args.gradient = gradient != nullptr ? gradient->data() : nullptr;
+  if (z_gradient != nullptr) {
+    z_gradient->resize(Z_.rows(), Z_.cols());
+    args.z_gradient = z_gradient->data();
+  }
   for (double relative = 0; relative <= 1e-4 * 1.0001; relative = relative == 0 ? 1e-10 : relative * 10) {
     args.jitter = relative * sf2;
     const auto r = kernels::active().sparse_evidence(args);

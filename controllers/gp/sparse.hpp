@@ -29,20 +29,25 @@ namespace gpmpc::gp {
 enum class InducingSelection {
   kmeans,  ///< k-means++ seeding, then Lloyd iterations: the cluster centres
   greedy,  ///< farthest-point selection: each next point the training input farthest from those chosen
+  /// k-means, then moved together with every target's hyperparameters to maximise the
+  /// sum of the targets' bounds (optimise_inducing_inputs in training.hpp); "optimise"
+  optimised,
 };
 std::string_view to_string(InducingSelection selection) noexcept;
 std::optional<InducingSelection> parse_inducing_selection(std::string_view text) noexcept;
 
-/// M inducing inputs from the rows of X (scaled units), deterministic from `seed`.
+/// M inducing inputs from the rows of X (scaled units), deterministic from `seed`;
+/// `optimised` gives the k-means start.
 /// Throws bad_argument unless 1 <= M <= X.rows().
 Matrix select_inducing_inputs(const Matrix& X, Eigen::Index M, InducingSelection selection, std::uint64_t seed);
 
 /// -F for packed log hyperparameters theta = [log l, log sf, log sn], with its analytic
-/// gradient with respect to theta. Z stays fixed.
+/// gradient with respect to theta and, when asked, with respect to the inducing inputs
+/// Z (M x D, the units of X).
 class SparseEvidence {
  public:
   SparseEvidence(const Matrix& X, const Vector& y, const Matrix& Z);
-  double evaluate(const Vector& theta, Vector* gradient) const;
+  double evaluate(const Vector& theta, Vector* gradient, Matrix* z_gradient = nullptr) const;
 
  private:
   const Matrix& X_;

@@ -1,11 +1,13 @@
 #include "controllers/gp/training.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <exception>
 #include <limits>
 #include <nlopt.hpp>
 #include <numbers>
+#include <thread>
 
 #include "components/error.hpp"
 #include "components/random.hpp"
@@ -130,29 +132,58 @@ TrainingResult train_hyperparameters(const PairwiseDifferences& differences, con
   return train_hyperparameters(evidence, X, y, options);
 }
 
-TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Matrix& X, const Vector& y,
-                                     const TrainingOptions& options) {
+HyperparameterBox hyperparameter_box(const Matrix& X, const Vector& y, const TrainingOptions& options) {
   const Eigen::Index D = X.cols();
-  const auto P = static_cast<unsigned>(D + 2);
   const double y_sd = spread(y);
-  std::vector<double> lower(P), upper(P), guess(P);
-  Vector log_spread(D);
+  HyperparameterBox box{Vector(D + 2), Vector(D + 2), Vector(D + 2), Vector(D)};
   for (Eigen::Index d = 0; d < D; ++d) {
     const double s = std::log(spread(X.col(d)));
-    log_spread(d) = s;
-    lower[d] = s + std::log(1e-2);
-    upper[d] = s + std::log(1e2);
-    guess[d] = s;
+    box.log_input_spread(d) = s;
+    box.lower(d) = s + std::log(1e-2);
+    box.upper(d) = s + std::log(1e2);
+    box.guess(d) = s;
   }
   // sf is capped at 10 std(y): beyond it the optimiser can trade ever longer
   // lengthscales for ever larger sf (a near-polynomial fit), where the mean becomes a
   // cancellation of terms ~sf^2 |beta| and loses every digit.
-  lower[D] = std::log(1e-3 * y_sd);
-  upper[D] = std::log(10 * y_sd);
-  guess[D] = std::log(y_sd);
-  lower[D + 1] = std::log(options.noise_floor * y_sd);
-  upper[D + 1] = std::log(y_sd);
-  guess[D + 1] = std::max(std::log(1e-2 * y_sd), lower[D + 1]);
+  box.lower(D) = std::log(1e-3 * y_sd);
+  box.upper(D) = std::log(10 * y_sd);
+  box.guess(D) = std::log(y_sd);
+  box.lower(D + 1) = std::log(options.noise_floor * y_sd);
+  box.upper(D + 1) = std::log(y_sd);
+  box.guess(D + 1) = std::max(std::log(1e-2 * y_sd), box.lower(D + 1));
+  return box;
+}
+
+namespace {
+
+/// Where theta ended in its box, and the norm of the objective's gradient there with
+/// the components that push against an active bound removed.
+void record_end(const Eigen::Ref<const Vector>& theta, Vector gradient, const HyperparameterBox& box,
+                TrainingResult& result) {
+  constexpr double on_bound = 1e-6;  // log space: a relative 1e-6 of the parameter
+  result.bounds.clear();
+  for (Eigen::Index i = 0; i < theta.size(); ++i) {
+    BoundState b = BoundState::inside;
+    if (theta(i) <= box.lower(i) + on_bound) b = BoundState::lower;
+    else if (theta(i) >= box.upper(i) - on_bound) b = BoundState::upper;
+    result.bounds.push_back(b);
+    if ((b == BoundState::lower && gradient(i) > 0) || (b == BoundState::upper && gradient(i) < 0)) gradient(i) = 0;
+  }
+  result.projected_gradient_norm = gradient.norm();
+}
+
+std::vector<double> to_std(const Vector& v) { return {v.data(), v.data() + v.size()}; }
+
+}  // namespace
+
+TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Matrix& X, const Vector& y,
+                                     const TrainingOptions& options) {
+  const Eigen::Index D = X.cols();
+  const auto P = static_cast<unsigned>(D + 2);
+  const HyperparameterBox box = hyperparameter_box(X, y, options);
+  const std::vector<double> lower = to_std(box.lower), upper = to_std(box.upper), guess = to_std(box.guess);
+  const Vector& log_spread = box.log_input_spread;
 
   Objective data{&evidence, &log_spread, &options, 0, nullptr, 0, 0, std::numeric_limits<double>::infinity()};
   Random random(options.seed);
@@ -252,16 +283,157 @@ TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Mat
   // The end point's gradient, projected onto the box.
   Vector g;
   (void)penalised(data, best.hyper.pack(), &g);
-  constexpr double on_bound = 1e-6;  // log space: a relative 1e-6 of the parameter
-  for (unsigned i = 0; i < P; ++i) {
-    BoundState b = BoundState::inside;
-    if (best_x[i] <= lower[i] + on_bound) b = BoundState::lower;
-    else if (best_x[i] >= upper[i] - on_bound) b = BoundState::upper;
-    best.bounds.push_back(b);
-    if ((b == BoundState::lower && g(i) > 0) || (b == BoundState::upper && g(i) < 0)) g(i) = 0;
-  }
-  best.projected_gradient_norm = g.norm();
+  record_end(Eigen::Map<const Vector>(best_x.data(), P), g, box, best);
   return best;
+}
+
+void for_each_target(std::size_t count, int threads, const std::function<void(std::size_t)>& body) {
+  std::vector<std::exception_ptr> errors(count);
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t i; (i = next.fetch_add(1)) < count;) {
+      try {
+        body(i);
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+    }
+  };
+  const auto pool_size = std::min<std::size_t>(count, static_cast<std::size_t>(std::max(1, threads)));
+  {
+    std::vector<std::jthread> pool;
+    for (std::size_t t = 1; t < pool_size; ++t) pool.emplace_back(work);
+    work();
+  }
+  for (const auto& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+}
+
+namespace {
+
+/// The joint objective of optimise_inducing_inputs over x = [vec(Z) column-major,
+/// theta_0, theta_1, ...], with the best point it has evaluated.
+struct JointObjective {
+  const Matrix* X = nullptr;
+  std::vector<Vector> targets;
+  std::vector<HyperparameterBox> boxes;
+  const TrainingOptions* options = nullptr;
+  Eigen::Index M = 0;
+  int evaluations = 0;
+  double best = std::numeric_limits<double>::infinity();
+  std::vector<double> best_x;
+  std::exception_ptr error;
+
+  double operator()(const double* x, double* grad) {
+    const Eigen::Index D = X->cols(), P = D + 2, nz = M * D;
+    const Matrix Z = Eigen::Map<const Matrix>(x, M, D);
+    const std::size_t T = targets.size();
+    std::vector<double> values(T);
+    std::vector<Vector> g(T);
+    std::vector<Matrix> gz(T);
+    for_each_target(T, options->threads, [&](std::size_t t) {
+      const Vector theta = Eigen::Map<const Vector>(x + nz + static_cast<Eigen::Index>(t) * P, P);
+      const SparseEvidence bound(*X, targets[t], Z);
+      const bool want = grad != nullptr;
+      values[t] = bound.evaluate(theta, want ? &g[t] : nullptr, want ? &gz[t] : nullptr);
+      values[t] += training_penalty(theta, boxes[t].log_input_spread, *options, want ? &g[t] : nullptr);
+    });
+    double value = 0;
+    for (double v : values) value += v;
+    if (grad != nullptr) {
+      Eigen::Map<Matrix> gZ(grad, M, D);
+      gZ.setZero();
+      for (std::size_t t = 0; t < T; ++t) {
+        gZ += gz[t];
+        Eigen::Map<Vector>(grad + nz + static_cast<Eigen::Index>(t) * P, P) = g[t];
+      }
+    }
+    ++evaluations;
+    if (value < best) {
+      best = value;
+      best_x.assign(x, x + nz + static_cast<Eigen::Index>(T) * P);
+    }
+    return value;
+  }
+};
+
+double joint_objective(unsigned, const double* x, double* grad, void* data) {
+  auto* o = static_cast<JointObjective*>(data);
+  try {
+    return (*o)(x, grad);
+  } catch (...) {
+    // An inducing configuration whose K_mm no jitter rescues (points run together):
+    // the run stops at the best point so far.
+    o->error = std::current_exception();
+    throw nlopt::forced_stop();
+  }
+}
+
+}  // namespace
+
+void optimise_inducing_inputs(const Matrix& X, const Matrix& Y, Matrix& Z, std::vector<TrainingResult>& results,
+                              const TrainingOptions& options) {
+  const Eigen::Index M = Z.rows(), D = X.cols(), P = D + 2, nz = M * D;
+  const auto T = static_cast<std::size_t>(Y.cols());
+  require(Z.cols() == D && X.rows() == Y.rows() && results.size() == T, ErrorCode::bad_argument,
+          "optimise_inducing_inputs: inputs, targets, inducing inputs and results do not fit together");
+  JointObjective objective;
+  objective.X = &X;
+  objective.options = &options;
+  objective.M = M;
+  const auto n = static_cast<std::size_t>(nz + static_cast<Eigen::Index>(T) * P);
+  std::vector<double> lower(n), upper(n), x(n);
+  for (Eigen::Index d = 0; d < D; ++d) {
+    for (Eigen::Index i = 0; i < M; ++i) {
+      const auto k = static_cast<std::size_t>(d * M + i);
+      lower[k] = X.col(d).minCoeff();
+      upper[k] = X.col(d).maxCoeff();
+      x[k] = std::clamp(Z(i, d), lower[k], upper[k]);
+    }
+  }
+  for (std::size_t t = 0; t < T; ++t) {
+    objective.targets.emplace_back(Y.col(static_cast<Eigen::Index>(t)));
+    objective.boxes.push_back(hyperparameter_box(X, objective.targets.back(), options));
+    const Vector theta = results[t].hyper.pack();
+    for (Eigen::Index i = 0; i < P; ++i) {
+      const auto k = static_cast<std::size_t>(nz + static_cast<Eigen::Index>(t) * P + i);
+      lower[k] = objective.boxes[t].lower(i);
+      upper[k] = objective.boxes[t].upper(i);
+      x[k] = std::clamp(theta(i), lower[k], upper[k]);
+    }
+  }
+  nlopt::opt opt(nlopt::LD_LBFGS, static_cast<unsigned>(n));
+  opt.set_lower_bounds(lower);
+  opt.set_upper_bounds(upper);
+  opt.set_min_objective(joint_objective, &objective);
+  opt.set_maxeval(std::max(1, options.max_evaluations));
+  opt.set_ftol_rel(1e-8);  // as train_hyperparameters
+  opt.set_xtol_rel(1e-6);
+  double value = 0;
+  try {
+    opt.optimize(x, value);
+  } catch (const nlopt::forced_stop&) {
+    // a failed evaluation: keep the best point evaluated before it
+  } catch (const std::runtime_error&) {
+    // roundoff-limited line search near the optimum, as in train_hyperparameters
+  }
+  if (objective.best_x.empty()) {
+    if (objective.error) std::rethrow_exception(objective.error);
+    throw Error(ErrorCode::solver_error, "optimise_inducing_inputs: no evaluation succeeded");
+  }
+  const std::vector<double>& best = objective.best_x;
+  Z = Eigen::Map<const Matrix>(best.data(), M, D);
+  for (std::size_t t = 0; t < T; ++t) {
+    const Vector theta = Eigen::Map<const Vector>(best.data() + nz + static_cast<Eigen::Index>(t) * P, P);
+    Vector g;
+    const double negative_bound = SparseEvidence(X, objective.targets[t], Z).evaluate(theta, &g);
+    (void)training_penalty(theta, objective.boxes[t].log_input_spread, options, &g);
+    results[t].hyper = Hyperparameters::unpack(theta);
+    results[t].log_marginal_likelihood = -negative_bound;
+    results[t].evaluations += objective.evaluations;
+    record_end(theta, g, objective.boxes[t], results[t]);
+  }
 }
 
 }  // namespace gpmpc::gp

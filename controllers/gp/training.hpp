@@ -102,6 +102,15 @@ struct TrainingResult {
   std::vector<StartRecord> starts;
 };
 
+/// The box train_hyperparameters searches for one target (packed log hyperparameters),
+/// its data-driven start, and each input's log spread (what training_penalty compares
+/// the lengthscales with).
+struct HyperparameterBox {
+  Vector lower, upper, guess;
+  Vector log_input_spread;
+};
+HyperparameterBox hyperparameter_box(const Matrix& X, const Vector& y, const TrainingOptions& options);
+
 /// Maximises the evidence of one target. Bounds, in the units of X and y:
 /// l in [1e-2, 1e2] x the input's standard deviation, sf in [1e-3, 10] x std(y),
 /// sn in [noise_floor, 1] x std(y). A parameter within 1e-6 (in log space) of a bound
@@ -115,5 +124,21 @@ using NegativeEvidence = std::function<double(const Vector& theta, Vector* gradi
 /// `log_marginal_likelihood` and the start records then report -evidence(theta).
 TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Matrix& X, const Vector& y,
                                      const TrainingOptions& options);
+
+/// Calls body(0) .. body(count - 1), at most `threads` at a time, one index per call:
+/// the targets of a model are independent. The first failing index's exception is
+/// rethrown once all have run, whatever the thread count.
+void for_each_target(std::size_t count, int threads, const std::function<void(std::size_t)>& body);
+
+/// For InducingSelection::optimised. From Z (M x D, the units of X) and each target's
+/// trained hyperparameters (`results`, one per column of Y), maximises the sum over the
+/// targets of the VFE bound less training_penalty, jointly over Z and every target's
+/// hyperparameters, by L-BFGS with the bound's analytic gradients (at most
+/// options.max_evaluations evaluations of the sum). Z stays within the box of the
+/// training inputs, each target's hyperparameters within hyperparameter_box. The best
+/// point evaluated is kept, so the sum never falls below its start. Z and every result
+/// (hyperparameters, bound, gradient norm, bound states, evaluations) are updated.
+void optimise_inducing_inputs(const Matrix& X, const Matrix& Y, Matrix& Z, std::vector<TrainingResult>& results,
+                              const TrainingOptions& options);
 
 }  // namespace gpmpc::gp

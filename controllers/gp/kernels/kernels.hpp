@@ -86,6 +86,7 @@ struct SparseEvidenceArgs {
   const double* theta = nullptr;
   double jitter = 0;            ///< added to the diagonal of K_mm
   double* gradient = nullptr;   ///< d + 2 entries, or null for the value only
+  double* z_gradient = nullptr; ///< m x d, column-major: d(-F)/dZ, or null
 };
 
 /// The inverse Cholesky factor L_inv (lower triangular) as point_moments reads it: row

@@ -310,7 +310,7 @@ EvidenceResult sparse_evidence(const SparseEvidenceArgs& a) {
   const double log_det_B = 2.0 * LB.matrixLLT().diagonal().array().log().sum();
   const double bound = -0.5 * N * std::log(2 * 3.14159265358979323846) - 0.5 * log_det_B - N * std::log(sn) -
                        0.5 * y.squaredNorm() / sn2 + 0.5 * c.squaredNorm() - 0.5 * N * sf2 / sn2 + 0.5 * AAt.trace();
-  if (a.gradient == nullptr) return {-bound, true};
+  if (a.gradient == nullptr && a.z_gradient == nullptr) return {-bound, true};
   // dF/dK_mn = (P alpha) alpha^T + sn^-2 C A and dF/dK_mm = -1/2 (P alpha)(P alpha)^T -
   // 1/2 sn^-2 C (P A^T)^T, with P = sn L^-T A, C = (P A^T) B^-1.
   const auto LT = L.matrixU();
@@ -324,6 +324,19 @@ EvidenceResult sparse_evidence(const SparseEvidenceArgs& a) {
   W.noalias() += Palpha * alpha.transpose();
   W.array() *= Kmn.array();  // E_mn = W_mn o K_mn
   Mat Emm = (-0.5 * Palpha * Palpha.transpose() - (0.5 / sn2) * C * PAt.transpose()).cwiseProduct(Kmm);
+  if (a.z_gradient != nullptr) {
+    // dk(z, x)/dz_d = -k (z_d - x_d) / l_d^2. K_mn gives -l_d^-2 (rowsum(E) z_d - E x_d);
+    // K_mm, whose entry (i, j) moves with z_i and z_j alike (Emm is symmetric), twice that
+    // with E = Emm and x = z.
+    MapM gz(a.z_gradient, m, D);
+    const Eigen::VectorXd rows_mn = W.rowwise().sum(), rows_mm = Emm.rowwise().sum();
+    gz.noalias() = W * X;
+    gz.noalias() += 2.0 * (Emm * Z);
+    gz -= (Z.array().colwise() * (rows_mn + 2.0 * rows_mm).array()).matrix();
+    gz.array().rowwise() *= inv_l2.transpose();
+    gz = -gz;  // of -F
+  }
+  if (a.gradient == nullptr) return {-bound, true};
   double* g = a.gradient;
   for (Eigen::Index d = 0; d < D + 2; ++d) g[d] = 0;
   weighted_squared_differences(W, Z, X, 1.0, inv_l2.data(), g);

@@ -324,6 +324,7 @@ struct JointObjective {
   double best = std::numeric_limits<double>::infinity();
   std::vector<double> best_x;
   std::exception_ptr error;
+  bool fatal = false;  ///< the error was not one of the GP's numerical refusals
 
   double operator()(const double* x, double* grad) {
     const Eigen::Index D = X->cols(), P = D + 2, nz = M * D;
@@ -362,10 +363,14 @@ double joint_objective(unsigned, const double* x, double* grad, void* data) {
   auto* o = static_cast<JointObjective*>(data);
   try {
     return (*o)(x, grad);
-  } catch (...) {
+  } catch (const Error&) {
     // An inducing configuration whose K_mm no jitter rescues (points run together):
     // the run stops at the best point so far.
     o->error = std::current_exception();
+    throw nlopt::forced_stop();
+  } catch (...) {
+    o->error = std::current_exception();  // out of memory and the like: rethrown
+    o->fatal = true;
     throw nlopt::forced_stop();
   }
 }
@@ -418,7 +423,7 @@ void optimise_inducing_inputs(const Matrix& X, const Matrix& Y, Matrix& Z, std::
   } catch (const std::runtime_error&) {
     // roundoff-limited line search near the optimum, as in train_hyperparameters
   }
-  if (objective.best_x.empty()) {
+  if (objective.fatal || objective.best_x.empty()) {
     if (objective.error) std::rethrow_exception(objective.error);
     throw Error(ErrorCode::solver_error, "optimise_inducing_inputs: no evaluation succeeded");
   }

@@ -136,8 +136,9 @@ void for_each_target(std::size_t count, int threads, const std::function<void(st
 /// hyperparameters, by L-BFGS with the bound's analytic gradients (at most
 /// options.max_evaluations evaluations of the sum). Z stays within the box of the
 /// training inputs, each target's hyperparameters within hyperparameter_box. The best
-/// point evaluated is kept, so the sum never falls below its start. Z and every result
-/// (hyperparameters, bound, gradient norm, bound states, evaluations) are updated.
+/// point evaluated is kept, so the sum never falls below its start; a point where K_mm
+/// cannot be factorised ends the run there, any other error is rethrown. Z and every
+/// result (hyperparameters, bound, gradient norm, bound states, evaluations) are updated.
 void optimise_inducing_inputs(const Matrix& X, const Matrix& Y, Matrix& Z, std::vector<TrainingResult>& results,
                               const TrainingOptions& options);
 

@@ -419,7 +419,29 @@ std::vector<Refusal> refusals() {
   const std::string binding_tail =
       "          </ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>\n"
       "        </ssd:ParameterBinding></ssd:ParameterBindings>\n";
+  // gpmpc's own annotations, with one bad value each: the scenario's after
+  // <ssd:DefaultExperiment> (its element on line 18), the component's after its
+  // connectors (line 12).
+  auto scenario_annotation = [](const std::string& attributes) {
+    std::string ssd = minimal_ssd();
+    const std::string after = "<ssd:DefaultExperiment startTime=\"0\" stopTime=\"0.1\"/>\n";
+    return ssd.insert(ssd.find(after) + after.size(),
+                      "  <ssd:Annotations>\n    <ssc:Annotation type=\"org.gpmpc.scenario\">\n"
+                      "      <gpmpc:scenario xmlns:gpmpc=\"urn:gpmpc:ssp-annotation:1\" " + attributes + "/>\n"
+                      "    </ssc:Annotation>\n  </ssd:Annotations>\n");
+  };
+  const std::string component_annotation =
+      "        <ssd:Annotations><ssc:Annotation type=\"org.gpmpc.component\"><gpmpc:component "
+      "xmlns:gpmpc=\"urn:gpmpc:ssp-annotation:1\" period=\"nan\"/></ssc:Annotation></ssd:Annotations>\n";
   return {
+      {"annotation_seed", scenario_annotation("seed=\"-1\""), 18,
+       "seed=\"-1\": expected an unsigned integer from 0 to 18446744073709551615"},
+      {"annotation_coupling", scenario_annotation("coupling=\"sideways\""), 18,
+       "coupling=\"sideways\": expected gauss_seidel or jacobi"},
+      {"annotation_step", scenario_annotation("step=\"inf\""), 18, "step=\"inf\": expected a finite number"},
+      {"annotation_tolerance", scenario_annotation("tolerance=\"abc\""), 18,
+       "tolerance=\"abc\": expected a finite number"},
+      {"annotation_period", minimal_ssd(component_annotation), 12, "period=\"nan\": expected a finite number"},
       {"nested_system", minimal_ssd("", "", "      <ssd:System name=\"inner\"/>\n"), 13, "nested systems are not supported"},
       {"signal_dictionary",
        minimal_ssd("", "    <ssd:SignalDictionaries><ssd:SignalDictionary name=\"d\"/></ssd:SignalDictionaries>\n"), 14,

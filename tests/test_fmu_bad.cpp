@@ -5,6 +5,9 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <cstdlib>
+#include <new>
 #include <sstream>
 #include <sys/stat.h>
 #include <zip.h>
@@ -14,6 +17,22 @@
 #include "components/fmi/fmu_archive.hpp"
 #include "components/fmi/fmu_import.hpp"
 #include "fmu_test_support.hpp"
+
+// Every allocation of this test program by operator new, counted (a replacement of the
+// global operator, as the standard allows; the array and aligned forms reach it or
+// keep their own pairs). ForeignFmu3.StepsAllocateNothing reads it.
+namespace {
+std::atomic<long> allocations{0};
+}  // namespace
+// Not inlined: GCC would otherwise see free() meet a pointer from operator new at the
+// call sites in this file and warn of a mismatch that is not there.
+[[gnu::noinline]] void* operator new(std::size_t size) {
+  allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+[[gnu::noinline]] void operator delete(void* p) noexcept { std::free(p); }
+[[gnu::noinline]] void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace gpmpc::test {
 namespace {
@@ -651,6 +670,39 @@ TEST(ForeignFmu3, Float32AndIntegerTypesAreConvertedOnEveryTransfer) {
   // The arrays: vec = 5 * (1, 2, 3); w = (0.5, 0.75), its second element set by name.
   // Binary as hex text: tag set to 01 a2 ff, so tag_rev is ff a2 01.
   EXPECT_EQ(last, "0.5," + format_real(y) + ",-99,5000000,5,2,5,10,15,1.25,\"ffa201\"");  // strings are quoted
+}
+
+// A step of an FMU of mixed FMI 3 types (Float32, the integer widths, an array, Binary)
+// moves every value through buffers the driver keeps: after the first steps, no
+// allocation at all.
+TEST(ForeignFmu3, StepsAllocateNothing) {
+  const auto dir = scratch_dir("foreign_fmu3_allocations");
+  auto c = fmi::load_fmu(typed_fmi3_fmu(dir), "f");
+  const auto u = c->value_reference("u");
+  std::vector<ValueReference> outputs;
+  for (const char* name : {"y", "k_next", "big", "count", "mode", "vec[1]", "wsum", "tag_rev"}) {
+    outputs.push_back(c->value_reference(name));
+  }
+  c->setup_experiment(0, std::nullopt, std::nullopt);
+  c->enter_initialization_mode();
+  c->exit_initialization_mode();
+  double t = 0, sum = 0;
+  auto step = [&] {
+    c->set_real(u, 0.01 * t);
+    c->do_step(t, 0.1);
+    t += 0.1;
+    for (const auto vr : outputs) {
+      const auto& v = c->variable(vr);
+      if (v.type == ValueType::real) sum += c->get_real(vr);
+      else if (v.type == ValueType::integer) sum += c->get_integer(vr);
+      else sum += static_cast<double>(c->get_string(vr).size());
+    }
+  };
+  for (int k = 0; k < 5; ++k) step();  // buffers reach their sizes
+  const long before = allocations.load();
+  for (int k = 0; k < 100; ++k) step();
+  EXPECT_EQ(allocations.load() - before, 0) << "allocations in 100 steps";
+  EXPECT_GT(sum, 0);  // the values were read
 }
 
 TEST(ForeignFmu3, ValuesOutOfRangeForEitherSideAreErrorsNamingTheVariable) {

@@ -15,6 +15,7 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <tuple>
 #include <type_traits>
 #include <utility>
 #include <cmath>
@@ -778,6 +779,11 @@ struct PlainGroup {
   std::vector<std::uint32_t> vr;
   std::vector<V> values;
   std::vector<std::size_t> at;
+  void clear() {  // keeps the capacity: a driver reuses one group per transfer
+    vr.clear();
+    values.clear();
+    at.clear();
+  }
   void add(std::uint32_t r, const V* all, std::size_t first, std::size_t count) {
     vr.push_back(r);
     for (std::size_t e = 0; e < count; ++e) {
@@ -937,7 +943,8 @@ class Fmi3Driver final : public Driver {
       throw Error(ErrorCode::fmi_error, instance_ + "." + t.names[0] + ": internal error: a " + t.type +
                                             " variable in the wrong transfer group");
     } else {
-      std::vector<T> x(count);
+      auto& x = std::get<std::vector<T>>(typed_scratch_);  // reused: no allocation per step
+      x.resize(count);
       if (to_fmu) {
         for (std::size_t e = 0; e < count; ++e) {
           const M value = values[e];
@@ -969,7 +976,8 @@ class Fmi3Driver final : public Driver {
   /// accessor, the rest (Float64 / Int32) in one call.
   template <class M>
   int typed_transfer(const std::vector<std::uint32_t>& vr, M* values, bool to_fmu) {
-    PlainGroup<M> plain;
+    auto& plain = std::get<PlainGroup<M>>(plain_scratch_);
+    plain.clear();
     int worst = 0;
     std::size_t at = 0;  // the first value of vr[k]
     for (std::size_t k = 0; k < vr.size(); at += count_of(vr[k]), ++k) {
@@ -1018,7 +1026,8 @@ class Fmi3Driver final : public Driver {
   /// variable by its own accessor, every String in one call.
   int strings_and_binaries(const std::vector<std::uint32_t>& vr, std::vector<const char*>& v, bool to_fmu) {
     static constexpr char kHex[] = "0123456789abcdef";
-    PlainGroup<const char*> plain;
+    auto& plain = string_scratch_;
+    plain.clear();
     int worst = 0;
     std::size_t at = 0;
     hex_.resize(v.size());
@@ -1029,9 +1038,13 @@ class Fmi3Driver final : public Driver {
         plain.add(vr[k], v.data(), at, count);
         continue;
       }
-      std::vector<std::vector<fmi3Byte>> bytes(count);
-      std::vector<const fmi3Byte*> pointers(count);
-      std::vector<std::size_t> sizes(count);
+      auto& bytes = binary_bytes_;  // reused, as the typed buffers are
+      if (bytes.size() < count) bytes.resize(count);
+      for (std::size_t e = 0; e < count; ++e) bytes[e].clear();
+      auto& pointers = binary_pointers_;
+      auto& sizes = binary_sizes_;
+      pointers.assign(count, nullptr);
+      sizes.assign(count, 0);
       if (to_fmu) {
         for (std::size_t e = 0; e < count; ++e) {
           const std::string_view text = v[at + e] != nullptr ? v[at + e] : "";
@@ -1085,6 +1098,16 @@ class Fmi3Driver final : public Driver {
   std::map<std::uint32_t, std::size_t> counts_;  ///< arrays' element counts (absent: 1)
   std::map<std::uint32_t, std::vector<std::string>> binary_;  ///< Binary variables' (elements') names
   std::vector<std::string> hex_;  ///< the last Binary values got, as hex text (pointed to)
+  /// Buffers the mixed-type, String and Binary transfers reuse from step to step (one
+  /// instance is never stepped from two threads at once).
+  std::tuple<std::vector<fmi3Float32>, std::vector<fmi3Int8>, std::vector<fmi3UInt8>, std::vector<fmi3Int16>,
+             std::vector<fmi3UInt16>, std::vector<fmi3UInt32>, std::vector<fmi3Int64>, std::vector<fmi3UInt64>>
+      typed_scratch_;
+  std::tuple<PlainGroup<double>, PlainGroup<std::int32_t>> plain_scratch_;
+  PlainGroup<const char*> string_scratch_;
+  std::vector<std::vector<fmi3Byte>> binary_bytes_;
+  std::vector<const fmi3Byte*> binary_pointers_;
+  std::vector<std::size_t> binary_sizes_;
   decltype(&fmi3GetBinary) get_binary_ = nullptr;
   decltype(&fmi3SetBinary) set_binary_ = nullptr;
 #define GPMPC_TYPED_MEMBERS(Name, Type)                \

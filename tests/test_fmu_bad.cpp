@@ -18,21 +18,36 @@
 #include "components/fmi/fmu_import.hpp"
 #include "fmu_test_support.hpp"
 
-// Every allocation of this test program by operator new, counted (a replacement of the
-// global operator, as the standard allows; the array and aligned forms reach it or
-// keep their own pairs). ForeignFmu3.StepsAllocateNothing reads it.
+// Every allocation of this test program by operator new, counted: a replacement of
+// the global operators, as the standard allows. All eight plain forms are replaced,
+// so that every pointer one of them returns is freed by one of them (AddressSanitizer
+// checks the pairs); the aligned forms keep their own pairs.
+// ForeignFmu3.StepsAllocateNothing reads the count.
 namespace {
 std::atomic<long> allocations{0};
+void* counted_allocation(std::size_t size) noexcept {
+  allocations.fetch_add(1, std::memory_order_relaxed);
+  return std::malloc(size == 0 ? 1 : size);
+}
 }  // namespace
 // Not inlined: GCC would otherwise see free() meet a pointer from operator new at the
 // call sites in this file and warn of a mismatch that is not there.
 [[gnu::noinline]] void* operator new(std::size_t size) {
-  allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  if (void* p = counted_allocation(size)) return p;
   throw std::bad_alloc();
 }
+[[gnu::noinline]] void* operator new[](std::size_t size) {
+  if (void* p = counted_allocation(size)) return p;
+  throw std::bad_alloc();
+}
+[[gnu::noinline]] void* operator new(std::size_t size, const std::nothrow_t&) noexcept { return counted_allocation(size); }
+[[gnu::noinline]] void* operator new[](std::size_t size, const std::nothrow_t&) noexcept { return counted_allocation(size); }
 [[gnu::noinline]] void operator delete(void* p) noexcept { std::free(p); }
+[[gnu::noinline]] void operator delete[](void* p) noexcept { std::free(p); }
 [[gnu::noinline]] void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+[[gnu::noinline]] void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+[[gnu::noinline]] void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+[[gnu::noinline]] void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
 
 namespace gpmpc::test {
 namespace {

@@ -59,7 +59,20 @@ MpcController::MpcController(Subsystem subsystem, MpcModelKind kind, ModelReader
       kind_(kind),
       horizon_(structural_integer(structural, "horizon", 1, 1, kMaxHorizon)),
       horizon_parameter_(horizon_),
+      attitude_states_(subsystem == Subsystem::translation && kind == MpcModelKind::gp
+                           ? structural_integer(structural, "attitude_states", 0, 0, 1)
+                           : 0),
+      attitude_states_parameter_(attitude_states_),
       reader_(std::move(reader)) {
+  const auto& n = names_of(subsystem_);
+  state_names_.assign(n.states.begin(), n.states.end());
+  state_units_.assign(n.state_units.begin(), n.state_units.end());
+  if (attitude_states_ != 0) {
+    state_names_.insert(state_names_.end(), {"phi", "phi_dot", "theta", "theta_dot"});
+    state_units_.insert(state_units_.end(), {"rad", "rad/s", "rad", "rad/s"});
+  }
+  state_in_.assign(state_names_.size(), 0.0);
+  q_.assign(state_names_.size(), 0.0);
   const plant::QuadrotorParameters plant_defaults;
   const double thrust_per_rotor = plant_defaults.b * plant_defaults.Omega_max * plant_defaults.Omega_max;
   if (subsystem_ == Subsystem::translation) {
@@ -70,14 +83,14 @@ MpcController::MpcController(Subsystem subsystem, MpcModelKind kind, ModelReader
     // the excited collection flight, lower gains let the tr(Q Sigma) term pull the
     // controls toward the data, and a stiffer law (Q_p = 5000, Q_v = 20) lost the
     // vehicle on 22 of 50 seeds. With today's models these weights lose none of 50.
-    q_ = {2500, 20, 2500, 20, 2500, 20};
+    std::copy_n(std::array{2500.0, 20.0, 2500.0, 20.0, 2500.0, 20.0}.begin(), kStates, q_.begin());
     r_ = {0.025, 1, 1};
     trim_ = {plant_defaults.m * plant_defaults.g, 0, 0};
     u_max_ = {4 * thrust_per_rotor, 0, 0};
     reference_in_.resize(static_cast<std::size_t>(horizon_));
   } else {
     model_file_ = "models/rotation.xml";
-    q_ = {4770, 2.9, 4770, 2.9, 2000, 2.5};
+    std::copy_n(std::array{4770.0, 2.9, 4770.0, 2.9, 2000.0, 2.5}.begin(), kStates, q_.begin());
     r_ = {1, 1, 1};
     trim_ = {0, 0, 0};
     u_max_ = {thrust_per_rotor, thrust_per_rotor,
@@ -165,12 +178,15 @@ void MpcController::declare_variables() {
           "wall-time budget per solve; 0 is off (a budget breaks byte-identical runs)");
   declare("sample_period", &sample_period_s_, C::parameter, V::fixed, "s",
           "sample period: the component's period, and the model's");
-  // --- inputs -----------------------------------------------------------------------
-  for (int i = 0; i < kStates; ++i) {
-    declare(n.states[i], &state_in_[i], C::input, V::continuous, n.state_units[i],
-            std::string("measured ") + n.states[i]);
+  if (translation && kind_ == MpcModelKind::gp) {
+    declare("attitude_states", &attitude_states_parameter_, C::parameter, V::fixed,
+            "structural: 1 adds phi, phi_dot, theta, theta_dot as inputs and model states (the attitude loop's lag), 0 not");
   }
-  std::vector<std::string> inputs(n.states.begin(), n.states.end());
+  // --- inputs -----------------------------------------------------------------------
+  for (std::size_t i = 0; i < state_names_.size(); ++i) {
+    declare(state_names_[i], &state_in_[i], C::input, V::continuous, state_units_[i], "measured " + state_names_[i]);
+  }
+  std::vector<std::string> inputs = state_names_;
   if (translation) {
     for (std::size_t j = 0; j < reference_in_.size(); ++j) {
       const std::string k = std::to_string(j + 1);
@@ -247,10 +263,11 @@ std::string MpcController::load_model() const {
     return e.what();
   }
   const auto& n = names_of(subsystem_);
-  std::vector<std::string> inputs(n.states.begin(), n.states.end());
+  const auto& states = state_names_;
+  std::vector<std::string> inputs = states;
   inputs.insert(inputs.end(), n.controls.begin(), n.controls.end());
   std::vector<std::string> targets;
-  for (const char* s : n.states) targets.push_back(std::string("d_") + s);
+  for (const auto& s : states) targets.push_back("d_" + s);
   auto joined = [](const std::vector<std::string>& v) {
     std::string s;
     for (const auto& x : v) s += (s.empty() ? "" : ",") + x;
@@ -263,8 +280,8 @@ std::string MpcController::load_model() const {
   bool inputs_ok = names.size() >= n.controls.size();
   std::size_t next = 0;
   for (std::size_t j = 0; inputs_ok && j + n.controls.size() < names.size(); ++j) {
-    while (next < n.states.size() && names[j] != n.states[next]) ++next;
-    inputs_ok = next < n.states.size();
+    while (next < states.size() && names[j] != states[next]) ++next;
+    inputs_ok = next < states.size();
     if (inputs_ok) state_inputs.push_back(static_cast<Eigen::Index>(next++));
   }
   for (std::size_t i = 0; inputs_ok && i < n.controls.size(); ++i) {
@@ -295,6 +312,11 @@ void MpcController::validate(std::vector<ParameterProblem>& problems) const {
     problems.push_back({"horizon", "is structural: it was " + std::to_string(horizon_) +
                                        " when the component was made and cannot change to " +
                                        std::to_string(horizon_parameter_)});
+  }
+  if (attitude_states_parameter_ != attitude_states_) {
+    problems.push_back({"attitude_states", "is structural: it was " + std::to_string(attitude_states_) +
+                                               " when the component was made and cannot change to " +
+                                               std::to_string(attitude_states_parameter_)});
   }
   if (!mpc::parse_algorithm(solver_)) {
     problems.push_back({"solver", "'" + solver_ + "' is not a solver; valid solvers are: " + mpc::algorithm_names()});
@@ -408,7 +430,7 @@ void MpcController::prepare() {
   } else {
     step_model_ = std::make_unique<mpc::NominalStepModel>(subsystem_, nominal_, sample_period_s_, substeps_);
   }
-  mpc::CostWeights w{Eigen::Map<const mpc::Vector>(q_.data(), kStates), Eigen::Map<const mpc::Vector>(r_.data(), kControls),
+  mpc::CostWeights w{Eigen::Map<const mpc::Vector>(q_.data(), state_size()), Eigen::Map<const mpc::Vector>(r_.data(), kControls),
                      Eigen::Map<const mpc::Vector>(trim_.data(), kControls)};
   cost_function_ = std::make_unique<mpc::ExpectedCost>(*step_model_, std::move(w), horizon_);
   options_.algorithm = *mpc::parse_algorithm(solver_);
@@ -431,11 +453,12 @@ void MpcController::on_do_step(double t, double h) {
 }
 
 mpc::Vector MpcController::measured_state() const {
-  return Eigen::Map<const mpc::Vector>(state_in_.data(), kStates);
+  return Eigen::Map<const mpc::Vector>(state_in_.data(), state_size());
 }
 
 mpc::Matrix MpcController::reference() const {
-  mpc::Matrix r(horizon_, kStates);
+  // The attitude states carry no weight: their reference is 0.
+  mpc::Matrix r = mpc::Matrix::Zero(horizon_, state_size());
   if (subsystem_ == Subsystem::translation) {
     for (int j = 0; j < horizon_; ++j) {
       for (int i = 0; i < kStates; ++i) r(j, i) = reference_in_[static_cast<std::size_t>(j)][static_cast<std::size_t>(i)];
@@ -456,7 +479,7 @@ void MpcController::solve(double t) {
     std::rotate(warm_.begin(), warm_.begin() + kControls, warm_.end());
     std::copy(warm_.end() - 2 * kControls, warm_.end() - kControls, warm_.end() - kControls);
   }
-  cost_function_->set_initial_state({measured_state(), mpc::Matrix::Zero(kStates, kStates)});
+  cost_function_->set_initial_state({measured_state(), mpc::Matrix::Zero(state_size(), state_size())});
   cost_function_->set_reference(reference());
   const auto start = std::chrono::steady_clock::now();
   mpc::SolveResult result;

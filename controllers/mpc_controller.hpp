@@ -10,6 +10,11 @@
 ///    phi_d, theta_d, ux, uy as baseline_translation has. The desired attitude inverts
 ///    eq. (6) with psi_d: phi_d = asin(ux sin psi_d - uy cos psi_d),
 ///    theta_d = asin((ux cos psi_d + uy sin psi_d) / cos phi_d), both within max_tilt.
+///    gpmpc_translation's structural parameter `attitude_states` = 1 adds the inputs
+///    phi, phi_dot, theta, theta_dot as states of its model (after z_dot): a model of
+///    the cascade, whose controls ux, uy are the commanded thrust direction and whose
+///    targets include d_phi .. d_theta_dot, so that the attitude loop's lag is
+///    predicted. They carry no weight in the cost.
 ///  - "gpmpc_rotation" / "nmpc_rotation": inputs phi, phi_dot, theta, theta_dot, psi,
 ///    psi_dot and phi_d, theta_d, psi_d, held over the horizon (rates 0); outputs U2,
 ///    U3, U4 as baseline_attitude has.
@@ -62,6 +67,8 @@ class MpcController final : public Component {
   [[nodiscard]] std::vector<Statistic> statistics() const override;
   [[nodiscard]] bool can_save_state() const override { return true; }
   [[nodiscard]] int horizon() const noexcept { return horizon_; }
+  /// The number of states the model predicts: 6, or 10 with attitude_states.
+  [[nodiscard]] Eigen::Index state_size() const noexcept { return static_cast<Eigen::Index>(state_names_.size()); }
   [[nodiscard]] std::optional<double> sample_period() const override { return sample_period_s_; }
   /// The model file, for a GP controller that names one.
   [[nodiscard]] std::vector<std::filesystem::path> input_files() const override;
@@ -74,7 +81,7 @@ class MpcController final : public Component {
   [[nodiscard]] ExportAdditions export_additions() const;
 
  private:
-  static constexpr int kStates = 6;
+  static constexpr int kStates = 6;  ///< the weighted states (and all of them, but with attitude_states)
   static constexpr int kControls = 3;
 
   void declare_variables();
@@ -100,6 +107,10 @@ class MpcController final : public Component {
   MpcModelKind kind_;
   std::int32_t horizon_;
   std::int32_t horizon_parameter_;
+  std::int32_t attitude_states_;  ///< gpmpc_translation: 1 when phi .. theta_dot are model states
+  std::int32_t attitude_states_parameter_;
+  std::vector<std::string> state_names_;  ///< the model's state, kStates or kStates + 4
+  std::vector<const char*> state_units_;
 
   // parameters
   ModelReader reader_;
@@ -107,7 +118,7 @@ class MpcController final : public Component {
   std::string solver_ = "lbfgs";
   std::string propagation_ = "exact";
   bool propagate_noise_ = true;
-  std::array<double, kStates> q_{};
+  std::vector<double> q_;  ///< one per state; the attitude states' are 0
   std::array<double, kControls> r_{};
   std::array<double, kControls> trim_{};
   std::array<double, kControls> u_max_{};  ///< U1_max; or U2..U4 magnitudes
@@ -124,7 +135,7 @@ class MpcController final : public Component {
   std::int32_t substeps_ = 4;
 
   // inputs
-  std::array<double, kStates> state_in_{};
+  std::vector<double> state_in_;  ///< one per state
   std::vector<std::array<double, kStates>> reference_in_;  ///< translation: per preview sample
   std::array<double, 3> desired_{};                        ///< rotation: phi_d, theta_d, psi_d
   double psi_d_ = 0;                                       ///< translation: yaw for the inversion
@@ -154,6 +165,9 @@ class MpcController final : public Component {
   long fallbacks_ = 0;
   long early_stops_ = 0;  ///< solves whose NLopt run ended in a generic failure after progress
 };
+
+/// The structural parameters of each MPC type.
+std::vector<std::string> mpc_structural_parameters(mpc::Subsystem subsystem, MpcModelKind kind);
 
 /// Registers gpmpc_translation, gpmpc_rotation, nmpc_translation and nmpc_rotation,
 /// the GP types reading their model files with `reader`. They are exported into the

@@ -13,6 +13,8 @@
 #include "components/recorders.hpp"
 #include "components/scenario.hpp"
 #include "controllers/builtin_components.hpp"
+#include "controllers/gp/model_file.hpp"
+#include "controllers/mpc/step_model.hpp"
 #include "controllers/mpc_controller.hpp"
 #include "controllers/position_reference.hpp"
 #include "controllers/mpc/nominal_model.hpp"
@@ -371,6 +373,54 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
   EXPECT_GT(shipped_away.rms.at("z"), 1.3 * shipped_home.rms.at("z"));
 }
 
+// The speed study's attitude-aware translation model (speed/models/cascade.xml, states
+// x..z_dot and phi, phi_dot, theta, theta_dot; controls the commanded U1, ux, uy)
+// predicts the attitude loop's lag: from states of a flight it was not trained on
+// (collect_cascade.xml, seed 2, 30 s), its 15-sample mean rollout under the recorded
+// commands lands near the flown tilt, while the instant-tilt assumption of eq. (5) (the
+// tilt is the one commanded) misses by several times as much. The truth is the plant.
+TEST(ClosedLoop, TheCascadeModelPredictsTheAttitudeLoopsLag) {
+  const std::vector<std::string> watch = {"plant.x",     "plant.x_dot",      "plant.y",  "plant.y_dot",
+                                          "plant.z",     "plant.z_dot",      "plant.phi", "plant.phi_dot",
+                                          "plant.theta", "plant.theta_dot",  "plant.U1_applied",
+                                          "tctrl.ux",    "tctrl.uy",         "tctrl.phi_d", "tctrl.theta_d"};
+  const auto f = fly(shipped("speed/collect_cascade.xml"), {}, 30.0, watch);
+  ASSERT_TRUE(f.report.completed) << f.report.failure;
+  // Row n holds the state at t_n and the commands computed at t_(n-1), held over
+  // [t_(n-1), t_n): the control applied over step n is in row n + 1.
+  const auto& rows = f.watched;
+  const auto model = gp::read_model_file(shipped("speed/models/cascade.xml"));
+  const mpc::GpStepModel step(model, gp::PropagationMode::mean, false, {1, 3, 5, 6, 7, 8, 9});
+  constexpr int kAhead = 15;
+  double gp_error = 0, instant_error = 0, one_step_error = 0;
+  int starts = 0;
+  for (std::size_t n = 200; n + kAhead + 1 < rows.size(); n += 50, ++starts) {
+    mpc::StateDistribution x{Vector::Map(rows[n].data(), 10), Matrix::Zero(10, 10)};
+    for (int j = 0; j < kAhead; ++j) {
+      const auto& applied = rows[n + static_cast<std::size_t>(j) + 1];
+      x = step.step(x, Vector::Map(&applied[10], 3));
+      x.covariance.setZero();  // a mean rollout
+      if (j == 0) one_step_error += std::pow(x.mean(6) - rows[n + 1][6], 2) + std::pow(x.mean(8) - rows[n + 1][8], 2);
+    }
+    const auto& flown = rows[n + kAhead];
+    gp_error += std::pow(x.mean(6) - flown[6], 2) + std::pow(x.mean(8) - flown[8], 2);
+    instant_error += std::pow(flown[13] - flown[6], 2) + std::pow(flown[14] - flown[8], 2);
+  }
+  ASSERT_GT(starts, 40);
+  gp_error = std::sqrt(gp_error / (2 * starts));
+  instant_error = std::sqrt(instant_error / (2 * starts));
+  one_step_error = std::sqrt(one_step_error / (2 * starts));
+  RecordProperty("tilt_rms_gp_15", std::to_string(gp_error));
+  RecordProperty("tilt_rms_instant", std::to_string(instant_error));
+  RecordProperty("tilt_rms_gp_1", std::to_string(one_step_error));
+  // One sample ahead: about the hold-out RMSE of d_phi, d_theta (1.5e-4 to 1.9e-4 rad,
+  // gpmpc evaluate); a misaligned control would be off by the tilt's change per sample.
+  EXPECT_LT(one_step_error, 5e-4);
+  // Measured: 1.4e-3 rad against 0.054 rad (one sample ahead 1.6e-4). Stated: below a
+  // fifth, which a model that ignores the lag cannot reach (it is the reference here).
+  EXPECT_LT(gp_error, 0.2 * instant_error) << "GP " << gp_error << " rad, instant tilt " << instant_error << " rad";
+}
+
 TEST(ClosedLoop, OnTheLorenzReferenceGpMpcStaysWithinAFewTimesTheBaselinesError) {
   // 20 s of the paper's task under its unit-variance noise. The cascade baseline (PD with
   // feed-forward) tracks to about 1.3 cm RMS; G-PMPC and PMPC at H = 1 on the 170-point
@@ -452,6 +502,55 @@ TEST(MpcComponent, TheHorizonShapesTheInputsAndTheSampleIsChecked) {
     EXPECT_NE(std::string(e.what()).find("stepped by 0.02 s, but its sample_period is 0.01 s"), std::string::npos)
         << e.what();
   }
+}
+
+// attitude_states = 1 (gpmpc_translation only) adds the attitude inputs and asks for a
+// model of the cascade; the default translation model is refused with the inputs and
+// targets it would need, and the flag is structural.
+TEST(MpcComponent, AttitudeStatesAddInputsAndNeedACascadeModel) {
+  EXPECT_FALSE(registry().get("gpmpc_translation").create("c")->find_variable("phi_dot").has_value());
+  EXPECT_FALSE(registry().get("nmpc_translation").create("c")->find_variable("attitude_states").has_value());
+  try {
+    (void)started("gpmpc_translation", {{"attitude_states", "1"}});
+    FAIL() << "the 6-state model was accepted";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("needs the inputs (x,x_dot,y,y_dot,z,z_dot,phi,phi_dot,theta,theta_dot,U1,ux,uy"), std::string::npos)
+        << m;
+    EXPECT_NE(m.find("d_theta_dot)"), std::string::npos) << m;
+  }
+  try {
+    (void)registry().get("gpmpc_translation").create("c", {{"attitude_states", "2"}});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'attitude_states' = '2': expected an integer from 0 to 1"), std::string::npos)
+        << e.what();
+  }
+  auto c = registry().get("gpmpc_translation").create("c", {{"attitude_states", "1"}, {"horizon", "3"}});
+  c->set_resource_directory(test::source_dir() / "scenarios" / "speed");
+  c->set_string(c->value_reference("model"), "models/cascade.xml");
+  // As gpmpc_cascade.xml flies it. (Exact propagation with lbfgs fails here: with this
+  // model the exact second moment's round-off leaves ~2e-7 of noise on a cost of 1e-2,
+  // measured, and the line search stops on it.)
+  c->set_string(c->value_reference("propagation"), "taylor");
+  c->set_string(c->value_reference("solver"), "gauss_newton");
+  c->setup_experiment(0, std::nullopt, std::nullopt);
+  c->enter_initialization_mode();
+  c->exit_initialization_mode();
+  for (const char* v : {"phi", "phi_dot", "theta", "theta_dot"}) EXPECT_TRUE(c->find_variable(v).has_value()) << v;
+  c->do_step(0, 0.01);
+  EXPECT_EQ(c->get_integer(c->value_reference("fallback")), 0);
+  // At rest and level on the reference: the thrust within 5 % of the hover trim (the
+  // GP's bias at rest, not a lost solve, which would hold the 6.38 N trim exactly or
+  // saturate).
+  EXPECT_NEAR(test::get(*c, "U1"), 6.3765, 0.3);
+  // The flag cannot change after instantiation.
+  auto d = registry().get("gpmpc_translation").create("d", {{"attitude_states", "1"}});
+  d->set_integer(d->value_reference("attitude_states"), 0);
+  const auto problems = d->check_parameters();
+  ASSERT_FALSE(problems.empty());
+  EXPECT_EQ(problems.front().variable, "attitude_states");
+  EXPECT_NE(problems.front().message.find("is structural"), std::string::npos) << problems.front().message;
 }
 
 TEST(MpcComponent, DesiredAttitudeInvertsEquationSix) {

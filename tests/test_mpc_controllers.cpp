@@ -1,7 +1,8 @@
 // The MPC controller components and the nominal model: the nominal equations against
 // the plant's right-hand side, their RK4 sensitivities and the NMPC cost gradient
 // against central differences, closed-loop hover, step and Lorenz flights against the
-// baseline, the fallback on a non-finite cost, determinism, and the references' preview.
+// baseline, the speed study's cascade model (its tilt prediction and its flight against the
+// NMPC), the fallback on a non-finite cost, determinism, and the references' preview.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -419,6 +420,19 @@ TEST(ClosedLoop, TheCascadeModelPredictsTheAttitudeLoopsLag) {
   // Measured: 1.4e-3 rad against 0.054 rad (one sample ahead 1.6e-4). Stated: below a
   // fifth, which a model that ignores the lag cannot reach (it is the reference here).
   EXPECT_LT(gp_error, 0.2 * instant_error) << "GP " << gp_error << " rad, instant tilt " << instant_error << " rad";
+}
+
+// The speed study's claim at test scale: the first 2 s of the 8 m/s circle (accelerating
+// to 4 m/s), GP-MPC on the cascade model (gpmpc_cascade.xml) against the NMPC over the
+// same PD attitude loop (nmpc_pd.xml), seed 1. Measured 3-D position RMS 0.33 cm
+// against 11.4 cm (0.03x); stated: the study's target, 0.45x.
+TEST(ClosedLoop, TheCascadeModelBeatsTheNominalMpcOverTheSameAttitudeLoop) {
+  const auto gp = fly(shipped("speed/gpmpc_cascade.xml"), {}, 2.0);
+  const auto nominal = fly(shipped("speed/nmpc_pd.xml"), {}, 2.0);
+  ASSERT_TRUE(gp.report.completed) << gp.report.failure;
+  ASSERT_TRUE(nominal.report.completed) << nominal.report.failure;
+  auto rms3 = [](const Flight& f) { return std::hypot(f.rms.at("x"), f.rms.at("y"), f.rms.at("z")); };
+  EXPECT_LT(rms3(gp), 0.45 * rms3(nominal)) << rms3(gp) << " m against " << rms3(nominal) << " m";
 }
 
 TEST(ClosedLoop, OnTheLorenzReferenceGpMpcStaysWithinAFewTimesTheBaselinesError) {

@@ -9,8 +9,10 @@
   3.8 cm at 5 m/s, 15.5 / 15.7 / 14.9 cm at 8 m/s; nmpc.xml: 7.2 / 7.4 / 0.5, 13.6 /
   12.7 / 4.1, 16.1 / 15.4 / 10.6 cm. The two track alike: at H = 1 the error is the
   one-step controller's lag on the curving reference, which both share, more than the
-  drag the NMPC does not know. The target (GP-MPC <= 0.45 x NMPC at 8 m/s) is not met;
-  README's speed study also flies H = 3 and 5, with an NMPC that knows the true drag.
+  drag the NMPC does not know. A model of the translation alone cannot reach the
+  target (GP-MPC <= 0.45 x NMPC at 8 m/s); README's speed study shows why (H = 3 and 5,
+  an NMPC that knows the true drag), and gpmpc_cascade.xml, whose model has the tilt as
+  a state, reaches it.
   With 170 points the GP mispredicted the vertical acceleration near hover and the
   vehicle sank at 2 and 5 m/s; 400 points cover the speeds. The attitude controller's
   torque weights are 0.01 (not 1), as in nmpc.xml: with 1 it lagged the attitude

@@ -422,13 +422,14 @@ TEST(ClosedLoop, TheCascadeModelPredictsTheAttitudeLoopsLag) {
   EXPECT_LT(gp_error, 0.2 * instant_error) << "GP " << gp_error << " rad, instant tilt " << instant_error << " rad";
 }
 
-// The speed study's claim at test scale: the first 2 s of the 8 m/s circle (accelerating
-// to 4 m/s), GP-MPC on the cascade model (gpmpc_cascade.xml) against the NMPC over the
-// same PD attitude loop (nmpc_pd.xml), seed 1. Measured 3-D position RMS 0.33 cm
-// against 11.4 cm (0.03x); stated: the study's target, 0.45x.
+// The speed study's claim at test scale: the first second of the 8 m/s circle
+// (accelerating to 2 m/s), GP-MPC on the cascade model (gpmpc_cascade.xml) against the
+// NMPC over the same PD attitude loop (nmpc_pd.xml), seed 1. Measured 3-D position RMS
+// 0.43 cm against 5.75 cm (0.075x; over 2 s 0.33 against 11.4 cm, but 2 s take 3 min
+// under the sanitizers); stated: the study's target, 0.45x.
 TEST(ClosedLoop, TheCascadeModelBeatsTheNominalMpcOverTheSameAttitudeLoop) {
-  const auto gp = fly(shipped("speed/gpmpc_cascade.xml"), {}, 2.0);
-  const auto nominal = fly(shipped("speed/nmpc_pd.xml"), {}, 2.0);
+  const auto gp = fly(shipped("speed/gpmpc_cascade.xml"), {}, 1.0);
+  const auto nominal = fly(shipped("speed/nmpc_pd.xml"), {}, 1.0);
   ASSERT_TRUE(gp.report.completed) << gp.report.failure;
   ASSERT_TRUE(nominal.report.completed) << nominal.report.failure;
   auto rms3 = [](const Flight& f) { return std::hypot(f.rms.at("x"), f.rms.at("y"), f.rms.at("z")); };

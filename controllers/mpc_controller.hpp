@@ -81,7 +81,7 @@ class MpcController final : public Component {
   [[nodiscard]] ExportAdditions export_additions() const;
 
  private:
-  static constexpr int kStates = 6;  ///< the weighted states (and all of them, but with attitude_states)
+  static constexpr int kStates = 6;  ///< the weighted states; all of the state unless attitude_states
   static constexpr int kControls = 3;
 
   void declare_variables();

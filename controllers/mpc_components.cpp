@@ -4,10 +4,15 @@
 
 namespace gpmpc::controllers {
 
-std::vector<std::string> mpc_structural_parameters(mpc::Subsystem subsystem, MpcModelKind kind) {
+namespace {
+
+/// The structural parameters of each MPC type: attitude_states is gpmpc_translation's.
+std::vector<std::string> structural_parameters(mpc::Subsystem subsystem, MpcModelKind kind) {
   if (subsystem == mpc::Subsystem::translation && kind == MpcModelKind::gp) return {"horizon", "attitude_states"};
   return {"horizon"};
 }
+
+}  // namespace
 
 void register_mpc_components(Registry& registry, const ModelReader& reader) {
   using mpc::Subsystem;
@@ -25,7 +30,7 @@ void register_mpc_components(Registry& registry, const ModelReader& reader) {
                        [subsystem = subsystem, kind = kind, reader](std::string instance, const StructuralValues& values) {
                          return std::make_unique<MpcController>(subsystem, kind, reader, std::move(instance), values);
                        },
-                       mpc_structural_parameters(subsystem, kind)};
+                       structural_parameters(subsystem, kind)};
     type.fmu_binary = "gpmpc_mpc";
     type.export_additions = [](const Component& c) {
       return dynamic_cast<const MpcController&>(c).export_additions();

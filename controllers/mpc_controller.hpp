@@ -166,9 +166,6 @@ class MpcController final : public Component {
   long early_stops_ = 0;  ///< solves whose NLopt run ended in a generic failure after progress
 };
 
-/// The structural parameters of each MPC type.
-std::vector<std::string> mpc_structural_parameters(mpc::Subsystem subsystem, MpcModelKind kind);
-
 /// Registers gpmpc_translation, gpmpc_rotation, nmpc_translation and nmpc_rotation,
 /// the GP types reading their model files with `reader`. They are exported into the
 /// gpmpc_mpc FMU binaries, which carry NLopt's shared library beside them.

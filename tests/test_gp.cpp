@@ -10,6 +10,7 @@
 #include "components/error.hpp"
 #include "components/random.hpp"
 #include "controllers/gp/gp_model.hpp"
+#include "controllers/gp/model_file.hpp"
 #include "gp_test_support.hpp"
 #include "test_support.hpp"
 
@@ -230,12 +231,12 @@ TEST(MomentMatching, VanishingInputCovarianceGivesTheDeterministicPrediction) {
   const auto mm = moment_match(gps, mu, 1e-14 * Matrix::Identity(3, 3), true);
   for (Eigen::Index a = 0; a < 2; ++a) {
     const auto& gp = gps[static_cast<std::size_t>(a)];
-    // Sigma = 1e-14 moves the moments by ~1e-14 |f''|; what is left is round-off in
-    // E[f^2] - E[f]^2 of values ~1: 1e-9.
-    EXPECT_NEAR(mm.mean(a), gp.mean(mu), 1e-10);
-    EXPECT_NEAR(mm.covariance(a, a), gp.variance(mu, true), 1e-9);
+    // Sigma = 1e-14 moves the moments by ~1e-14 |f''| and the variance's centred terms
+    // by as little; what is left is round-off of values ~1: 1e-12.
+    EXPECT_NEAR(mm.mean(a), gp.mean(mu), 1e-12);
+    EXPECT_NEAR(mm.covariance(a, a), gp.variance(mu, true), 1e-12);
   }
-  EXPECT_NEAR(mm.covariance(0, 1), 0.0, 1e-9);
+  EXPECT_NEAR(mm.covariance(0, 1), 0.0, 1e-12);
   EXPECT_LT(mm.input_output_covariance.norm(), 1e-12);
 }
 
@@ -316,6 +317,144 @@ TEST_P(MomentMatchingAdjoint, ReverseModeMatchesCentralDifferences) {
 }
 
 INSTANTIATE_TEST_SUITE_P(FullAndSingular, MomentMatchingAdjoint, testing::Values(0, 1));
+
+/// Exact moment matching of `gps` at (mu, Sigma) in long double, plain loops, two ways:
+/// the textbook uncentred form Cov = beta_a^T Q beta_b - mean_a mean_b with
+/// Q_ij = k_a,i k_b,j |R|^-1/2 exp(1/2 z_ij^T R^-1 Sigma z_ij), and the centred form
+/// beta_a^T (q_a q_b^T o expm1(Delta)) beta_b. The variance's sf^2 - q^T K^-1 q takes K^-1
+/// from a long-double Cholesky of the GP's own kernel matrix (with its jitter).
+struct LongDoubleMoments {
+  Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic> centred, uncentred;
+};
+LongDoubleMoments long_double_moment_match(const std::vector<GaussianProcess>& gps, const Vector& mu,
+                                           const Matrix& Sigma) {
+  using LD = long double;
+  using ML = Eigen::Matrix<LD, Eigen::Dynamic, Eigen::Dynamic>;
+  using VL = Eigen::Matrix<LD, Eigen::Dynamic, 1>;
+  const auto E = static_cast<Eigen::Index>(gps.size());
+  const ML X = gps[0].inputs().cast<LD>(), S = Sigma.cast<LD>();
+  const Eigen::Index n = X.rows();
+  const ML nu = X.rowwise() - mu.cast<LD>().transpose();
+  std::vector<VL> inv_l(E), q(E), log_k(E), beta(E);
+  std::vector<ML> A(E), T_self(E);
+  std::vector<LD> log_det_self(E), mean(E), sf2(E);
+  for (Eigen::Index a = 0; a < E; ++a) {
+    const auto& h = gps[static_cast<std::size_t>(a)].hyperparameters();
+    inv_l[a] = (-2.0L * h.log_lengthscale.cast<LD>().array()).exp().matrix();
+    sf2[a] = std::exp(2.0L * static_cast<LD>(h.log_signal_std));
+    beta[a] = gps[static_cast<std::size_t>(a)].beta().cast<LD>();
+    A[a] = nu * inv_l[a].asDiagonal();
+    ML R = S * inv_l[a].asDiagonal();
+    R.diagonal().array() += 1.0L;
+    const Eigen::PartialPivLU<ML> lu(R);
+    T_self[a] = lu.solve(S);
+    log_det_self[a] = std::log(lu.determinant());
+    q[a].resize(n);
+    log_k[a] = (std::log(sf2[a]) - 0.5L * nu.cwiseProduct(A[a]).rowwise().sum().array()).matrix();
+  }
+  // log q_i = log sf^2 - 1/2 log|R_a| - 1/2 nu_i^T (Sigma + Lambda)^-1 nu_i.
+  for (Eigen::Index a = 0; a < E; ++a) {
+    ML P = S;
+    P.diagonal().array() += inv_l[a].array().inverse();
+    const Eigen::LLT<ML> llt(P);
+    const ML V = llt.solve(nu.transpose());
+    for (Eigen::Index i = 0; i < n; ++i)
+      q[a](i) = std::exp(std::log(sf2[a]) - 0.5L * log_det_self[a] - 0.5L * nu.row(i).dot(V.col(i).transpose()));
+    mean[a] = beta[a].dot(q[a]);
+  }
+  LongDoubleMoments out{ML(E, E), ML(E, E)};
+  for (Eigen::Index a = 0; a < E; ++a) {
+    for (Eigen::Index b = 0; b <= a; ++b) {
+      ML R = S * (inv_l[a] + inv_l[b]).asDiagonal();
+      R.diagonal().array() += 1.0L;
+      const Eigen::PartialPivLU<ML> lu(R);
+      ML T = lu.solve(S);
+      T = (0.5L * (T + T.transpose())).eval();
+      const LD log_det = std::log(lu.determinant());
+      const ML AT = A[a] * T, BT = A[b] * T;
+      const ML TaA = A[a] * (T - T_self[a]), TbB = A[b] * (T - T_self[b]);
+      LD centred = 0, uncentred = 0, centred_trace = 0, uncentred_trace = 0;
+      ML K_inv;
+      if (a == b) {
+        const auto& gp = gps[static_cast<std::size_t>(a)];
+        ML K = kernel_matrix(gp.inputs(), gp.inputs(), gp.hyperparameters()).cast<LD>();
+        K.diagonal().array() += static_cast<LD>(gp.hyperparameters().noise_variance()) + static_cast<LD>(gp.jitter());
+        K_inv = Eigen::LLT<ML>(K).solve(ML::Identity(n, n));
+      }
+      for (Eigen::Index j = 0; j < n; ++j) {
+        const LD cb = 0.5L * TbB.row(j).dot(A[b].row(j)), zb = 0.5L * BT.row(j).dot(A[b].row(j));
+        for (Eigen::Index i = 0; i < n; ++i) {
+          const LD cross = AT.row(i).dot(A[b].row(j));
+          const LD delta = 0.5L * (log_det_self[a] + log_det_self[b] - log_det) +
+                           0.5L * TaA.row(i).dot(A[a].row(i)) + cb + cross;
+          const LD Qc = q[a](i) * q[b](j) * std::expm1(delta);
+          const LD Qu = std::exp(log_k[a](i) + log_k[b](j) - 0.5L * log_det + 0.5L * AT.row(i).dot(A[a].row(i)) + zb + cross);
+          centred += beta[a](i) * beta[b](j) * Qc;
+          uncentred += beta[a](i) * beta[b](j) * Qu;
+          if (a == b) {
+            centred_trace += K_inv(i, j) * Qc;
+            uncentred_trace += K_inv(i, j) * Qu;
+          }
+        }
+      }
+      out.centred(a, b) = centred;
+      out.uncentred(a, b) = uncentred - mean[a] * mean[b];
+      if (a == b) {
+        out.centred(a, a) += sf2[a] - q[a].dot(K_inv * q[a]) - centred_trace;
+        out.uncentred(a, a) += sf2[a] - uncentred_trace;
+      }
+      out.centred(b, a) = out.centred(a, b);
+      out.uncentred(b, a) = out.uncentred(a, b);
+    }
+  }
+  return out;
+}
+
+// The covariance of an exact step must keep its digits on models whose kernel matrix is
+// ill-conditioned (sf / sn ~ 1e3, D = 400), where the textbook E[f f] - E[f]^2 loses
+// them: there beta alternates in sign and sum |beta_i q_i| is far larger than the mean,
+// so the round-off of the second moment lands on the small covariance. On
+// speed/models/cascade.xml that form left 6e-5 of relative noise on the MPC cost.
+TEST(MomentMatching, CovarianceKeepsItsDigitsOnIllConditionedShippedModels) {
+  for (const char* file : {"scenarios/models/translation.xml", "scenarios/speed/models/cascade.xml"}) {
+    SCOPED_TRACE(file);
+    const auto model = read_model(test::source_dir() / file);
+    const auto& gps = model.gps();
+    const Eigen::Index D = gps[0].input_size();
+    // Near a training input; the states uncertain by 3e-3 of their scaled range, the
+    // three controls (the last inputs) deterministic, as in the MPC's horizon.
+    const Vector mu = gps[0].inputs().row(7).transpose().array() + 3e-3;
+    Vector sd = Vector::Constant(D, 3e-3);
+    sd.tail(3).setZero();
+    const Matrix Sigma = sd.cwiseAbs2().asDiagonal();
+    const auto mm = moment_match(gps, mu, Sigma, false);
+    const auto ref = long_double_moment_match(gps, mu, Sigma);
+    const auto E = static_cast<Eigen::Index>(gps.size());
+    // Tolerances, from what round-off leaves (the textbook form in double missed by up to
+    // 2.5e-4 of sd_a sd_b off the diagonal, and 4.8e-4 of the variance, measured):
+    //  - off the diagonal, 1e-8 of sd_a sd_b: the centred sums' own round-off (measured
+    //    2.5e-10);
+    //  - on it, 1e-11 sf^2: the floor of sf^2 - |L^-1 q|^2, which the deterministic
+    //    variance shares (measured 1.3e-12 sf^2 at Sigma = 0 and here alike);
+    //  - the two long-double forms, 1e-6 of sd_a sd_b: the textbook one's round-off
+    //    (2.5e-7 measured), which checks the centring's algebra on these models.
+    for (Eigen::Index a = 0; a < E; ++a) {
+      const double sf2 = gps[static_cast<std::size_t>(a)].hyperparameters().signal_variance();
+      for (Eigen::Index b = 0; b <= a; ++b) {
+        SCOPED_TRACE(model.target_names()[static_cast<std::size_t>(a)] + ", " +
+                     model.target_names()[static_cast<std::size_t>(b)]);
+        const double scale = std::sqrt(static_cast<double>(ref.centred(a, a) * ref.centred(b, b)));
+        const double error = std::abs(mm.covariance(a, b) - static_cast<double>(ref.centred(a, b)));
+        if (a == b) {
+          EXPECT_LT(error, 1e-11 * sf2);
+        } else {
+          EXPECT_LT(error, 1e-8 * scale);
+        }
+        EXPECT_LT(static_cast<double>(std::abs(ref.centred(a, b) - ref.uncentred(a, b))), 1e-6 * scale);
+      }
+    }
+  }
+}
 
 TEST(MomentMatching, FullJacobiansAgreeWithTheReverseModeAndDifferences) {
   const auto gps = two_gps();

@@ -27,16 +27,24 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
   const std::ptrdiff_t n = 37, d = 5;
   const auto A = random_vector(n * d, 1, 1.0), B = random_vector(n * d, 2, 1.0);
   auto T = random_vector(d * d, 3, 0.1);
-  const auto ca = random_vector(n, 4, 1.0), cb = random_vector(n, 5, 1.0);
   const auto ba = random_vector(n, 6, 2.0), bb = random_vector(n, 7, 2.0), Kinv = random_vector(n * n, 8, 1.0);
-  for (std::ptrdiff_t i = 0; i < d; ++i) {
-    for (std::ptrdiff_t j = 0; j < i; ++j) T[j * d + i] = T[i * d + j];  // symmetric
+  auto Ta = random_vector(d * d, 4, 0.05), Tb = random_vector(d * d, 5, 0.05);
+  for (auto* M : {&T, &Ta, &Tb}) {
+    for (std::ptrdiff_t i = 0; i < d; ++i) {
+      for (std::ptrdiff_t j = 0; j < i; ++j) (*M)[j * d + i] = (*M)[i * d + j];  // symmetric
+    }
   }
-  std::vector<double> Q(n * n), work(2 * n * d + 2 * n);
-  PairArgs p{n, d, A.data(), B.data(), T.data(), ca.data(), cb.data(), -0.3, ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
+  auto qa = random_vector(n, 13, 0.5), qb = random_vector(n, 14, 0.5);
+  for (auto* q : {&qa, &qb}) {
+    for (auto& x : *q) x += 0.6;  // q = E[k] > 0
+  }
+  std::vector<double> Q(n * n), work(static_cast<std::size_t>(pair_work_size(n, d)));
+  PairArgs p{n, d, A.data(), B.data(), T.data(), Ta.data(), Tb.data(), -0.3, qa.data(), qb.data(),
+             ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
   PairArgs diagonal = p;
   diagonal.B = p.A;
-  diagonal.log_k_b = p.log_k_a;
+  diagonal.Tb = p.Ta;
+  diagonal.q_b = p.q_a;
 
   // Evidence inputs: squared differences of random points, a target, hyperparameters.
   const auto X = random_vector(n * d, 9, 1.0);
@@ -87,13 +95,22 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
     }
   }
   EXPECT_FALSE(active().name.empty());
-  // The reverse pass of a pair: its G sum against the forward kernel's numbers
-  // (1^T (s (beta_a beta_b^T - K_inv) o Q) 1 = s (quadratic - trace)), and the variants.
+  // The reverse pass of a pair: its G sum against the forward kernel's numbers. With the
+  // uncentred Q = q q^T o (1 + E): 1^T (s (beta beta^T - K_inv) o Q) 1 = s (quadratic +
+  // (beta_a^T q)(beta_b^T q) - trace - q^T K_inv q), and the variants.
+  double bq = 0, bbq = 0, qKq = 0;
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    bq += ba[static_cast<std::size_t>(i)] * qa[static_cast<std::size_t>(i)];
+    bbq += bb[static_cast<std::size_t>(i)] * qa[static_cast<std::size_t>(i)];
+    for (std::ptrdiff_t j = 0; j < n; ++j)
+      qKq += qa[static_cast<std::size_t>(i)] * Kinv[static_cast<std::size_t>(j * n + i)] * qa[static_cast<std::size_t>(j)];
+  }
   std::vector<double> row0(n), col0(n), AGB0(d * d), row(n), col(n), AGB(d * d);
   double sum0 = 0, sum = 0;
   PairVjpArgs v0{diagonal, 0.7, row0.data(), col0.data(), AGB0.data(), &sum0};
   base.moment_pair_vjp(v0);
-  EXPECT_NEAR(sum0, 0.7 * (diagonal0.quadratic - diagonal0.trace), 1e-12 * (std::abs(diagonal0.quadratic) + std::abs(diagonal0.trace)));
+  const double expected_sum = 0.7 * (diagonal0.quadratic + bq * bbq - diagonal0.trace - qKq);
+  EXPECT_NEAR(sum0, expected_sum, 1e-12 * (std::abs(diagonal0.quadratic) + std::abs(bq * bbq) + std::abs(diagonal0.trace) + std::abs(qKq)));
   for (std::size_t k = 0; k < available_count(); ++k) {
     SCOPED_TRACE(std::string(available(k).name));
     PairVjpArgs vk{diagonal, 0.7, row.data(), col.data(), AGB.data(), &sum};
@@ -104,6 +121,81 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
       EXPECT_NEAR(col[static_cast<std::size_t>(i)], col0[static_cast<std::size_t>(i)], 1e-12 * (1 + std::abs(col0[static_cast<std::size_t>(i)])));
     }
     for (std::size_t i = 0; i < AGB.size(); ++i) EXPECT_NEAR(AGB[i], AGB0[i], 1e-11 * (1 + std::abs(AGB0[i])));
+  }
+}
+
+// A pair's centred sums against plain long-double loops with expm1l, in every variant:
+// exponents Delta up to |Delta| = 7.4 (the range reduction's k up to 10) and, scaled by
+// 1e-9, exponents near zero, where exp(Delta) - 1 would keep only seven digits of each
+// entry (that form fails this test).
+TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
+  const std::ptrdiff_t n = 29, d = 4;
+  for (const double size : {1.0, 1e-9}) {
+    SCOPED_TRACE(size);
+    const auto A = random_vector(n * d, 21, 1.5), B = random_vector(n * d, 22, 1.5);
+    auto T = random_vector(d * d, 23, 0.8 * size), Ta = random_vector(d * d, 24, 0.5 * size),
+         Tb = random_vector(d * d, 25, 0.5 * size);
+    for (auto* M : {&T, &Ta, &Tb}) {
+      for (std::ptrdiff_t i = 0; i < d; ++i) {
+        for (std::ptrdiff_t j = 0; j < i; ++j) (*M)[j * d + i] = (*M)[i * d + j];
+      }
+    }
+    auto qa = random_vector(n, 26, 0.4), qb = random_vector(n, 27, 0.4);
+    for (auto* q : {&qa, &qb}) {
+      for (auto& x : *q) x += 0.5;
+    }
+    const auto ba = random_vector(n, 28, 3.0), bb = random_vector(n, 29, 3.0), Kinv = random_vector(n * n, 30, 2.0);
+    const double c0 = 0.4 * size;
+    std::vector<double> Q(n * n), work(static_cast<std::size_t>(pair_work_size(n, d)));
+    PairArgs general{n, d, A.data(), B.data(), T.data(), Ta.data(), Tb.data(), c0, qa.data(), qb.data(),
+                     ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
+    PairArgs diagonal = general;
+    diagonal.B = A.data();
+    diagonal.Tb = Ta.data();
+    diagonal.q_b = qa.data();
+    diagonal.beta_b = ba.data();
+    for (const PairArgs* args : {&general, &diagonal}) {
+      const bool diag = args == &diagonal;
+      SCOPED_TRACE(diag ? "diagonal" : "general");
+      const auto at = [&](const std::vector<double>& M, std::ptrdiff_t row, std::ptrdiff_t col, std::ptrdiff_t rows) {
+        return static_cast<long double>(M[static_cast<std::size_t>(col * rows + row)]);
+      };
+      const auto& Bm = diag ? A : B;
+      const auto& Tbm = diag ? Ta : Tb;
+      const auto& qbm = diag ? qa : qb;
+      const auto& bbm = diag ? ba : bb;
+      long double quadratic = 0, trace = 0, quadratic_size = 0, trace_size = 0, largest = 0;
+      for (std::ptrdiff_t i = 0; i < n; ++i) {
+        for (std::ptrdiff_t j = 0; j < n; ++j) {
+          long double delta = c0;
+          for (std::ptrdiff_t r = 0; r < d; ++r) {
+            for (std::ptrdiff_t c = 0; c < d; ++c) {
+              delta += 0.5L * at(A, i, r, n) * at(Ta, r, c, d) * at(A, i, c, n) +
+                       0.5L * at(Bm, j, r, n) * at(Tbm, r, c, d) * at(Bm, j, c, n) +
+                       at(A, i, r, n) * at(T, r, c, d) * at(Bm, j, c, n);
+            }
+          }
+          largest = std::max(largest, std::abs(delta));
+          const long double e = std::expm1(delta);
+          const long double w = at(ba, i, 0, n) * at(qa, i, 0, n) * at(bbm, j, 0, n) * at(qbm, j, 0, n);
+          const long double k = at(Kinv, i, j, n) * at(qa, i, 0, n) * at(qbm, j, 0, n);
+          quadratic += w * e;
+          trace += k * e;
+          quadratic_size += std::abs(w * e);
+          trace_size += std::abs(k * e);
+        }
+      }
+      if (size == 1.0) {
+        EXPECT_GT(largest, 6.0);  // measured 7.4: the range reduction reaches |k| = 10
+      }
+      for (std::size_t v = 0; v < available_count(); ++v) {
+        SCOPED_TRACE(std::string(available(v).name));
+        const auto r = available(v).moment_pair(*args);
+        // Each entry to a few ulp, summed: 1e-14 of the summed magnitudes.
+        EXPECT_NEAR(r.quadratic, static_cast<double>(quadratic), 1e-14 * static_cast<double>(quadratic_size));
+        EXPECT_NEAR(r.trace, static_cast<double>(trace), 1e-14 * static_cast<double>(trace_size));
+      }
+    }
   }
 }
 

@@ -11,10 +11,12 @@
 
 #include "components/error.hpp"
 #include "components/master.hpp"
+#include "components/random.hpp"
 #include "components/recorders.hpp"
 #include "components/scenario.hpp"
 #include "controllers/builtin_components.hpp"
 #include "controllers/gp/model_file.hpp"
+#include "controllers/mpc/expected_cost.hpp"
 #include "controllers/mpc/step_model.hpp"
 #include "controllers/mpc_controller.hpp"
 #include "controllers/position_reference.hpp"
@@ -380,6 +382,61 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
 // (collect_cascade.xml, seed 2, 30 s), its 15-sample mean rollout under the recorded
 // commands lands near the flown tilt, while the instant-tilt assumption of eq. (5) (the
 // tilt is the one commanded) misses by several times as much. The truth is the plant.
+// The exact expected cost is smooth to round-off on the shipped models, as the Taylor
+// one is, so that a line search can use it: over 12 directions its deviation from its
+// linearisation at a step of 1e-9 stays below 1e-10 of J. (Measured at H = 3: 9e-12 of
+// J exact and 8e-12 Taylor on speed/models/cascade.xml, 1.3e-13 on
+// models/translation_velocity.xml. The textbook E[f f] - E[f]^2 covariance left 7e-8
+// and 2.3e-10 here, and up to 6e-5 at other states, which stopped lbfgs.)
+TEST(ClosedLoop, TheExactCostIsSmoothToRoundOffOnTheShippedModels) {
+  struct Case {
+    const char* file;
+    std::vector<Eigen::Index> states;  // the state each leading model input is
+    Eigen::Index state_size;
+  };
+  for (const Case& c : {Case{"models/translation_velocity.xml", {1, 3, 5}, 6},
+                        Case{"speed/models/cascade.xml", {1, 3, 5, 6, 7, 8, 9}, 10}}) {
+    SCOPED_TRACE(c.file);
+    const auto model = gp::read_model_file(shipped(c.file));
+    const mpc::GpStepModel step(model, gp::PropagationMode::exact, true, c.states);
+    Vector q = Vector::Zero(c.state_size);
+    q.head(6).setConstant(1.0);
+    const int H = 3;
+    mpc::ExpectedCost cost(step, {q, Vector::Constant(3, 0.01), (Vector(3) << 6.4, 0.0, 0.0).finished()}, H);
+    // From a training state, with its controls held, towards a reference 5 cm ahead in x.
+    const Vector row = model.training_inputs().row(7).transpose();
+    Vector x0 = Vector::Zero(c.state_size);
+    for (std::size_t j = 0; j < c.states.size(); ++j) x0(c.states[j]) = row(static_cast<Eigen::Index>(j));
+    cost.set_initial_state({x0, Matrix::Zero(c.state_size, c.state_size)});
+    Matrix r = x0.transpose().replicate(H, 1);
+    r.col(0).array() += 0.05;
+    cost.set_reference(r);
+    std::vector<double> u(3 * H), g(3 * H);
+    for (int i = 0; i < H; ++i) {
+      for (Eigen::Index k = 0; k < 3; ++k) u[static_cast<std::size_t>(3 * i + k)] = row(static_cast<Eigen::Index>(c.states.size()) + k);
+    }
+    const double J = cost.evaluate(u, g);
+    Random rnd(5);
+    double worst = 0;
+    for (int k = 0; k < 12; ++k) {
+      std::vector<double> d(u.size()), moved(u.size());
+      double norm = 0;
+      for (auto& x : d) {
+        x = rnd.normal();
+        norm += x * x;
+      }
+      double slope = 0;
+      for (std::size_t i = 0; i < u.size(); ++i) {
+        d[i] /= std::sqrt(norm);
+        moved[i] = u[i] + 1e-9 * d[i];
+        slope += g[i] * d[i];
+      }
+      worst = std::max(worst, std::abs(cost.evaluate(moved, {}) - J - 1e-9 * slope));
+    }
+    EXPECT_LT(worst, 1e-10 * J) << "J = " << J;
+  }
+}
+
 TEST(ClosedLoop, TheCascadeModelPredictsTheAttitudeLoopsLag) {
   const std::vector<std::string> watch = {"plant.x",     "plant.x_dot",      "plant.y",  "plant.y_dot",
                                           "plant.z",     "plant.z_dot",      "plant.phi", "plant.phi_dot",

@@ -61,6 +61,10 @@ class GaussianProcess {
   /// and inverse_kernel() their sparse counterparts, targets() empty.
   [[nodiscard]] bool is_sparse() const noexcept { return sparse_; }
 
+  /// v^T (K + sn^2 I)^-1 v (the sparse S for a sparse GP): for the full GP as |L^-1 v|^2
+  /// through the stored inverse factor, whose round-off grows with cond(L), not cond(K).
+  [[nodiscard]] double inverse_quadratic(const Vector& v) const;
+
   /// k(X_i, x) for every training row.
   [[nodiscard]] Vector kernel_vector(const Eigen::Ref<const Vector>& x) const;
   /// Predictive mean at a deterministic x; with `gradient`, d mean / dx.

@@ -15,18 +15,21 @@ namespace {
 struct TargetTerms {
   Eigen::ArrayXd inv_lambda;  ///< 1 / l^2
   Matrix scaled;              ///< nu Lambda^-1
-  Vector log_k;               ///< log k(x_i, mu)
   Eigen::LLT<Matrix> P;       ///< Sigma + Lambda, factorised
   Matrix V;                   ///< nu (Sigma + Lambda)^-1
+  Vector q;                   ///< q_i = E[k(x_i, x)]
   Vector w;                   ///< beta o q: the mean is its sum
+  /// R_self = Sigma Lambda^-1 + I: T_self = R_self^-1 Sigma = Lambda (Sigma + Lambda)^-1
+  /// Sigma, and log |R_self|. With them log k_i - log q_i = 1/2 log|R_self| - 1/2 a_i^T
+  /// T_self a_i (a_i the rows of `scaled`), which centres a pair's exponent.
+  Matrix T_self;
+  double log_det_self = 0;
 };
 
 TargetTerms target_terms(const GaussianProcess& gp, const Matrix& nu, const Matrix& Sigma) {
   TargetTerms t;
   t.inv_lambda = (-2.0 * gp.hyperparameters().log_lengthscale.array()).exp();
   t.scaled = nu.array().rowwise() * t.inv_lambda.transpose();
-  t.log_k = (std::log(gp.hyperparameters().signal_variance()) -
-             0.5 * nu.cwiseProduct(t.scaled).rowwise().sum().array()).matrix();
   // q_i = sf^2 |Sigma Lambda^-1 + I|^-1/2 exp(-1/2 nu_i^T (Sigma + Lambda)^-1 nu_i)
   Matrix S_plus_L = Sigma;
   S_plus_L.diagonal().array() += t.inv_lambda.inverse();
@@ -35,11 +38,55 @@ TargetTerms target_terms(const GaussianProcess& gp, const Matrix& nu, const Matr
           "moment_match: Sigma + Lambda is not positive definite (is Sigma a covariance?)");
   t.V = t.P.solve(nu.transpose()).transpose();
   // log |Sigma Lambda^-1 + I| = log |Sigma + Lambda| - log |Lambda|
-  const double log_det = 2.0 * t.P.matrixLLT().diagonal().array().log().sum() + t.inv_lambda.log().sum();
-  const Vector q = (std::log(gp.hyperparameters().signal_variance()) - 0.5 * log_det -
-                    0.5 * t.V.cwiseProduct(nu).rowwise().sum().array()).exp().matrix();
-  t.w = gp.beta().cwiseProduct(q);
+  t.log_det_self = 2.0 * t.P.matrixLLT().diagonal().array().log().sum() + t.inv_lambda.log().sum();
+  t.q = (std::log(gp.hyperparameters().signal_variance()) - 0.5 * t.log_det_self -
+         0.5 * t.V.cwiseProduct(nu).rowwise().sum().array()).exp().matrix();
+  t.w = gp.beta().cwiseProduct(t.q);
+  t.T_self = t.inv_lambda.inverse().matrix().asDiagonal() * t.P.solve(Sigma);
+  t.T_self = 0.5 * (t.T_self + t.T_self.transpose()).eval();
   return t;
+}
+
+/// The D x D part of pair (a, b): R = Sigma (Lambda_a^-1 + Lambda_b^-1) + I factorised,
+/// T = R^-1 Sigma, the centring's T - T_self of each side, and the constant of Delta.
+struct PairTerms {
+  Eigen::PartialPivLU<Matrix> lu;
+  Matrix T, Ta, Tb;
+  double c0 = 0;
+};
+
+PairTerms pair_terms(const TargetTerms& ta, const TargetTerms& tb, const Matrix& Sigma) {
+  PairTerms p;
+  Matrix R = Sigma * (ta.inv_lambda + tb.inv_lambda).matrix().asDiagonal();
+  R.diagonal().array() += 1.0;
+  p.lu.compute(R);
+  p.T = p.lu.solve(Sigma);
+  p.T = 0.5 * (p.T + p.T.transpose()).eval();
+  p.Ta = p.T - ta.T_self;
+  p.Tb = p.T - tb.T_self;
+  // Delta_ij = log Q_ij - log q_a,i - log q_b,j: -1/2 log|R| + 1/2 (a_i + b_j)^T T (a_i + b_j)
+  // + 1/2 log|R_a| - 1/2 a_i^T T_a a_i + the same for b.
+  p.c0 = 0.5 * (ta.log_det_self + tb.log_det_self - std::log(std::abs(p.lu.determinant())));
+  return p;
+}
+
+kernels::PairArgs pair_args(const TargetTerms& ta, const TargetTerms& tb, const PairTerms& p,
+                            const GaussianProcess& gpa, const GaussianProcess& gpb, bool diagonal) {
+  kernels::PairArgs args;
+  args.n = ta.scaled.rows();
+  args.d = ta.scaled.cols();
+  args.A = ta.scaled.data();
+  args.B = diagonal ? ta.scaled.data() : tb.scaled.data();
+  args.T = p.T.data();
+  args.Ta = p.Ta.data();
+  args.Tb = diagonal ? p.Ta.data() : p.Tb.data();
+  args.c0 = p.c0;
+  args.q_a = ta.q.data();
+  args.q_b = diagonal ? ta.q.data() : tb.q.data();
+  args.beta_a = gpa.beta().data();
+  args.beta_b = gpb.beta().data();
+  args.K_inv = diagonal ? gpa.inverse_kernel().data() : nullptr;
+  return args;
 }
 
 }  // namespace
@@ -73,48 +120,29 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
   thread_local Matrix Q;
   thread_local Matrix work;
   Q.resize(n, n);
-  work.resize(2 * n * D + 2 * n, 1);
+  work.resize(kernels::pair_work_size(n, D), 1);
   const auto& kernel = kernels::active();
   for (Eigen::Index a = 0; a < E; ++a) {
     const auto ua = static_cast<std::size_t>(a);
     for (Eigen::Index b = 0; b <= a; ++b) {
       const auto ub = static_cast<std::size_t>(b);
-      // R = Sigma (Lambda_a^-1 + Lambda_b^-1) + I; T = R^-1 Sigma (symmetric).
-      Matrix R = Sigma * (terms[ua].inv_lambda + terms[ub].inv_lambda).matrix().asDiagonal();
-      R.diagonal().array() += 1.0;
-      const Eigen::PartialPivLU<Matrix> lu(R);
-      Matrix T = lu.solve(Sigma);
-      T = 0.5 * (T + T.transpose()).eval();
-      const double log_det_R = std::log(std::abs(lu.determinant()));
-      // exponent_ij = log k_a,i + log k_b,j - 1/2 log|R| + 1/2 z_ij^T T z_ij with
-      // z_ij = a_i + b_j, formed by the kernel (the cross term is a matrix product).
-      const Matrix& A = terms[ua].scaled;
-      const Matrix& B = terms[ub].scaled;
       const auto& gpa = gps[ua];
-      const auto& gpb = gps[ub];
-      kernels::PairArgs args;
-      args.n = n;
-      args.d = D;
-      args.A = A.data();
-      args.B = B.data();
-      args.T = T.data();
-      args.log_k_a = terms[ua].log_k.data();
-      args.log_k_b = terms[ub].log_k.data();
-      args.c0 = -0.5 * log_det_R;
-      args.beta_a = gpa.beta().data();
-      args.beta_b = gpb.beta().data();
-      args.K_inv = a == b ? gpa.inverse_kernel().data() : nullptr;
+      const PairTerms p = pair_terms(terms[ua], terms[ub], Sigma);
+      auto args = pair_args(terms[ua], terms[ub], p, gpa, gps[ub], a == b);
       args.Q = Q.data();
       args.work = work.data();
       const auto pair = kernel.moment_pair(args);
-      double second = pair.quadratic;
+      // Cov[f_a, f_b] = beta_a^T (Q - q_a q_b^T) beta_b, without the cancellation of
+      // E[f_a f_b] - E[f_a] E[f_b].
+      double cov = pair.quadratic;
       if (a == b) {
-        // E_x[var f_a(x)] = sf^2 - tr(K^-1 Q)
-        second += gpa.hyperparameters().signal_variance() - pair.trace;
-        if (with_noise) second += gpa.hyperparameters().noise_variance();
+        // E_x[var f_a(x)] = sf^2 - tr(K^-1 Q) = sf^2 - q^T K^-1 q - tr(K^-1 (Q - q q^T)),
+        // q^T K^-1 q through the Cholesky factor as in the deterministic variance.
+        cov += gpa.hyperparameters().signal_variance() - gpa.inverse_quadratic(terms[ua].q) - pair.trace;
+        if (with_noise) cov += gpa.hyperparameters().noise_variance();
       }
-      out.covariance(a, b) = second - out.mean(a) * out.mean(b);
-      out.covariance(b, a) = out.covariance(a, b);
+      out.covariance(a, b) = cov;
+      out.covariance(b, a) = cov;
     }
   }
   return out;
@@ -170,7 +198,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   // between calls (per thread): no allocation per pair.
   thread_local Matrix Q, work;
   Q.resize(n, n);
-  work.resize(2 * n * D + 2 * n, 1);
+  work.resize(kernels::pair_work_size(n, D), 1);
   Vector row(n), col(n);
   Matrix AGB(D, D);
   const auto& kernel = kernels::active();
@@ -181,27 +209,14 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       const auto& ta = targets[static_cast<std::size_t>(a)];
       const auto& tb = targets[static_cast<std::size_t>(b)];
       const Vector delta = (ta.inv_lambda + tb.inv_lambda).matrix();
+      const PairTerms p = pair_terms(ta, tb, Sigma);
       Matrix R = Sigma * delta.asDiagonal();
       R.diagonal().array() += 1.0;
-      const Eigen::PartialPivLU<Matrix> lu(R);
       const Eigen::PartialPivLU<Matrix> lu_t(R.transpose());  // for R^-T: a D x D factorisation
-      Matrix T = lu.solve(Sigma);
-      T = 0.5 * (T + T.transpose()).eval();
       const Matrix& A = ta.scaled;
       const Matrix& B = tb.scaled;
-      const auto& gpa = gps[static_cast<std::size_t>(a)];
       kernels::PairVjpArgs v;
-      v.pair.n = n;
-      v.pair.d = D;
-      v.pair.A = A.data();
-      v.pair.B = a == b ? A.data() : B.data();
-      v.pair.T = T.data();
-      v.pair.log_k_a = ta.log_k.data();
-      v.pair.log_k_b = a == b ? ta.log_k.data() : tb.log_k.data();
-      v.pair.c0 = -0.5 * std::log(std::abs(lu.determinant()));
-      v.pair.beta_a = gpa.beta().data();
-      v.pair.beta_b = gps[static_cast<std::size_t>(b)].beta().data();
-      v.pair.K_inv = a == b ? gpa.inverse_kernel().data() : nullptr;
+      v.pair = pair_args(ta, tb, p, gps[static_cast<std::size_t>(a)], gps[static_cast<std::size_t>(b)], a == b);
       v.pair.Q = Q.data();
       v.pair.work = work.data();
       v.s_bar = s_bar;
@@ -211,6 +226,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       double G_sum = 0;
       v.G_sum = &G_sum;
       kernel.moment_pair_vjp(v);
+      // With M_ij = log Q_ij = log k_a,i + log k_b,j - 1/2 log|R| + 1/2 z_ij^T T z_ij:
       // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j (solves with R^T, no inverse).
       out.mu += lu_t.solve(Vector(A.transpose() * row + B.transpose() * col));
       // d M_ij / d Sigma = 1/2 R^-T z z^T R^-1 - 1/2 R^-T Delta (dT = R^-1 dSigma R^-T);

@@ -4,7 +4,9 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 #if defined(__x86_64__) || defined(__SSE2__)
 #include <xmmintrin.h>
@@ -39,42 +41,109 @@ class FlushSubnormals {
 #endif
 };
 
-/// Q = exp(M) of a pair, into a.Q (full, mirrored for a diagonal pair).
-void pair_exponentials(const PairArgs& a) {
+/// a * b + c, fused where the instruction set has FMA (the variants are compiled in ISO
+/// mode, where GCC does not contract on its own), plain otherwise: a software fma on
+/// the baseline would cost more than the rest of the loop.
+inline double madd(double a, double b, double c) {
+#if defined(__FMA__)
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
+
+/// x[i] = expm1(x[i] + shift[i] + offset), in a loop that the compiler vectorises (the
+/// libm expm1 is scalar, and Eigen 3.4 has no vectorised expm1 for double).
+/// x = k ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite, ln 2 in two parts); expm1(r) =
+/// r + r^2 P(r), P the Taylor polynomial to r^11 / 13!, whose truncation is 1.2e-17 of
+/// expm1(r); then expm1(x) = 2^k expm1(r) + (2^k - 1), 2^k from its exponent bits. k = 0
+/// (|x| <= 0.35, where exp(x) - 1 would cancel) leaves expm1(r) itself, to about an ulp.
+/// Exponents are clamped to [-700, 700]: expm1(-700) is -1 to the last digit, and an
+/// exponent above 700 is far outside any Gaussian moment. NaN stays NaN. The loop has
+/// no branch and no inner loop, so that the compiler vectorises it.
+void expm1_in_place(double* x, const double* shift, double offset, std::ptrdiff_t count) {
+  constexpr double kLog2e = 1.4426950408889634074;
+  constexpr double kLn2Hi = 6.93147180369123816490e-01;  // 32 significant bits: k ln2_hi is exact
+  constexpr double kLn2Lo = 1.90821492927058770002e-10;
+  constexpr double kRound = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to an integer
+  const auto round_bits = std::bit_cast<std::int64_t>(kRound);
+  for (std::ptrdiff_t i = 0; i < count; ++i) {
+    const double raw = x[i] + shift[i] + offset;
+    const double v = std::min(std::max(raw, -700.0), 700.0);
+    const double t = madd(v, kLog2e, kRound);
+    const double k = t - kRound;
+    const std::int64_t ki = std::bit_cast<std::int64_t>(t) - round_bits;
+    const double r = madd(-k, kLn2Lo, madd(-k, kLn2Hi, v));
+    double p = madd(1.0 / 6227020800, r, 1.0 / 479001600);
+    p = madd(p, r, 1.0 / 39916800);
+    p = madd(p, r, 1.0 / 3628800);
+    p = madd(p, r, 1.0 / 362880);
+    p = madd(p, r, 1.0 / 40320);
+    p = madd(p, r, 1.0 / 5040);
+    p = madd(p, r, 1.0 / 720);
+    p = madd(p, r, 1.0 / 120);
+    p = madd(p, r, 1.0 / 24);
+    p = madd(p, r, 1.0 / 6);
+    p = madd(p, r, 1.0 / 2);
+    const double em1 = madd(r * r, p, r);
+    const double s = std::bit_cast<double>(static_cast<std::uint64_t>(ki + 1023) << 52);
+    x[i] = madd(s, em1, s - 1.0);  // a NaN exponent stays NaN through the clamp and r
+  }
+}
+
+/// E = expm1(Delta) of a pair, into a.Q (full, mirrored for a diagonal pair), with
+///   Delta_ij = ca_i + cb_j + c0 + (A T B^T)_ij,  ca_i = 1/2 a_i^T Ta a_i,  cb_j = 1/2 b_j^T Tb b_j,
+/// and w_a = beta_a o q_a, w_b = beta_b o q_b into the work vectors (returned).
+struct PairWork {
+  const double* w_a;
+  const double* w_b;
+};
+PairWork pair_exponentials(const PairArgs& a) {
   const std::ptrdiff_t n = a.n, d = a.d;
-  const CMapM A(a.A, n, d), B(a.B, n, d), T(a.T, d, d);
-  const bool symmetric = a.A == a.B && a.log_k_a == a.log_k_b;
+  const CMapM A(a.A, n, d), B(a.B, n, d), T(a.T, d, d), Ta(a.Ta, d, d), Tb(a.Tb, d, d);
+  const bool symmetric = a.A == a.B && a.Ta == a.Tb;  // then E is symmetric
   MapM Q(a.Q, n, n);
   MapM AT(a.work, n, d), BT(a.work + n * d, n, d);
-  Eigen::Map<Eigen::VectorXd> ca(a.work + 2 * n * d, n), cb(a.work + 2 * n * d + n, n);
-  AT.noalias() = A * T;
-  ca = CMapV(a.log_k_a, n) + 0.5 * AT.cwiseProduct(A).rowwise().sum();
+  double* const vectors = a.work + 2 * n * d;
+  Eigen::Map<Eigen::VectorXd> ca(vectors, n), cb(vectors + n, n), wa(vectors + 2 * n, n), wb(vectors + 3 * n, n);
+  AT.noalias() = A * Ta;
+  ca = 0.5 * AT.cwiseProduct(A).rowwise().sum();
+  wa = CMapV(a.beta_a, n).cwiseProduct(CMapV(a.q_a, n));
+  wb = CMapV(a.beta_b, n).cwiseProduct(CMapV(a.q_b, n));
   if (symmetric) {
     cb = ca;
   } else {
-    BT.noalias() = B * T;
-    cb = CMapV(a.log_k_b, n) + 0.5 * BT.cwiseProduct(B).rowwise().sum();
+    BT.noalias() = B * Tb;
+    cb = 0.5 * BT.cwiseProduct(B).rowwise().sum();
   }
+  AT.noalias() = A * T;
   Q.noalias() = AT * B.transpose();
-  // One pass: add the row and column terms and exponentiate, vectorised by Eigen. A
-  // diagonal pair has a symmetric Q: exponentiate the lower triangle and mirror it.
+  // One pass: add the row and column terms and take expm1. A diagonal pair has a
+  // symmetric E: the lower triangle, mirrored.
   for (std::ptrdiff_t j = 0; j < n; ++j) {
     const std::ptrdiff_t first = symmetric ? j : 0;
-    const std::ptrdiff_t rows = n - first;
-    Q.col(j).segment(first, rows) =
-        (Q.col(j).segment(first, rows).array() + ca.segment(first, rows).array() + (cb(j) + a.c0)).exp().matrix();
+    expm1_in_place(a.Q + j * n + first, ca.data() + first, cb(j) + a.c0, n - first);
   }
   if (symmetric) Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
+  return {wa.data(), wb.data()};
 }
 }  // namespace
 
 PairResult moment_pair(const PairArgs& a) {
   const FlushSubnormals flush;
-  pair_exponentials(a);
-  const CMapM Q(a.Q, a.n, a.n);
+  const auto w = pair_exponentials(a);
+  const std::ptrdiff_t n = a.n;
+  const CMapM E(a.Q, n, n);
   PairResult r;
-  r.quadratic = CMapV(a.beta_a, a.n).dot(Q * CMapV(a.beta_b, a.n));
-  if (a.K_inv != nullptr) r.trace = CMapM(a.K_inv, a.n, a.n).cwiseProduct(Q).sum();
+  r.quadratic = CMapV(w.w_a, n).dot(E * CMapV(w.w_b, n));
+  if (a.K_inv != nullptr) {
+    // sum_ij K_inv_ij q_a,i q_b,j E_ij, column by column (no n x n temporary).
+    const CMapM K_inv(a.K_inv, n, n);
+    const CMapV qa(a.q_a, n), qb(a.q_b, n);
+    double trace = 0;
+    for (std::ptrdiff_t j = 0; j < n; ++j) trace += qb(j) * K_inv.col(j).cwiseProduct(E.col(j)).dot(qa);
+    r.trace = trace;
+  }
   return r;
 }
 
@@ -83,12 +152,17 @@ void moment_pair_vjp(const PairVjpArgs& v) {
   const PairArgs& a = v.pair;
   const std::ptrdiff_t n = a.n, d = a.d;
   pair_exponentials(a);
-  MapM G(a.Q, n, n);  // Q, overwritten by G = s (beta_a beta_b^T - K_inv) o Q
-  const CMapV ba(a.beta_a, n), bb(a.beta_b, n);
-  if (a.K_inv != nullptr) {
-    G = (v.s_bar * ((ba * bb.transpose()) - CMapM(a.K_inv, n, n)).array() * G.array()).matrix();
-  } else {
-    G = (v.s_bar * (ba * bb.transpose()).array() * G.array()).matrix();
+  // E, overwritten by G = s (beta_a beta_b^T - K_inv) o Q, with Q = q_a q_b^T o (1 + E)
+  // = exp(M), the pair's uncentred second-moment matrix.
+  MapM G(a.Q, n, n);
+  const CMapV ba(a.beta_a, n), bb(a.beta_b, n), qa(a.q_a, n), qb(a.q_b, n);
+  for (std::ptrdiff_t j = 0; j < n; ++j) {
+    auto g = G.col(j).array();
+    if (a.K_inv != nullptr) {
+      g = (v.s_bar * qb(j)) * (bb(j) * ba.array() - CMapM(a.K_inv, n, n).col(j).array()) * qa.array() * (1.0 + g);
+    } else {
+      g = (v.s_bar * qb(j) * bb(j)) * ba.array() * qa.array() * (1.0 + g);
+    }
   }
   Eigen::Map<Eigen::VectorXd> row(v.row, n), col(v.col, n);
   row = G.rowwise().sum();

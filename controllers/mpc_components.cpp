@@ -8,7 +8,7 @@ namespace {
 
 /// The structural parameters of each MPC type: attitude_states is gpmpc_translation's.
 std::vector<std::string> structural_parameters(mpc::Subsystem subsystem, MpcModelKind kind) {
-  if (subsystem == mpc::Subsystem::translation && kind == MpcModelKind::gp) return {"horizon", "attitude_states"};
+  if (has_attitude_states(subsystem, kind)) return {"horizon", "attitude_states"};
   return {"horizon"};
 }
 

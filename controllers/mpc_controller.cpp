@@ -59,9 +59,8 @@ MpcController::MpcController(Subsystem subsystem, MpcModelKind kind, ModelReader
       kind_(kind),
       horizon_(structural_integer(structural, "horizon", 1, 1, kMaxHorizon)),
       horizon_parameter_(horizon_),
-      attitude_states_(subsystem == Subsystem::translation && kind == MpcModelKind::gp
-                           ? structural_integer(structural, "attitude_states", 0, 0, 1)
-                           : 0),
+      attitude_states_(has_attitude_states(subsystem, kind) ? structural_integer(structural, "attitude_states", 0, 0, 1)
+                                                            : 0),
       attitude_states_parameter_(attitude_states_),
       reader_(std::move(reader)) {
   const auto& n = names_of(subsystem_);
@@ -178,7 +177,7 @@ void MpcController::declare_variables() {
           "wall-time budget per solve; 0 is off (a budget breaks byte-identical runs)");
   declare("sample_period", &sample_period_s_, C::parameter, V::fixed, "s",
           "sample period: the component's period, and the model's");
-  if (translation && kind_ == MpcModelKind::gp) {
+  if (has_attitude_states(subsystem_, kind_)) {
     declare("attitude_states", &attitude_states_parameter_, C::parameter, V::fixed,
             "structural: 1 adds phi, phi_dot, theta, theta_dot as inputs and model states (the attitude loop's lag), 0 not");
   }

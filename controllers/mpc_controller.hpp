@@ -52,6 +52,11 @@ namespace gpmpc::controllers {
 
 enum class MpcModelKind { gp, nominal };
 
+/// Whether the type has the structural parameter `attitude_states`: gpmpc_translation only.
+constexpr bool has_attitude_states(mpc::Subsystem subsystem, MpcModelKind kind) {
+  return subsystem == mpc::Subsystem::translation && kind == MpcModelKind::gp;
+}
+
 /// Reads a GP model file; throws Error(bad_model_file) naming the file. The gpmpc
 /// program reads the XML form and its text twin (gp::read_model_file); an FMU binary,
 /// which has no XML library, the text twin only (gp::read_model_text).

@@ -601,9 +601,7 @@ TEST(MpcComponent, AttitudeStatesAddInputsAndNeedACascadeModel) {
   auto c = registry().get("gpmpc_translation").create("c", {{"attitude_states", "1"}, {"horizon", "3"}});
   c->set_resource_directory(test::source_dir() / "scenarios" / "speed");
   c->set_string(c->value_reference("model"), "models/cascade.xml");
-  // As gpmpc_cascade.xml flies it. (Exact propagation with lbfgs fails here: with this
-  // model the exact second moment's round-off leaves ~2e-7 of noise on a cost of 1e-2,
-  // measured, and the line search stops on it.)
+  // As gpmpc_cascade.xml flies it (exact propagation would take seconds a solve here).
   c->set_string(c->value_reference("propagation"), "taylor");
   c->set_string(c->value_reference("solver"), "gauss_newton");
   c->setup_experiment(0, std::nullopt, std::nullopt);

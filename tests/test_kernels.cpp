@@ -28,22 +28,20 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
   const auto A = random_vector(n * d, 1, 1.0), B = random_vector(n * d, 2, 1.0);
   auto T = random_vector(d * d, 3, 0.1);
   const auto ba = random_vector(n, 6, 2.0), bb = random_vector(n, 7, 2.0), Kinv = random_vector(n * n, 8, 1.0);
-  auto Ta = random_vector(d * d, 4, 0.05), Tb = random_vector(d * d, 5, 0.05);
-  for (auto* M : {&T, &Ta, &Tb}) {
-    for (std::ptrdiff_t i = 0; i < d; ++i) {
-      for (std::ptrdiff_t j = 0; j < i; ++j) (*M)[j * d + i] = (*M)[i * d + j];  // symmetric
-    }
+  for (std::ptrdiff_t i = 0; i < d; ++i) {
+    for (std::ptrdiff_t j = 0; j < i; ++j) T[j * d + i] = T[i * d + j];  // symmetric
   }
+  const auto sa = random_vector(n, 4, 0.1), sb = random_vector(n, 5, 0.1);
   auto qa = random_vector(n, 13, 0.5), qb = random_vector(n, 14, 0.5);
   for (auto* q : {&qa, &qb}) {
     for (auto& x : *q) x += 0.6;  // q = E[k] > 0
   }
   std::vector<double> Q(n * n), work(static_cast<std::size_t>(pair_work_size(n, d)));
-  PairArgs p{n, d, A.data(), B.data(), T.data(), Ta.data(), Tb.data(), -0.3, qa.data(), qb.data(),
+  PairArgs p{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), -0.3, qa.data(), qb.data(),
              ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
   PairArgs diagonal = p;
   diagonal.B = p.A;
-  diagonal.Tb = p.Ta;
+  diagonal.s_b = p.s_a;
   diagonal.q_b = p.q_a;
 
   // Evidence inputs: squared differences of random points, a target, hyperparameters.
@@ -133,13 +131,11 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
   for (const double size : {1.0, 1e-9}) {
     SCOPED_TRACE(size);
     const auto A = random_vector(n * d, 21, 1.5), B = random_vector(n * d, 22, 1.5);
-    auto T = random_vector(d * d, 23, 0.8 * size), Ta = random_vector(d * d, 24, 0.5 * size),
-         Tb = random_vector(d * d, 25, 0.5 * size);
-    for (auto* M : {&T, &Ta, &Tb}) {
-      for (std::ptrdiff_t i = 0; i < d; ++i) {
-        for (std::ptrdiff_t j = 0; j < i; ++j) (*M)[j * d + i] = (*M)[i * d + j];
-      }
+    auto T = random_vector(d * d, 23, 0.8 * size);
+    for (std::ptrdiff_t i = 0; i < d; ++i) {
+      for (std::ptrdiff_t j = 0; j < i; ++j) T[j * d + i] = T[i * d + j];
     }
+    const auto sa = random_vector(n, 24, 2.0 * size), sb = random_vector(n, 25, 2.0 * size);
     auto qa = random_vector(n, 26, 0.4), qb = random_vector(n, 27, 0.4);
     for (auto* q : {&qa, &qb}) {
       for (auto& x : *q) x += 0.5;
@@ -147,11 +143,11 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
     const auto ba = random_vector(n, 28, 3.0), bb = random_vector(n, 29, 3.0), Kinv = random_vector(n * n, 30, 2.0);
     const double c0 = 0.4 * size;
     std::vector<double> Q(n * n), work(static_cast<std::size_t>(pair_work_size(n, d)));
-    PairArgs general{n, d, A.data(), B.data(), T.data(), Ta.data(), Tb.data(), c0, qa.data(), qb.data(),
+    PairArgs general{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),
                      ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
     PairArgs diagonal = general;
     diagonal.B = A.data();
-    diagonal.Tb = Ta.data();
+    diagonal.s_b = sa.data();
     diagonal.q_b = qa.data();
     diagonal.beta_b = ba.data();
     for (const PairArgs* args : {&general, &diagonal}) {
@@ -161,17 +157,17 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
         return static_cast<long double>(M[static_cast<std::size_t>(col * rows + row)]);
       };
       const auto& Bm = diag ? A : B;
-      const auto& Tbm = diag ? Ta : Tb;
+      const auto& sbm = diag ? sa : sb;
       const auto& qbm = diag ? qa : qb;
       const auto& bbm = diag ? ba : bb;
       long double quadratic = 0, trace = 0, quadratic_size = 0, trace_size = 0, largest = 0;
       for (std::ptrdiff_t i = 0; i < n; ++i) {
         for (std::ptrdiff_t j = 0; j < n; ++j) {
-          long double delta = c0;
+          long double delta = c0 - at(sa, i, 0, n) - at(sbm, j, 0, n);
           for (std::ptrdiff_t r = 0; r < d; ++r) {
             for (std::ptrdiff_t c = 0; c < d; ++c) {
-              delta += 0.5L * at(A, i, r, n) * at(Ta, r, c, d) * at(A, i, c, n) +
-                       0.5L * at(Bm, j, r, n) * at(Tbm, r, c, d) * at(Bm, j, c, n) +
+              delta += 0.5L * at(A, i, r, n) * at(T, r, c, d) * at(A, i, c, n) +
+                       0.5L * at(Bm, j, r, n) * at(T, r, c, d) * at(Bm, j, c, n) +
                        at(A, i, r, n) * at(T, r, c, d) * at(Bm, j, c, n);
             }
           }

@@ -19,10 +19,10 @@ struct TargetTerms {
   Matrix V;                   ///< nu (Sigma + Lambda)^-1
   Vector q;                   ///< q_i = E[k(x_i, x)]
   Vector w;                   ///< beta o q: the mean is its sum
-  /// R_self = Sigma Lambda^-1 + I: T_self = R_self^-1 Sigma = Lambda (Sigma + Lambda)^-1
-  /// Sigma, and log |R_self|. With them log k_i - log q_i = 1/2 log|R_self| - 1/2 a_i^T
-  /// T_self a_i (a_i the rows of `scaled`), which centres a pair's exponent.
-  Matrix T_self;
+  /// With R_self = Sigma Lambda^-1 + I and T_self = R_self^-1 Sigma = Lambda (Sigma +
+  /// Lambda)^-1 Sigma: log k_i - log q_i = 1/2 log|R_self| - s_i, s_i = 1/2 a_i^T T_self a_i
+  /// (a_i the rows of `scaled`), which centres a pair's exponent.
+  Vector s;
   double log_det_self = 0;
 };
 
@@ -42,16 +42,17 @@ TargetTerms target_terms(const GaussianProcess& gp, const Matrix& nu, const Matr
   t.q = (std::log(gp.hyperparameters().signal_variance()) - 0.5 * t.log_det_self -
          0.5 * t.V.cwiseProduct(nu).rowwise().sum().array()).exp().matrix();
   t.w = gp.beta().cwiseProduct(t.q);
-  t.T_self = t.inv_lambda.inverse().matrix().asDiagonal() * t.P.solve(Sigma);
-  t.T_self = 0.5 * (t.T_self + t.T_self.transpose()).eval();
+  Matrix T_self = t.inv_lambda.inverse().matrix().asDiagonal() * t.P.solve(Sigma);
+  T_self = 0.5 * (T_self + T_self.transpose()).eval();
+  t.s = 0.5 * (t.scaled * T_self).cwiseProduct(t.scaled).rowwise().sum();
   return t;
 }
 
 /// The D x D part of pair (a, b): R = Sigma (Lambda_a^-1 + Lambda_b^-1) + I factorised,
-/// T = R^-1 Sigma, the centring's T - T_self of each side, and the constant of Delta.
+/// T = R^-1 Sigma, and the constant of Delta.
 struct PairTerms {
   Eigen::PartialPivLU<Matrix> lu;
-  Matrix T, Ta, Tb;
+  Matrix T;
   double c0 = 0;
 };
 
@@ -62,10 +63,8 @@ PairTerms pair_terms(const TargetTerms& ta, const TargetTerms& tb, const Matrix&
   p.lu.compute(R);
   p.T = p.lu.solve(Sigma);
   p.T = 0.5 * (p.T + p.T.transpose()).eval();
-  p.Ta = p.T - ta.T_self;
-  p.Tb = p.T - tb.T_self;
   // Delta_ij = log Q_ij - log q_a,i - log q_b,j: -1/2 log|R| + 1/2 (a_i + b_j)^T T (a_i + b_j)
-  // + 1/2 log|R_a| - 1/2 a_i^T T_a a_i + the same for b.
+  // + 1/2 log|R_a| - s_a,i + the same for b.
   p.c0 = 0.5 * (ta.log_det_self + tb.log_det_self - std::log(std::abs(p.lu.determinant())));
   return p;
 }
@@ -78,8 +77,8 @@ kernels::PairArgs pair_args(const TargetTerms& ta, const TargetTerms& tb, const 
   args.A = ta.scaled.data();
   args.B = diagonal ? ta.scaled.data() : tb.scaled.data();
   args.T = p.T.data();
-  args.Ta = p.Ta.data();
-  args.Tb = diagonal ? p.Ta.data() : p.Tb.data();
+  args.s_a = ta.s.data();
+  args.s_b = diagonal ? ta.s.data() : tb.s.data();
   args.c0 = p.c0;
   args.q_a = ta.q.data();
   args.q_b = diagonal ? ta.q.data() : tb.q.data();

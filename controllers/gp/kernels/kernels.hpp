@@ -17,22 +17,21 @@ namespace gpmpc::gp::kernels {
 /// round-off on the covariance and not on the second moment. With q_a,i = E[k_a(x_i, x)]
 /// and the uncentred Q_ij = E[k_a(x_i, x) k_b(x_j, x)] = q_a,i q_b,j exp(Delta_ij),
 ///   Delta_ij = c_a[i] + c_b[j] + c0 + (A T B^T)_ij,
-///   c_a[i] = 1/2 a_i^T Ta a_i,  c_b[j] = 1/2 b_j^T Tb b_j,
+///   c_a[i] = 1/2 a_i^T T a_i - s_a[i],  c_b[j] = 1/2 b_j^T T b_j - s_b[j],
 /// the kernel writes E = expm1(Delta) (n x n, into Q) and returns
 ///   quadratic = sum_ij beta_a,i q_a,i E_ij beta_b,j q_b,j = beta_a^T (Q - q_a q_b^T) beta_b
-/// and, when K_inv is not null, trace = sum_ij K_inv_ij q_a,i q_b,j E_ij. Every term of
-/// Delta is of the order of Sigma, so neither sum cancels against the means.
-/// A, B are n x d (rows a_i, b_j); T, Ta, Tb are d x d symmetric; all column-major. A
-/// diagonal pair passes the same A and Ta twice (and the same q), and only half of E is
-/// evaluated.
+/// and, when K_inv is not null, trace = sum_ij K_inv_ij q_a,i q_b,j E_ij. Delta and its
+/// terms are of the order of Sigma, so neither sum cancels against the means.
+/// A, B are n x d (rows a_i, b_j), T is d x d symmetric, all column-major. A diagonal
+/// pair passes the same A and s twice (and the same q), and only half of E is evaluated.
 struct PairArgs {
   std::ptrdiff_t n = 0;
   std::ptrdiff_t d = 0;
   const double* A = nullptr;
   const double* B = nullptr;
   const double* T = nullptr;
-  const double* Ta = nullptr;
-  const double* Tb = nullptr;
+  const double* s_a = nullptr;  ///< n
+  const double* s_b = nullptr;  ///< n
   double c0 = 0;
   const double* q_a = nullptr;
   const double* q_b = nullptr;
@@ -40,7 +39,7 @@ struct PairArgs {
   const double* beta_b = nullptr;
   const double* K_inv = nullptr;  ///< n x n, or null
   double* Q = nullptr;            ///< n x n workspace
-  double* work = nullptr;         ///< 2 n x d + 4 n workspace
+  double* work = nullptr;         ///< pair_work_size(n, d) workspace
 };
 /// The workspace doubles PairArgs::work needs.
 constexpr std::ptrdiff_t pair_work_size(std::ptrdiff_t n, std::ptrdiff_t d) { return 2 * n * d + 4 * n; }

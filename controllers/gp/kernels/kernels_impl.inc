@@ -92,7 +92,8 @@ void expm1_in_place(double* x, const double* shift, double offset, std::ptrdiff_
 }
 
 /// E = expm1(Delta) of a pair, into a.Q (full, mirrored for a diagonal pair), with
-///   Delta_ij = ca_i + cb_j + c0 + (A T B^T)_ij,  ca_i = 1/2 a_i^T Ta a_i,  cb_j = 1/2 b_j^T Tb b_j,
+///   Delta_ij = ca_i + cb_j + c0 + (A T B^T)_ij,  ca_i = 1/2 a_i^T T a_i - s_a,i,
+///   cb_j = 1/2 b_j^T T b_j - s_b,j,
 /// and w_a = beta_a o q_a, w_b = beta_b o q_b into the work vectors (returned).
 struct PairWork {
   const double* w_a;
@@ -100,23 +101,24 @@ struct PairWork {
 };
 PairWork pair_exponentials(const PairArgs& a) {
   const std::ptrdiff_t n = a.n, d = a.d;
-  const CMapM A(a.A, n, d), B(a.B, n, d), T(a.T, d, d), Ta(a.Ta, d, d), Tb(a.Tb, d, d);
-  const bool symmetric = a.A == a.B && a.Ta == a.Tb;  // then E is symmetric
+  const CMapM A(a.A, n, d), B(a.B, n, d), T(a.T, d, d);
+  const bool symmetric = a.A == a.B && a.s_a == a.s_b;  // then E is symmetric
   MapM Q(a.Q, n, n);
   MapM AT(a.work, n, d), BT(a.work + n * d, n, d);
   double* const vectors = a.work + 2 * n * d;
   Eigen::Map<Eigen::VectorXd> ca(vectors, n), cb(vectors + n, n), wa(vectors + 2 * n, n), wb(vectors + 3 * n, n);
-  AT.noalias() = A * Ta;
-  ca = 0.5 * AT.cwiseProduct(A).rowwise().sum();
+  // The n x d x d products are small: coefficient-based (lazy) products skip the GEMM's
+  // packing, which costs more than the arithmetic at these sizes.
+  AT.noalias() = A.lazyProduct(T);
+  ca = 0.5 * AT.cwiseProduct(A).rowwise().sum() - CMapV(a.s_a, n);
   wa = CMapV(a.beta_a, n).cwiseProduct(CMapV(a.q_a, n));
   wb = CMapV(a.beta_b, n).cwiseProduct(CMapV(a.q_b, n));
   if (symmetric) {
     cb = ca;
   } else {
-    BT.noalias() = B * Tb;
-    cb = 0.5 * BT.cwiseProduct(B).rowwise().sum();
+    BT.noalias() = B.lazyProduct(T);
+    cb = 0.5 * BT.cwiseProduct(B).rowwise().sum() - CMapV(a.s_b, n);
   }
-  AT.noalias() = A * T;
   Q.noalias() = AT * B.transpose();
   // One pass: add the row and column terms and take expm1. A diagonal pair has a
   // symmetric E: the lower triangle, mirrored.

@@ -435,7 +435,7 @@ TEST(MomentMatching, CovarianceKeepsItsDigitsOnIllConditionedShippedModels) {
     //  - off the diagonal, 1e-8 of sd_a sd_b: the centred sums' own round-off (measured
     //    2.5e-10);
     //  - on it, 1e-11 sf^2: the floor of sf^2 - |L^-1 q|^2, which the deterministic
-    //    variance shares (measured 1.3e-12 sf^2 at Sigma = 0 and here alike);
+    //    variance shares (measured 1.3e-12 sf^2 at Sigma = 0, 1.7e-12 here);
     //  - the two long-double forms, 1e-6 of sd_a sd_b: the textbook one's round-off
     //    (2.5e-7 measured), which checks the centring's algebra on these models.
     for (Eigen::Index a = 0; a < E; ++a) {

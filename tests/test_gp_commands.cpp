@@ -286,12 +286,14 @@ TEST(GpCommands, ShippedModelsAreWhatTheirCommandsRegenerate) {
     for (std::size_t a = 0; a < shipped.gps().size(); ++a) {
       // Another build or kernel variant rounds differently, so the optimiser stops at a
       // slightly different point of a flat optimum (measured: 3e-4 in log space between
-      // the -O3 and the sanitizer -O1 builds). What it controls is the evidence: equal
-      // to its stopping tolerance ftol = 1e-8 relative, allowed 1e-6; the
-      // hyperparameters themselves within 1e-2 in log space.
+      // the -O3 and the sanitizer -O1 builds). What it controls is the evidence, allowed
+      // 1e-5 relative (1e-3 nats here, far below the 0.1 nats that tell optima apart):
+      // the sanitizer build on an AVX2 (x86-64-v3) machine stopped 1.03e-6 relative
+      // (1.0e-4 nats, d_z_dot) above the shipped model, measured; the hyperparameters
+      // themselves within 1e-2 in log space.
       const double lml1 = shipped.gps()[a].log_marginal_likelihood();
       const double lml2 = again.gps()[a].log_marginal_likelihood();
-      EXPECT_NEAR(lml1, lml2, 1e-6 * std::abs(lml1)) << shipped.target_names()[a];
+      EXPECT_NEAR(lml1, lml2, 1e-5 * std::abs(lml1)) << shipped.target_names()[a];
       const gp::Vector h1 = shipped.gps()[a].hyperparameters().pack();
       const gp::Vector h2 = again.gps()[a].hyperparameters().pack();
       EXPECT_LT((h1 - h2).cwiseAbs().maxCoeff(), 1e-2) << shipped.target_names()[a];

@@ -123,7 +123,7 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
 }
 
 // A pair's centred sums against plain long-double loops with expm1l, in every variant:
-// exponents Delta up to |Delta| = 7.4 (the range reduction's k up to 10) and, scaled by
+// exponents Delta up to |Delta| = 11.9 (the range reduction's k up to 17) and, scaled by
 // 1e-9, exponents near zero, where exp(Delta) - 1 would keep only seven digits of each
 // entry (that form fails this test).
 TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
@@ -182,7 +182,7 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
         }
       }
       if (size == 1.0) {
-        EXPECT_GT(largest, 6.0);  // measured 7.4: the range reduction reaches |k| = 10
+        EXPECT_GT(largest, 6.0);  // measured 11.9: the range reduction reaches |k| = 17
       }
       for (std::size_t v = 0; v < available_count(); ++v) {
         SCOPED_TRACE(std::string(available(v).name));

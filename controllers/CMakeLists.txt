@@ -45,6 +45,12 @@ foreach(name IN ITEMS baseline v3 v4)
   set(source gp/kernels/kernels_${name}.cpp)
   target_sources(gpmpc_gp_kernels PRIVATE ${source})
   set(options ${flag} -DEigen=GpmpcEigen_${name})
+  if(GPMPC_SANITIZERS)
+    # The sanitizer preset builds at -O1. The kernels' panel walks are most of a
+    # sanitized flight (point_moments: 78 % of the 380 s cascade test); at -O2 that test
+    # takes 318 s. They stay instrumented.
+    list(APPEND options -O2)
+  endif()
   if(name STREQUAL "v4")
     # GCC 12 warns inside its own avx512fintrin.h, whose _mm512_undefined_* helpers
     # initialise a variable from itself on purpose, when Eigen's AVX-512 packets are

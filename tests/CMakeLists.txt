@@ -1,6 +1,15 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# Each test's time limit. The sanitizer build runs the flight tests 40-60x slower than
+# the release build: ClosedLoop.TheCascadeModelBeatsTheNominalMpcOverTheSameAttitudeLoop
+# takes 6 s there and 278-333 s under ASan + UBSan on the CI's two cores (measured).
+if(GPMPC_SANITIZERS)
+  set(GPMPC_TEST_TIMEOUT 900)
+else()
+  set(GPMPC_TEST_TIMEOUT 300)
+endif()
+
 # gpmpc_add_test(name sources... LIBS libs...)
 function(gpmpc_add_test name)
   cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
@@ -10,7 +19,7 @@ function(gpmpc_add_test name)
   target_compile_definitions(${name} PRIVATE GPMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              GPMPC_BINARY_DIR="${PROJECT_BINARY_DIR}")
   gpmpc_set_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${GPMPC_TEST_TIMEOUT})
 endfunction()
 
 gpmpc_add_test(test_plant test_plant_model.cpp test_integrator.cpp test_small_vector_ops.cpp
@@ -41,7 +50,7 @@ if(GPMPC_WITH_MPI AND MPIEXEC_EXECUTABLE)
   add_test(NAME Study.UnderMpiWritesWhatOneProcessWrites
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi_study.sh ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:gpmpc>
                    ${CMAKE_CURRENT_SOURCE_DIR}/data/scenarios)
-  set_tests_properties(Study.UnderMpiWritesWhatOneProcessWrites PROPERTIES TIMEOUT 300
+  set_tests_properties(Study.UnderMpiWritesWhatOneProcessWrites PROPERTIES TIMEOUT ${GPMPC_TEST_TIMEOUT}
                        ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
 endif()
 

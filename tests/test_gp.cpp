@@ -122,18 +122,31 @@ TEST(Training, NoiseFreeDataAreInterpolated) {
 TEST(Training, PenaltyGradientMatchesCentralDifferences) {
   const Vector theta = (Vector(4) << 2.0, -3.5, 1.0, -6.0).finished();
   const Vector spread = (Vector(2) << -0.5, 0.3).finished();
-  TrainingOptions options;
-  Vector g = Vector::Zero(4);
-  const double f = training_penalty(theta, spread, options, &g);
-  EXPECT_GT(f, 0.0);
-  for (Eigen::Index i = 0; i < 4; ++i) {
-    Vector p = theta, m = theta;
-    p(i) += 1e-6;
-    m(i) -= 1e-6;
-    const double fd = (training_penalty(p, spread, options, nullptr) - training_penalty(m, spread, options, nullptr)) / 2e-6;
-    // The penalty is a 30th power: relative FD truncation ~ (30 h / u)^2 ~ 1e-9.
-    EXPECT_NEAR(g(i), fd, 1e-6 * std::max(1.0, std::abs(fd))) << i;
+  for (const double prior_sd : {0.0, 0.7}) {
+    SCOPED_TRACE(prior_sd);
+    TrainingOptions options;
+    options.lengthscale_prior_sd = prior_sd;
+    Vector g = Vector::Zero(4);
+    const double f = training_penalty(theta, spread, options, &g);
+    EXPECT_GT(f, 0.0);
+    for (Eigen::Index i = 0; i < 4; ++i) {
+      Vector p = theta, m = theta;
+      p(i) += 1e-6;
+      m(i) -= 1e-6;
+      const double fd = (training_penalty(p, spread, options, nullptr) - training_penalty(m, spread, options, nullptr)) / 2e-6;
+      // The curb is a 30th power: relative FD truncation ~ (30 h / u)^2 ~ 1e-9 (the
+      // prior is quadratic, exact under central differences).
+      EXPECT_NEAR(g(i), fd, 1e-6 * std::max(1.0, std::abs(fd))) << i;
+    }
   }
+  // The prior alone, against its closed form: l_0 = exp(2), std(x_0) = exp(-0.5), D = 2.
+  TrainingOptions with, without;
+  with.lengthscale_prior_sd = 0.7;
+  const double mu = std::sqrt(2.0) + 0.5 * std::log(24.0);
+  const double u0 = 2.0 + 0.5 - mu, u1 = -3.5 - 0.3 - mu;
+  // 1e-12: a sum of a few terms of order 10.
+  EXPECT_NEAR(training_penalty(theta, spread, with, nullptr) - training_penalty(theta, spread, without, nullptr),
+              (u0 * u0 + u1 * u1) / (2 * 0.49), 1e-12);
 }
 
 TEST(Training, RepeatsToTheBitWithinOneProcess) {
@@ -496,6 +509,45 @@ TEST(MomentMatching, FullJacobiansAgreeWithTheReverseModeAndDifferences) {
                              J.dcov_dSigma.transpose() * Eigen::Map<const Vector>(adj.covariance.data(), 4) +
                              J.dcross_dSigma.transpose() * Eigen::Map<const Vector>(adj.input_output_covariance.data(), 6);
   EXPECT_TRUE(test::all_near(std::span(via_J_Sigma.data(), 9), std::span(g.Sigma.data(), 9), 1e-12));
+}
+
+TEST(GpModel, CentredTargetsRevertToTheTrainingMeanWithThePriorVarianceFarFromTheData) {
+  // Issue 12 §2, for every scaling: far from the data every kernel entry underflows to 0,
+  // so the prediction is the prior's, the training mean with variance (scale sf)^2.
+  const Matrix X = random_inputs(50, 3, 53);
+  Matrix Y(50, 2);
+  for (Eigen::Index i = 0; i < 50; ++i) {
+    Y(i, 0) = 1e-3 * smooth_function(X.row(i).transpose(), 0);
+    Y(i, 1) = 5.0 + smooth_function(X.row(i).transpose(), 1);  // far from zero
+  }
+  const Vector mean = Y.colwise().mean().transpose();
+  // 1e3 spreads from the data: exp(-(1e3 / 100)^2 / 2) < 1e-21 even at the longest
+  // lengthscale the box allows (100 spreads), so k is 0 to within rounding.
+  const Vector far = X.colwise().maxCoeff().transpose() +
+                     1e3 * (X.colwise().maxCoeff() - X.colwise().minCoeff()).transpose();
+  for (auto scaling : {Scaling::none, Scaling::standard, Scaling::minmax}) {
+    SCOPED_TRACE(std::string(to_string(scaling)));
+    TrainingOptions options;
+    options.centre_targets = true;
+    const auto model = GpModel::train({"a", "b", "c"}, {"f", "g"}, X, Y, scaling, options);
+    for (const bool noise : {false, true}) {
+      const auto p = model.predict(far, noise);
+      for (Eigen::Index a = 0; a < 2; ++a) {
+        const auto& h = model.gps()[static_cast<std::size_t>(a)].hyperparameters();
+        const double sy = model.target_scaling().scale(a);
+        const double prior = sy * sy * (std::exp(2 * h.log_signal_std) + (noise ? std::exp(2 * h.log_noise_std) : 0.0));
+        // 1e-14: the offset plus scale * 0, and the mean's own rounding.
+        EXPECT_NEAR(p.mean(a), mean(a), 1e-14 * (std::abs(mean(a)) + sy)) << a;
+        // 1e-12: sf^2 - |L^-1 k|^2 with k = 0, only the exponentials' rounding.
+        EXPECT_NEAR(p.variance(a), prior, 1e-12 * prior) << a;
+      }
+    }
+  }
+  // Without centring, minmax puts the prior mean at 0.1 of the way up from the minimum
+  // (the paper's scaling), so far predictions are not the mean: what §2 mends.
+  const auto uncentred = GpModel::train({"a", "b", "c"}, {"f", "g"}, X, Y, Scaling::minmax, TrainingOptions{});
+  const double sd = std::sqrt((Y.col(1).array() - mean(1)).square().mean());
+  EXPECT_GT(std::abs(uncentred.predict(far, false).mean(1) - mean(1)), 0.5 * sd);
 }
 
 TEST(GpModel, ScalingIsTransparentAndConstantColumnsAreRejected) {

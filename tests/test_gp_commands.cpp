@@ -2,6 +2,9 @@
 // bad-data messages.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <fstream>
+#include <map>
 #include <sstream>
 
 #include "cli_runner.hpp"
@@ -298,6 +301,75 @@ TEST(GpCommands, ShippedModelsAreWhatTheirCommandsRegenerate) {
       const gp::Vector h2 = again.gps()[a].hyperparameters().pack();
       EXPECT_LT((h1 - h2).cwiseAbs().maxCoeff(), 1e-2) << shipped.target_names()[a];
     }
+  }
+}
+
+// Issue 12 §2 on the collected data: centred targets alone let d_x_dot and d_z_dot fall
+// into the optimum where short lengthscales make the noise signal (measured: sn 5e-5
+// against a noise of 5e-3; hold-out RMSE 1.03 and 1.09 x predicting the mean); the
+// lengthscale prior keeps them out of it, and holds out as the shipped (uncentred
+// minmax) model does.
+TEST(GpCommands, TheLengthscalePriorKeepsCentredTargetsOutOfTheInterpolatingOptimum) {
+  const auto dir = test::scratch_dir("gp_prior");
+  const auto scenario = (test::source_dir() / "scenarios" / "collect_lorenz.xml").string();
+  ASSERT_EQ(cli({"collect", scenario, "-o", (dir / "train").string()}).code, 0);
+  ASSERT_EQ(cli({"collect", scenario, "--seed", "2", "-o", (dir / "test").string()}).code, 0);
+  const auto held_out = (dir / "test" / "translation.csv").string();
+  // Per target: hold-out RMSE, the mean baseline's RMSE, coverage within 2 SD.
+  struct Score {
+    double rmse, rmse_mean, coverage_2sd;
+  };
+  auto evaluate = [&](const std::string& model, const std::string& name) {
+    const auto report = (dir / (name + ".csv")).string();
+    const auto r = cli({"evaluate", model, held_out, "--noise", "-o", report});
+    EXPECT_EQ(r.code, 0) << r.err;
+    // The report's first column is the target's name: split by hand, not read as numbers.
+    std::ifstream in(report);
+    std::vector<std::vector<std::string>> lines;
+    for (std::string line; std::getline(in, line);) {
+      std::vector<std::string> fields;
+      std::stringstream fields_in(line);
+      for (std::string f; std::getline(fields_in, f, ',');) fields.push_back(f);
+      lines.push_back(fields);
+    }
+    std::map<std::string, Score> scores;
+    if (lines.empty()) return scores;
+    auto at = [&](const std::vector<std::string>& row, const std::string& column) {
+      const auto c = std::find(lines[0].begin(), lines[0].end(), column) - lines[0].begin();
+      return std::stod(row.at(static_cast<std::size_t>(c)));
+    };
+    for (std::size_t i = 1; i < lines.size(); ++i) {
+      scores[lines[i].at(0)] = {at(lines[i], "rmse"), at(lines[i], "rmse_mean"), at(lines[i], "coverage_2sd")};
+    }
+    return scores;
+  };
+  auto train = [&](const std::string& name, std::vector<std::string> extra) {
+    const auto out = (dir / (name + ".xml")).string();
+    std::vector<std::string> args = {"train", (dir / "train" / "translation.csv").string(), "--inputs",
+                                      "x,x_dot,y,y_dot,z,z_dot,U1,ux,uy", "--targets", "d_x_dot,d_z_dot",
+                                      "--points", "170", "--scale", "minmax", "--centre-targets", "-o", out};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const auto r = cli(args);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return evaluate(out, name);
+  };
+  const auto shipped = evaluate((test::source_dir() / "scenarios" / "models" / "translation.xml").string(), "shipped");
+  const auto evidence = train("evidence", {});
+  const auto prior = train("prior", {"--lengthscale-prior", "0.7"});
+  // The trap is there: without the prior one target holds out worse than its mean.
+  EXPECT_GT(std::max(evidence.at("d_x_dot").rmse / evidence.at("d_x_dot").rmse_mean,
+                     evidence.at("d_z_dot").rmse / evidence.at("d_z_dot").rmse_mean),
+            1.0);
+  for (const char* target : {"d_x_dot", "d_z_dot"}) {
+    SCOPED_TRACE(target);
+    const auto& p = prior.at(target);
+    // Measured 0.83 and 0.96 of the mean baseline; 1.000 of the shipped model's RMSE
+    // and 0.993. Stated: within 2 % of the shipped model, and better than the mean.
+    EXPECT_LT(p.rmse, 1.02 * shipped.at(target).rmse);
+    EXPECT_LT(p.rmse, p.rmse_mean);
+    // Measured 96.6 % and 95.7 %; the band of issue 12 §4.
+    EXPECT_GE(p.coverage_2sd, 0.93);
+    EXPECT_LE(p.coverage_2sd, 0.97);
   }
 }
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "components/error.hpp"
 #include "components/random.hpp"
@@ -49,9 +50,11 @@ Data smooth(std::uint64_t seed, Eigen::Index n = 150) {
   return d;
 }
 
-TrainingResult train(const Data& d, int restarts, int converged = TrainingOptions{}.converged_candidates) {
+TrainingResult train(const Data& d, int restarts, int converged = TrainingOptions{}.converged_candidates,
+                     double lengthscale_prior_sd = 0) {
   TrainingOptions o;
   o.restarts = restarts;
+  o.lengthscale_prior_sd = lengthscale_prior_sd;
   o.converged_candidates = converged;
   o.seed = d.seed;
   return train_hyperparameters(PairwiseDifferences(d.X), d.X, d.y, o);
@@ -99,6 +102,30 @@ TEST(TrainingMultiStart, EvidenceNeverFallsAsStartsAreAdded) {
         }
         EXPECT_GE(r.log_marginal_likelihood, previous.log_marginal_likelihood) << name << " R=" << R;
       }
+      previous = r;
+    }
+  }
+}
+
+TEST(TrainingMultiStart, WithTheLengthscalePriorThePosteriorNeverFallsAsStartsAreAdded) {
+  // MAP training chooses by the posterior (evidence + log prior), so that is what is
+  // monotone in R by the same construction.
+  for (const auto& [name, d] : {std::pair{"trap", two_scales(6, 30, 0.3)}, std::pair{"smooth", smooth(3)}}) {
+    TrainingResult previous;
+    for (int R = 1; R <= 8; ++R) {
+      const auto r = train(d, R, TrainingOptions{}.converged_candidates, 0.7);
+      if (R > 1) {
+        for (std::size_t k = 0; k + 1 < r.starts.size(); ++k) {
+          EXPECT_EQ(r.starts[k].final_objective, previous.starts[k].final_objective) << name << " R=" << R;
+        }
+        EXPECT_LE(best_objective(r), best_objective(previous)) << name << " R=" << R;
+      }
+      // The result is the start of the best posterior, not of the best evidence.
+      double chosen = std::numeric_limits<double>::quiet_NaN();
+      for (const auto& s : r.starts) {
+        if (s.converged && s.log_evidence == r.log_marginal_likelihood) chosen = s.final_objective;
+      }
+      EXPECT_EQ(chosen, best_objective(r)) << name << " R=" << R;
       previous = r;
     }
   }

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <fstream>
 #include <iomanip>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <thread>
@@ -51,6 +52,8 @@ struct TrainArgs {
   int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::uint64_t seed = 1;
   double noise_floor = 1e-6;
+  double lengthscale_prior = 0;  ///< TrainingOptions::lengthscale_prior_sd
+  bool centre_targets = false;
   std::optional<double> period;
   std::optional<std::size_t> sparse;  ///< inducing points of a sparse (VFE) model
   std::string inducing = "kmeans";
@@ -99,6 +102,9 @@ int train(const TrainArgs& a, std::ostream& out) {
   require(std::isfinite(a.noise_floor) && a.noise_floor >= 0 && a.noise_floor < 1, ErrorCode::bad_argument,
           "--noise-floor " + format_real(a.noise_floor) +
               ": expected the smallest noise std relative to std(target), in [0, 1)");
+  require(std::isfinite(a.lengthscale_prior) && a.lengthscale_prior >= 0, ErrorCode::bad_argument,
+          "--lengthscale-prior " + format_real(a.lengthscale_prior) +
+              ": expected the prior's standard deviation in log lengthscale, > 0 (or 0 for the evidence alone)");
   (void)check_output_path(a.output, "model file", {a.data});  // before the training, not after
   const auto table = read_csv(a.data);
   refuse_duplicate_names(table);
@@ -153,6 +159,8 @@ int train(const TrainArgs& a, std::ostream& out) {
   options.threads = a.jobs;
   options.seed = a.seed;
   options.noise_floor = a.noise_floor;
+  options.lengthscale_prior_sd = a.lengthscale_prior;
+  options.centre_targets = a.centre_targets;
   options.sparse_points = a.sparse ? static_cast<Eigen::Index>(*a.sparse) : 0;
   options.inducing = *inducing;
   std::vector<TrainingResult> results;
@@ -196,6 +204,14 @@ int train(const TrainArgs& a, std::ostream& out) {
         << ", hold-out MSE = ";
     if (Xh.rows() > 0) out << hold_se / static_cast<double>(Xh.rows());
     else out << "(no rows held out)";
+    if (a.lengthscale_prior > 0 && !a.sparse) {
+      double best = std::numeric_limits<double>::infinity();  // the best converged start's objective
+      for (const auto& s : results[t].starts) {
+        if (s.converged) best = std::min(best, s.final_objective);
+      }
+      out << std::fixed << std::setprecision(4) << ", log posterior (with the lengthscale prior) = " << -best
+          << std::scientific << std::setprecision(3);
+    }
     const auto& report = model.training_reports()[t];
     out << ", " << results[t].evaluations << " evaluations, " << report.converged_starts << " of " << report.starts
         << " starts converged, |projected gradient| = " << std::setprecision(2) << report.gradient_norm
@@ -421,6 +437,13 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_option("--seed", args->seed, "seed of the spread starts")->capture_default_str()->check(seed_check());
                         c.add_option("--noise-floor", args->noise_floor, "smallest noise std relative to std(target)")
                             ->capture_default_str();
+                        c.add_option("--lengthscale-prior", args->lengthscale_prior,
+                                     "MAP training: a log-normal prior of this sd on every lengthscale, "
+                                     "scaled to the input count (0: the evidence alone)")
+                            ->capture_default_str();
+                        c.add_flag("--centre-targets", args->centre_targets,
+                                   "offset the targets by their training mean under every --scale, so "
+                                   "that far from the data the model predicts that mean");
                         c.add_option("--period", args->period,
                                      "sample period [s] of the data (default: its 'period' column)");
                         c.add_option("--sparse", args->sparse,

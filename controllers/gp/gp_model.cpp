@@ -53,6 +53,14 @@ AffineScaling AffineScaling::fit(const Matrix& data, Scaling scaling,
   return s;
 }
 
+AffineScaling AffineScaling::fit_targets(const Matrix& data, Scaling scaling,
+                                         const std::vector<std::string>& column_names) {
+  AffineScaling s = fit(data, scaling, column_names);
+  // The GP's zero prior mean is the training mean, whatever the spread's scaling.
+  s.offset = data.colwise().mean().transpose();
+  return s;
+}
+
 Matrix AffineScaling::to_scaled(const Matrix& physical) const {
   return ((physical.rowwise() - offset.transpose()).array().rowwise() / scale.transpose().array()).matrix();
 }
@@ -133,7 +141,8 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
                        const Matrix& X, const Matrix& Y, Scaling scaling, const TrainingOptions& options,
                        std::vector<TrainingResult>* results) {
   auto input_scaling = AffineScaling::fit(X, scaling, input_names);
-  auto target_scaling = AffineScaling::fit(Y, scaling, target_names);
+  auto target_scaling = options.centre_targets ? AffineScaling::fit_targets(Y, scaling, target_names)
+                                               : AffineScaling::fit(Y, scaling, target_names);
   const Matrix Xs = input_scaling.to_scaled(X);
   const Matrix Ys = target_scaling.to_scaled(Y);
   // Shared by every target, read only: the pairwise input differences of the full GP

@@ -28,6 +28,9 @@ struct AffineScaling {
   /// Fits the scaling to the columns of `data`; a constant column under standard or
   /// minmax scaling throws bad_argument naming column_names[j].
   static AffineScaling fit(const Matrix& data, Scaling scaling, const std::vector<std::string>& column_names);
+  /// As fit, for targets: the offset is the column's mean under every scaling, so that
+  /// the GP's zero prior mean stands for the training mean.
+  static AffineScaling fit_targets(const Matrix& data, Scaling scaling, const std::vector<std::string>& column_names);
   [[nodiscard]] Matrix to_scaled(const Matrix& physical) const;  // rows are observations
 };
 

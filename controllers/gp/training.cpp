@@ -76,6 +76,15 @@ double training_penalty(const Vector& theta, const Vector& log_input_spread, con
   for (Eigen::Index d = 0; d < D; ++d) {
     term(theta(d) - log_input_spread(d), std::log(options.max_lengthscale_ratio), d, -1);
   }
+  if (options.lengthscale_prior_sd > 0) {
+    const double mu = std::sqrt(2.0) + 0.5 * std::log(12.0 * static_cast<double>(D));
+    const double precision = 1.0 / (options.lengthscale_prior_sd * options.lengthscale_prior_sd);
+    for (Eigen::Index d = 0; d < D; ++d) {
+      const double u = theta(d) - log_input_spread(d) - mu;
+      penalty += 0.5 * precision * u * u;
+      if (gradient != nullptr) (*gradient)(d) += precision * u;
+    }
+  }
   return penalty;
 }
 
@@ -265,9 +274,14 @@ TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Mat
     // The result is the converged start of highest evidence. Each converged start is an
     // optimum of the penalised objective, so each respects the curbs; choosing by the
     // evidence itself makes the reported evidence, not just the objective, monotone in R.
+    // With the lengthscale prior the objective is the log posterior, and the start of
+    // the highest posterior is chosen: the evidence alone would pick the very optimum
+    // the prior is there to avoid. The posterior is then what is monotone in R.
     if (record.converged && std::isfinite(record.final_objective)) {
       record.log_evidence = -evidence(Eigen::Map<const Vector>(x.data(), P), nullptr);
-      if (best_x.empty() || record.log_evidence > best_evidence) {
+      const bool better = options.lengthscale_prior_sd > 0 ? record.final_objective < best_value
+                                                           : record.log_evidence > best_evidence;
+      if (best_x.empty() || better) {
         best_evidence = record.log_evidence;
         best_value = record.final_objective;
         best_x = x;

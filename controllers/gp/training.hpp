@@ -67,6 +67,16 @@ struct TrainingOptions {
   /// max_lengthscale_ratio makes a dimension irrelevant in name only.
   double max_signal_to_noise = 500;
   double max_lengthscale_ratio = 100;
+  /// 0: the evidence alone (type-II maximum likelihood). s > 0: a log-normal prior on
+  /// every lengthscale is added (MAP), log(l_d / std(x_d)) ~ N(mu_D, s^2) with
+  /// mu_D = sqrt(2) + log(12 D) / 2: the dimension-scaled prior of Hvarfner et al. (2024,
+  /// "Vanilla Bayesian optimization performs great in high dimensions") for inputs on
+  /// the unit cube, whose standard deviation is 1/sqrt(12). It keeps the optimiser out
+  /// of the basin where short lengthscales turn the noise into signal.
+  double lengthscale_prior_sd = 0;
+  /// false: the targets are scaled as the inputs are. true: their offset is the
+  /// training mean under every scaling, so that the GP's zero prior mean stands for it.
+  bool centre_targets = false;
   /// 0: the full GP. M > 0: a sparse (VFE) GP on M inducing inputs chosen by
   /// `inducing` from the training inputs, shared by every target; the hyperparameters
   /// then maximise the VFE bound (sparse.hpp).
@@ -74,7 +84,8 @@ struct TrainingOptions {
   InducingSelection inducing = InducingSelection::kmeans;
 };
 
-/// The penalty above, with its gradient added into `gradient` when given.
+/// The penalty above plus the negative log lengthscale prior (without its constant),
+/// with its gradient added into `gradient` when given.
 double training_penalty(const Vector& theta, const Vector& log_input_spread, const TrainingOptions& options,
                         Vector* gradient);
 

@@ -138,14 +138,7 @@ TEST(EvaluateCommand, PrintsTheTableNamesAWorseThanLinearTargetAndWritesTheRepor
   EXPECT_EQ(r.out.find("f: worse than the linear baseline"), std::string::npos) << r.out;
   // The report: a header and one row per target (the first column is the name, so it
   // is split here rather than read as numbers).
-  std::ifstream in(report);
-  std::vector<std::vector<std::string>> lines;
-  for (std::string line; std::getline(in, line);) {
-    std::vector<std::string> fields;
-    std::stringstream fields_in(line);
-    for (std::string f; std::getline(fields_in, f, ',');) fields.push_back(f);
-    lines.push_back(fields);
-  }
+  const auto lines = test::read_csv_fields(report);
   ASSERT_EQ(lines.size(), 3U);
   EXPECT_EQ(lines[0].front(), "target");
   EXPECT_EQ(lines[0].back(), "with_noise");

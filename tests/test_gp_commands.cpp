@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <fstream>
 #include <map>
 #include <sstream>
 
@@ -323,15 +322,7 @@ TEST(GpCommands, TheLengthscalePriorKeepsCentredTargetsOutOfTheInterpolatingOpti
     const auto report = (dir / (name + ".csv")).string();
     const auto r = cli({"evaluate", model, held_out, "--noise", "-o", report});
     EXPECT_EQ(r.code, 0) << r.err;
-    // The report's first column is the target's name: split by hand, not read as numbers.
-    std::ifstream in(report);
-    std::vector<std::vector<std::string>> lines;
-    for (std::string line; std::getline(in, line);) {
-      std::vector<std::string> fields;
-      std::stringstream fields_in(line);
-      for (std::string f; std::getline(fields_in, f, ',');) fields.push_back(f);
-      lines.push_back(fields);
-    }
+    const auto lines = test::read_csv_fields(report);
     std::map<std::string, Score> scores;
     if (lines.empty()) return scores;
     auto at = [&](const std::vector<std::string>& row, const std::string& column) {

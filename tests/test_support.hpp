@@ -92,6 +92,20 @@ inline std::string read_text(const std::filesystem::path& path) {
   return s.str();
 }
 
+/// A CSV split into fields, line by line, as text (for reports whose first column is a
+/// name, which read_csv would refuse as a number).
+inline std::vector<std::vector<std::string>> read_csv_fields(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::vector<std::vector<std::string>> lines;
+  for (std::string line; std::getline(in, line);) {
+    std::vector<std::string> fields;
+    std::stringstream fields_in(line);
+    for (std::string f; std::getline(fields_in, f, ',');) fields.push_back(f);
+    lines.push_back(fields);
+  }
+  return lines;
+}
+
 /// The partial files PartialFile left for `target` ("<name>.partial-XXXXXX" beside it).
 inline std::vector<std::filesystem::path> partial_files(const std::filesystem::path& target) {
   std::vector<std::filesystem::path> found;

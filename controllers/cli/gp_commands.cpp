@@ -209,7 +209,7 @@ int train(const TrainArgs& a, std::ostream& out) {
       for (const auto& s : results[t].starts) {
         if (s.converged) best = std::min(best, s.final_objective);
       }
-      out << std::fixed << std::setprecision(4) << ", log posterior (with the lengthscale prior) = " << -best
+      out << std::fixed << std::setprecision(4) << ", log posterior (evidence + log prior, up to its constant) = " << -best
           << std::scientific << std::setprecision(3);
     }
     const auto& report = model.training_reports()[t];

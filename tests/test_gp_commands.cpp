@@ -344,6 +344,16 @@ TEST(GpCommands, TheLengthscalePriorKeepsCentredTargetsOutOfTheInterpolatingOpti
     EXPECT_EQ(r.code, 0) << r.err;
     return evaluate(out, name);
   };
+  // A prior's sd must be a positive number, or 0 for none.
+  for (const char* bad : {"-1", "nan", "inf"}) {
+    const auto r = cli({"train", (dir / "train" / "translation.csv").string(), "--inputs", "x,U1", "--targets", "d_x",
+                        "--lengthscale-prior", bad, "-o", (dir / "bad.xml").string()});
+    EXPECT_EQ(r.code, 1) << bad;
+    EXPECT_NE(r.err.find(std::string("--lengthscale-prior ") + bad + ": expected the prior's standard deviation"),
+              std::string::npos)
+        << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "bad.xml"));
+  }
   const auto shipped = evaluate((test::source_dir() / "scenarios" / "models" / "translation.xml").string(), "shipped");
   const auto evidence = train("evidence", {});
   const auto prior = train("prior", {"--lengthscale-prior", "0.7"});

@@ -126,6 +126,7 @@ TEST(TrainingMultiStart, WithTheLengthscalePriorThePosteriorNeverFallsAsStartsAr
         if (s.converged && s.log_evidence == r.log_marginal_likelihood) chosen = s.final_objective;
       }
       EXPECT_EQ(chosen, best_objective(r)) << name << " R=" << R;
+      EXPECT_EQ(r.objective, best_objective(r)) << name << " R=" << R;
       previous = r;
     }
   }

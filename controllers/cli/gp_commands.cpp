@@ -6,7 +6,6 @@
 #include <cmath>
 #include <fstream>
 #include <iomanip>
-#include <limits>
 #include <map>
 #include <sstream>
 #include <thread>
@@ -204,13 +203,10 @@ int train(const TrainArgs& a, std::ostream& out) {
         << ", hold-out MSE = ";
     if (Xh.rows() > 0) out << hold_se / static_cast<double>(Xh.rows());
     else out << "(no rows held out)";
-    if (a.lengthscale_prior > 0 && !a.sparse) {
-      double best = std::numeric_limits<double>::infinity();  // the best converged start's objective
-      for (const auto& s : results[t].starts) {
-        if (s.converged) best = std::min(best, s.final_objective);
-      }
-      out << std::fixed << std::setprecision(4) << ", log posterior (evidence + log prior, up to its constant) = " << -best
-          << std::scientific << std::setprecision(3);
+    if (a.lengthscale_prior > 0) {
+      out << std::fixed << std::setprecision(4) << (a.sparse ? ", log posterior bound" : ", log posterior")
+          << " (evidence + log prior, up to its constant) = " << -results[t].objective << std::scientific
+          << std::setprecision(3);
     }
     const auto& report = model.training_reports()[t];
     out << ", " << results[t].evaluations << " evaluations, " << report.converged_starts << " of " << report.starts

@@ -293,6 +293,7 @@ TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Mat
           "hyperparameter optimisation failed from every start");
   best.hyper = Hyperparameters::unpack(Eigen::Map<const Vector>(best_x.data(), P));
   best.log_marginal_likelihood = best_evidence;
+  best.objective = best_value;
   best.evaluations = data.evaluations;
   // The end point's gradient, projected onto the box.
   Vector g;
@@ -447,9 +448,10 @@ void optimise_inducing_inputs(const Matrix& X, const Matrix& Y, Matrix& Z, std::
     const Vector theta = Eigen::Map<const Vector>(best.data() + nz + static_cast<Eigen::Index>(t) * P, P);
     Vector g;
     const double negative_bound = SparseEvidence(X, objective.targets[t], Z).evaluate(theta, &g);
-    (void)training_penalty(theta, objective.boxes[t].log_input_spread, options, &g);
+    const double penalty = training_penalty(theta, objective.boxes[t].log_input_spread, options, &g);
     results[t].hyper = Hyperparameters::unpack(theta);
     results[t].log_marginal_likelihood = -negative_bound;
+    results[t].objective = negative_bound + penalty;
     results[t].evaluations += objective.evaluations;
     record_end(theta, g, objective.boxes[t], results[t]);
   }

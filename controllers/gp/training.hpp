@@ -102,8 +102,12 @@ struct StartRecord {
 
 struct TrainingResult {
   Hyperparameters hyper;
-  /// Log evidence at `hyper`, without the penalty: the highest of the converged starts.
+  /// Log evidence at `hyper`, without the penalty: the highest of the converged starts
+  /// (with the lengthscale prior: that of the start of the highest posterior).
   double log_marginal_likelihood = 0;
+  /// The minimised objective at `hyper`: -log evidence plus the curbs' penalty and, with
+  /// the lengthscale prior, minus its log density (up to its constant).
+  double objective = 0;
   int evaluations = 0;                 ///< over all starts
   /// Norm of the optimised objective's gradient (-log evidence plus penalty, w.r.t. the
   /// log hyperparameters), with the components that push against an active bound

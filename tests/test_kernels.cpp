@@ -123,12 +123,14 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
 }
 
 // A pair's centred sums against plain long-double loops with expm1l, in every variant:
-// exponents Delta up to |Delta| = 11.9 (the range reduction's k up to 17) and, scaled by
-// 1e-9, exponents near zero, where exp(Delta) - 1 would keep only seven digits of each
-// entry (that form fails this test).
+// exponents Delta up to |Delta| = 11.9 (the range reduction's k up to 17); scaled by
+// 0.02, exponents all below 0.34, where the kernel skips the range reduction (the
+// polynomial then spans most of its interval); and scaled by 1e-9, exponents near zero,
+// where exp(Delta) - 1 would keep only seven digits of each entry (that form fails this
+// test).
 TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
   const std::ptrdiff_t n = 29, d = 4;
-  for (const double size : {1.0, 1e-9}) {
+  for (const double size : {1.0, 0.02, 1e-9}) {
     SCOPED_TRACE(size);
     const auto A = random_vector(n * d, 21, 1.5), B = random_vector(n * d, 22, 1.5);
     auto T = random_vector(d * d, 23, 0.8 * size);
@@ -183,6 +185,10 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
       }
       if (size == 1.0) {
         EXPECT_GT(largest, 6.0);  // measured 11.9: the range reduction reaches |k| = 17
+      } else if (size == 0.02) {
+        // every exponent on the path without range reduction, most of its interval used
+        EXPECT_LT(largest, 0.34L);
+        EXPECT_GT(largest, 0.15L);
       }
       for (std::size_t v = 0; v < available_count(); ++v) {
         SCOPED_TRACE(std::string(available(v).name));

@@ -1,6 +1,5 @@
 #include "controllers/gp/moment_matching.hpp"
 
-#include <Eigen/LU>
 #include <cmath>
 
 #include "components/error.hpp"
@@ -10,12 +9,58 @@ namespace gpmpc::gp {
 
 namespace {
 
+/// The inverse and log-determinant of a small SPD matrix (D x D, D the GP's inputs), in
+/// plain loops: Cholesky A = L L^T, then L^-1 by substitution, then A^-1 = L^-T L^-1.
+/// At these sizes Eigen's dynamic-size factorisation and solves cost more in calls and
+/// allocations than in arithmetic (the D x D algebra was half of a 25-point step).
+/// False when A is not positive definite.
+bool spd_inverse(const Matrix& A, Matrix& inverse, double& log_det) {
+  const Eigen::Index D = A.rows();
+  thread_local Matrix L;
+  L.setZero(D, D);
+  log_det = 0;
+  for (Eigen::Index j = 0; j < D; ++j) {
+    double diagonal = A(j, j);
+    for (Eigen::Index k = 0; k < j; ++k) diagonal -= L(j, k) * L(j, k);
+    if (!(diagonal > 0)) return false;  // also NaN
+    const double root = std::sqrt(diagonal);
+    L(j, j) = root;
+    log_det += 2.0 * std::log(root);
+    for (Eigen::Index i = j + 1; i < D; ++i) {
+      double v = A(i, j);
+      for (Eigen::Index k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
+      L(i, j) = v / root;
+    }
+  }
+  // L^-1 in place of L's strict upper part's mirror: W lower triangular, W L = I.
+  thread_local Matrix W;
+  W.setZero(D, D);
+  for (Eigen::Index j = 0; j < D; ++j) {
+    W(j, j) = 1.0 / L(j, j);
+    for (Eigen::Index i = j + 1; i < D; ++i) {
+      double v = 0;
+      for (Eigen::Index k = j; k < i; ++k) v -= L(i, k) * W(k, j);
+      W(i, j) = v / L(i, i);
+    }
+  }
+  inverse.resize(D, D);
+  for (Eigen::Index j = 0; j < D; ++j) {
+    for (Eigen::Index i = j; i < D; ++i) {
+      double v = 0;
+      for (Eigen::Index k = i; k < D; ++k) v += W(k, i) * W(k, j);
+      inverse(i, j) = v;
+      inverse(j, i) = v;
+    }
+  }
+  return true;
+}
+
 /// The per-target terms of exact moment matching at x ~ N(mu, Sigma), shared by the
 /// forward step and its reverse pass. nu = X - 1 mu^T.
 struct TargetTerms {
   Eigen::ArrayXd inv_lambda;  ///< 1 / l^2
   Matrix scaled;              ///< nu Lambda^-1
-  Eigen::LLT<Matrix> P;       ///< Sigma + Lambda, factorised
+  Matrix P_inv;               ///< (Sigma + Lambda)^-1
   Matrix V;                   ///< nu (Sigma + Lambda)^-1
   Vector q;                   ///< q_i = E[k(x_i, x)]
   Vector w;                   ///< beta o q: the mean is its sum
@@ -26,6 +71,8 @@ struct TargetTerms {
   double log_det_self = 0;
 };
 
+// The n x D x D products below are coefficient-based (lazyProduct): at these sizes the
+// GEMM's packing costs more than the arithmetic.
 TargetTerms target_terms(const GaussianProcess& gp, const Matrix& nu, const Matrix& Sigma) {
   TargetTerms t;
   t.inv_lambda = (-2.0 * gp.hyperparameters().log_lengthscale.array()).exp();
@@ -33,39 +80,53 @@ TargetTerms target_terms(const GaussianProcess& gp, const Matrix& nu, const Matr
   // q_i = sf^2 |Sigma Lambda^-1 + I|^-1/2 exp(-1/2 nu_i^T (Sigma + Lambda)^-1 nu_i)
   Matrix S_plus_L = Sigma;
   S_plus_L.diagonal().array() += t.inv_lambda.inverse();
-  t.P.compute(S_plus_L);
-  require(t.P.info() == Eigen::Success, ErrorCode::bad_argument,
+  double log_det_P = 0;
+  require(spd_inverse(S_plus_L, t.P_inv, log_det_P), ErrorCode::bad_argument,
           "moment_match: Sigma + Lambda is not positive definite (is Sigma a covariance?)");
-  t.V = t.P.solve(nu.transpose()).transpose();
+  t.V = nu.lazyProduct(t.P_inv);
   // log |Sigma Lambda^-1 + I| = log |Sigma + Lambda| - log |Lambda|
-  t.log_det_self = 2.0 * t.P.matrixLLT().diagonal().array().log().sum() + t.inv_lambda.log().sum();
+  t.log_det_self = log_det_P + t.inv_lambda.log().sum();
   t.q = (std::log(gp.hyperparameters().signal_variance()) - 0.5 * t.log_det_self -
          0.5 * t.V.cwiseProduct(nu).rowwise().sum().array()).exp().matrix();
   t.w = gp.beta().cwiseProduct(t.q);
-  Matrix T_self = t.inv_lambda.inverse().matrix().asDiagonal() * t.P.solve(Sigma);
+  Matrix T_self = t.inv_lambda.inverse().matrix().asDiagonal() * t.P_inv.lazyProduct(Sigma);
   T_self = 0.5 * (T_self + T_self.transpose()).eval();
-  t.s = 0.5 * (t.scaled * T_self).cwiseProduct(t.scaled).rowwise().sum();
+  t.s = 0.5 * t.scaled.lazyProduct(T_self).cwiseProduct(t.scaled).rowwise().sum();
   return t;
 }
 
-/// The D x D part of pair (a, b): R = Sigma (Lambda_a^-1 + Lambda_b^-1) + I factorised,
-/// T = R^-1 Sigma, and the constant of Delta.
+/// The D x D part of pair (a, b), with Delta = Lambda_a^-1 + Lambda_b^-1 (diagonal) and
+/// R = Sigma Delta + I. R is not symmetric, but R = Delta^-1/2 C Delta^1/2 with the SPD
+/// C = Delta^1/2 Sigma Delta^1/2 + I (all eigenvalues >= 1), so one Cholesky factor
+/// serves: |R| = |C|, T = R^-1 Sigma = Delta^-1/2 C^-1 (Delta^1/2 Sigma Delta^1/2)
+/// Delta^-1/2 (the product, not Delta^-1 - Delta^-1/2 C^-1 Delta^-1/2, which would cancel
+/// at a small Sigma), and R^-T = Delta^1/2 C^-1 Delta^-1/2.
 struct PairTerms {
-  Eigen::PartialPivLU<Matrix> lu;
+  Vector root;   ///< Delta^1/2
+  Matrix C_inv;  ///< C^-1
   Matrix T;
   double c0 = 0;
+  /// R^-T M
+  Matrix solve_transposed(const Matrix& M) const {
+    return root.asDiagonal() * C_inv.lazyProduct(root.cwiseInverse().asDiagonal() * M);
+  }
 };
 
 PairTerms pair_terms(const TargetTerms& ta, const TargetTerms& tb, const Matrix& Sigma) {
   PairTerms p;
-  Matrix R = Sigma * (ta.inv_lambda + tb.inv_lambda).matrix().asDiagonal();
-  R.diagonal().array() += 1.0;
-  p.lu.compute(R);
-  p.T = p.lu.solve(Sigma);
+  p.root = (ta.inv_lambda + tb.inv_lambda).sqrt().matrix();
+  const Matrix S = p.root.asDiagonal() * Sigma * p.root.asDiagonal();
+  Matrix C = S;
+  C.diagonal().array() += 1.0;
+  double log_det_C = 0;
+  require(spd_inverse(C, p.C_inv, log_det_C), ErrorCode::bad_argument,
+          "moment_match: Sigma (Lambda_a^-1 + Lambda_b^-1) + I is singular (is Sigma a covariance?)");
+  const Vector inv_root = p.root.cwiseInverse();
+  p.T = inv_root.asDiagonal() * p.C_inv.lazyProduct(S) * inv_root.asDiagonal();
   p.T = 0.5 * (p.T + p.T.transpose()).eval();
   // Delta_ij = log Q_ij - log q_a,i - log q_b,j: -1/2 log|R| + 1/2 (a_i + b_j)^T T (a_i + b_j)
   // + 1/2 log|R_a| - s_a,i + the same for b.
-  p.c0 = 0.5 * (ta.log_det_self + tb.log_det_self - std::log(std::abs(p.lu.determinant())));
+  p.c0 = 0.5 * (ta.log_det_self + tb.log_det_self - log_det_C);
   return p;
 }
 
@@ -161,12 +222,10 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
 
   // Forward pass of the means, kept for the backward passes.
   std::vector<TargetTerms> targets;
-  std::vector<Matrix> P_inv;  // (Sigma + Lambda)^-1: a term of the Sigma-gradient itself
   targets.reserve(static_cast<std::size_t>(E));
   Vector mean(E);
   for (Eigen::Index a = 0; a < E; ++a) {
     targets.push_back(target_terms(gps[static_cast<std::size_t>(a)], nu, Sigma));
-    P_inv.push_back(targets.back().P.solve(Matrix::Identity(D, D)));
     mean(a) = targets.back().w.sum();
   }
 
@@ -177,7 +236,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   // Backward through the means and the cross-covariances, target by target.
   for (Eigen::Index a = 0; a < E; ++a) {
     const auto& t = targets[static_cast<std::size_t>(a)];
-    const Matrix& Pi = P_inv[static_cast<std::size_t>(a)];
+    const Matrix& Pi = t.P_inv;  // a term of the Sigma-gradient itself
     // C_a = Sigma P^-1 g, g = nu^T w: dC = Lambda P^-1 dSigma h + Sigma P^-1 dg, h = P^-1 g.
     const Vector g = nu.transpose() * t.w;
     const Vector h = Pi * g;
@@ -207,11 +266,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       if (s_bar == 0) continue;
       const auto& ta = targets[static_cast<std::size_t>(a)];
       const auto& tb = targets[static_cast<std::size_t>(b)];
-      const Vector delta = (ta.inv_lambda + tb.inv_lambda).matrix();
       const PairTerms p = pair_terms(ta, tb, Sigma);
-      Matrix R = Sigma * delta.asDiagonal();
-      R.diagonal().array() += 1.0;
-      const Eigen::PartialPivLU<Matrix> lu_t(R.transpose());  // for R^-T: a D x D factorisation
       const Matrix& A = ta.scaled;
       const Matrix& B = tb.scaled;
       kernels::PairVjpArgs v;
@@ -227,13 +282,15 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       kernel.moment_pair_vjp(v);
       // With M_ij = log Q_ij = log k_a,i + log k_b,j - 1/2 log|R| + 1/2 z_ij^T T z_ij:
       // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j (solves with R^T, no inverse).
-      out.mu += lu_t.solve(Vector(A.transpose() * row + B.transpose() * col));
+      out.mu += p.solve_transposed(A.transpose() * row + B.transpose() * col);
       // d M_ij / d Sigma = 1/2 R^-T z z^T R^-1 - 1/2 R^-T Delta (dT = R^-1 dSigma R^-T);
       // with Z symmetric, R^-T Z R^-1 = R^-T (R^-T Z)^T.
       const Matrix Z = A.transpose() * row.asDiagonal() * A + B.transpose() * col.asDiagonal() * B + AGB +
                        AGB.transpose();
-      const Matrix RtZ = lu_t.solve(Z);
-      out.Sigma += 0.5 * lu_t.solve(Matrix(RtZ.transpose())) - 0.5 * G_sum * lu_t.solve(Matrix(delta.asDiagonal()));
+      const Matrix RtZ = p.solve_transposed(Z);
+      // R^-T Delta = Delta^1/2 C^-1 Delta^1/2
+      out.Sigma += 0.5 * p.solve_transposed(RtZ.transpose()) -
+                   0.5 * G_sum * (p.root.asDiagonal() * p.C_inv * p.root.asDiagonal());
     }
   }
   out.Sigma = 0.5 * (out.Sigma + out.Sigma.transpose()).eval();

@@ -52,42 +52,57 @@ inline double madd(double a, double b, double c) {
 #endif
 }
 
-/// x[i] = expm1(x[i] + shift[i] + offset), in a loop that the compiler vectorises (the
+/// expm1(r) = r + r^2 P(r) for |r| <= ln 2 / 2, P the Taylor polynomial to r^11 / 13!,
+/// whose truncation is 1.2e-17 of expm1(r).
+inline double expm1_reduced(double r) {
+  double p = madd(1.0 / 6227020800, r, 1.0 / 479001600);
+  p = madd(p, r, 1.0 / 39916800);
+  p = madd(p, r, 1.0 / 3628800);
+  p = madd(p, r, 1.0 / 362880);
+  p = madd(p, r, 1.0 / 40320);
+  p = madd(p, r, 1.0 / 5040);
+  p = madd(p, r, 1.0 / 720);
+  p = madd(p, r, 1.0 / 120);
+  p = madd(p, r, 1.0 / 24);
+  p = madd(p, r, 1.0 / 6);
+  p = madd(p, r, 1.0 / 2);
+  return madd(r * r, p, r);
+}
+
+/// x[i] = expm1(x[i] + shift[i] + offset), in loops that the compiler vectorises (the
 /// libm expm1 is scalar, and Eigen 3.4 has no vectorised expm1 for double).
-/// x = k ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite, ln 2 in two parts); expm1(r) =
-/// r + r^2 P(r), P the Taylor polynomial to r^11 / 13!, whose truncation is 1.2e-17 of
-/// expm1(r); then expm1(x) = 2^k expm1(r) + (2^k - 1), 2^k from its exponent bits. k = 0
-/// (|x| <= 0.35, where exp(x) - 1 would cancel) leaves expm1(r) itself, to about an ulp.
-/// Exponents are clamped to [-700, 700]: expm1(-700) is -1 to the last digit, and an
-/// exponent above 700 is far outside any Gaussian moment. NaN stays NaN. The loop has
-/// no branch and no inner loop, so that the compiler vectorises it.
+/// x = k ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite, ln 2 in two parts), expm1(r) from
+/// expm1_reduced, then expm1(x) = 2^k expm1(r) + (2^k - 1), 2^k from its exponent bits.
+/// k = 0 (|x| <= 0.35, where exp(x) - 1 would cancel) leaves expm1(r) itself, to about
+/// an ulp. Exponents are clamped to [-700, 700]: expm1(-700) is -1 to the last digit, and
+/// an exponent above 700 is far outside any Gaussian moment. NaN stays NaN. The loops
+/// have no branch and no inner loop, so that the compiler vectorises them.
+///
+/// When every |x| is below 0.34, k is 0 for all of them (|x| log2 e < 1/2 rounds to 0),
+/// so the reduction is the identity and is skipped: the same bits at half the
+/// operations. Moment matching at a moderate input covariance is mostly in this case
+/// (the exponents are of the order of Sigma / l^2).
 void expm1_in_place(double* x, const double* shift, double offset, std::ptrdiff_t count) {
+  for (std::ptrdiff_t i = 0; i < count; ++i) x[i] = x[i] + shift[i] + offset;
+  Eigen::Map<Eigen::ArrayXd> values(x, count);
+  // A NaN may hide from the maximum; it stays NaN on either path.
+  if (count > 0 && values.abs().maxCoeff() < 0.34) {
+    for (std::ptrdiff_t i = 0; i < count; ++i) x[i] = expm1_reduced(x[i]);
+    return;
+  }
   constexpr double kLog2e = 1.4426950408889634074;
   constexpr double kLn2Hi = 6.93147180369123816490e-01;  // 32 significant bits: k ln2_hi is exact
   constexpr double kLn2Lo = 1.90821492927058770002e-10;
   constexpr double kRound = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to an integer
   const auto round_bits = std::bit_cast<std::int64_t>(kRound);
   for (std::ptrdiff_t i = 0; i < count; ++i) {
-    const double raw = x[i] + shift[i] + offset;
-    const double v = std::min(std::max(raw, -700.0), 700.0);
+    const double v = std::min(std::max(x[i], -700.0), 700.0);
     const double t = madd(v, kLog2e, kRound);
     const double k = t - kRound;
     const std::int64_t ki = std::bit_cast<std::int64_t>(t) - round_bits;
     const double r = madd(-k, kLn2Lo, madd(-k, kLn2Hi, v));
-    double p = madd(1.0 / 6227020800, r, 1.0 / 479001600);
-    p = madd(p, r, 1.0 / 39916800);
-    p = madd(p, r, 1.0 / 3628800);
-    p = madd(p, r, 1.0 / 362880);
-    p = madd(p, r, 1.0 / 40320);
-    p = madd(p, r, 1.0 / 5040);
-    p = madd(p, r, 1.0 / 720);
-    p = madd(p, r, 1.0 / 120);
-    p = madd(p, r, 1.0 / 24);
-    p = madd(p, r, 1.0 / 6);
-    p = madd(p, r, 1.0 / 2);
-    const double em1 = madd(r * r, p, r);
     const double s = std::bit_cast<double>(static_cast<std::uint64_t>(ki + 1023) << 52);
-    x[i] = madd(s, em1, s - 1.0);  // a NaN exponent stays NaN through the clamp and r
+    x[i] = madd(s, expm1_reduced(r), s - 1.0);  // a NaN exponent stays NaN through the clamp and r
   }
 }
 

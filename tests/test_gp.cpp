@@ -331,6 +331,38 @@ TEST_P(MomentMatchingAdjoint, ReverseModeMatchesCentralDifferences) {
 
 INSTANTIATE_TEST_SUITE_P(FullAndSingular, MomentMatchingAdjoint, testing::Values(0, 1));
 
+// Inputs whose row and column of Sigma are zero are held at their mean, and the step
+// integrates over the others only (moment_matching.cpp, Subspace). Against the same
+// formulas over all inputs: a variance of 1e-30 on those inputs makes Sigma nonsingular
+// and takes the full path, and moves every moment by ~1e-30 / l^2, far below round-off.
+TEST(MomentMatching, FixedInputsGiveTheMomentsOfTheFullComputation) {
+  const auto gps = two_gps();
+  const Vector mu = (Vector(3) << 0.2, -0.3, 0.5).finished();
+  for (const int fixed : {0, 2}) {  // the first input, then the last
+    SCOPED_TRACE(fixed);
+    Matrix Sigma(3, 3);
+    Sigma << 0.2, 0.08, -0.02, 0.08, 0.1, 0.03, -0.02, 0.03, 0.15;
+    Sigma.row(fixed).setZero();
+    Sigma.col(fixed).setZero();
+    Matrix nearly = Sigma;
+    nearly(fixed, fixed) = 1e-30;
+    const auto reduced = moment_match(gps, mu, Sigma, true);
+    const auto full = moment_match(gps, mu, nearly, true);
+    // The same sums in another order over fewer terms: 1e-13 of each moment's size.
+    for (Eigen::Index a = 0; a < 2; ++a) {
+      EXPECT_NEAR(reduced.mean(a), full.mean(a), 1e-13 * (1 + std::abs(full.mean(a))));
+      for (Eigen::Index b = 0; b < 2; ++b) {
+        EXPECT_NEAR(reduced.covariance(a, b), full.covariance(a, b), 1e-13 * std::abs(full.covariance(a, b)));
+      }
+      for (Eigen::Index d = 0; d < 3; ++d) {
+        EXPECT_NEAR(reduced.input_output_covariance(d, a), full.input_output_covariance(d, a),
+                    1e-13 * full.input_output_covariance.col(a).norm());
+      }
+      EXPECT_EQ(reduced.input_output_covariance(fixed, a), 0.0);  // a fixed input does not covary
+    }
+  }
+}
+
 /// Exact moment matching of `gps` at (mu, Sigma) in long double, plain loops, two ways:
 /// the textbook uncentred form Cov = beta_a^T Q beta_b - mean_a mean_b with
 /// Q_ij = k_a,i k_b,j |R|^-1/2 exp(1/2 z_ij^T R^-1 Sigma z_ij), and the centred form

@@ -1,6 +1,7 @@
 #include "controllers/gp/moment_matching.hpp"
 
 #include <cmath>
+#include <vector>
 
 #include "components/error.hpp"
 #include "controllers/gp/kernels/kernels.hpp"
@@ -71,11 +72,52 @@ struct TargetTerms {
   double log_det_self = 0;
 };
 
+/// The inputs that exact moment matching integrates over. An input whose row and column
+/// of Sigma are zero (a deterministic control, say) is fixed at its mean: its factor
+/// exp(-1/2 nu_id^2 / l_d^2) of every kernel value is the same in k, q and Q, so the
+/// formulas hold over the other r inputs with q scaled by it, and the pair kernels' D x D
+/// and n x n x D work shrinks to r. All inputs when Sigma has no zero row.
+struct Subspace {
+  std::vector<Eigen::Index> kept;   ///< the r inputs integrated over
+  std::vector<Eigen::Index> fixed;  ///< the D - r fixed ones
+  Matrix nu;                        ///< n x r
+  Matrix Sigma;                     ///< r x r
+  Matrix nu_fixed;                  ///< n x (D - r)
+};
+
+Subspace full_space(const Matrix& nu, const Matrix& Sigma) {
+  Subspace s;
+  for (Eigen::Index d = 0; d < nu.cols(); ++d) s.kept.push_back(d);
+  s.nu = nu;
+  s.Sigma = Sigma;
+  return s;
+}
+
+Subspace stochastic_space(const Matrix& nu, const Matrix& Sigma) {
+  const Eigen::Index D = Sigma.rows();
+  std::vector<Eigen::Index> kept, fixed;
+  for (Eigen::Index d = 0; d < D; ++d) {
+    const bool zero = (Sigma.row(d).array() == 0).all() && (Sigma.col(d).array() == 0).all();
+    (zero ? fixed : kept).push_back(d);
+  }
+  if (fixed.empty() || kept.empty()) return full_space(nu, Sigma);
+  Subspace s;
+  s.kept = std::move(kept);
+  s.fixed = std::move(fixed);
+  s.nu = nu(Eigen::all, s.kept);
+  s.Sigma = Sigma(s.kept, s.kept);
+  s.nu_fixed = nu(Eigen::all, s.fixed);
+  return s;
+}
+
 // The n x D x D products below are coefficient-based (lazyProduct): at these sizes the
 // GEMM's packing costs more than the arithmetic.
-TargetTerms target_terms(const GaussianProcess& gp, const Matrix& nu, const Matrix& Sigma) {
+TargetTerms target_terms(const GaussianProcess& gp, const Subspace& space) {
+  const Matrix& nu = space.nu;
+  const Matrix& Sigma = space.Sigma;
+  const Eigen::ArrayXd& log_l = gp.hyperparameters().log_lengthscale.array();
   TargetTerms t;
-  t.inv_lambda = (-2.0 * gp.hyperparameters().log_lengthscale.array()).exp();
+  t.inv_lambda = (-2.0 * log_l(space.kept)).exp();
   t.scaled = nu.array().rowwise() * t.inv_lambda.transpose();
   // q_i = sf^2 |Sigma Lambda^-1 + I|^-1/2 exp(-1/2 nu_i^T (Sigma + Lambda)^-1 nu_i)
   Matrix S_plus_L = Sigma;
@@ -86,8 +128,13 @@ TargetTerms target_terms(const GaussianProcess& gp, const Matrix& nu, const Matr
   t.V = nu.lazyProduct(t.P_inv);
   // log |Sigma Lambda^-1 + I| = log |Sigma + Lambda| - log |Lambda|
   t.log_det_self = log_det_P + t.inv_lambda.log().sum();
-  t.q = (std::log(gp.hyperparameters().signal_variance()) - 0.5 * t.log_det_self -
-         0.5 * t.V.cwiseProduct(nu).rowwise().sum().array()).exp().matrix();
+  Eigen::ArrayXd log_q = std::log(gp.hyperparameters().signal_variance()) - 0.5 * t.log_det_self -
+                         0.5 * t.V.cwiseProduct(nu).rowwise().sum().array();
+  if (!space.fixed.empty()) {
+    const Eigen::ArrayXd inv_fixed = (-2.0 * log_l(space.fixed)).exp();
+    log_q -= 0.5 * (space.nu_fixed.array().square().rowwise() * inv_fixed.transpose()).rowwise().sum();
+  }
+  t.q = log_q.exp().matrix();
   t.w = gp.beta().cwiseProduct(t.q);
   Matrix T_self = t.inv_lambda.inverse().matrix().asDiagonal() * t.P_inv.lazyProduct(Sigma);
   T_self = 0.5 * (T_self + T_self.transpose()).eval();
@@ -165,29 +212,32 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
   out.covariance.resize(E, E);
   out.input_output_covariance.resize(D, E);
 
-  const Matrix nu = X.rowwise() - mu.transpose();  // x_i - mu
+  const Subspace space = stochastic_space(X.rowwise() - mu.transpose(), Sigma);  // nu_i = x_i - mu
+  const Eigen::Index r = space.Sigma.rows();
   std::vector<TargetTerms> terms;
   terms.reserve(static_cast<std::size_t>(E));
+  out.input_output_covariance.setZero();  // a fixed input does not covary
   for (Eigen::Index a = 0; a < E; ++a) {
-    terms.push_back(target_terms(gps[static_cast<std::size_t>(a)], nu, Sigma));
+    terms.push_back(target_terms(gps[static_cast<std::size_t>(a)], space));
     const auto& t = terms.back();
     out.mean(a) = t.w.sum();
     // Cov[x, f_a] = Sigma (Sigma + Lambda)^-1 sum_i beta_i q_i nu_i
-    out.input_output_covariance.col(a) = Sigma * (t.V.transpose() * t.w);
+    const Vector cross = space.Sigma * (t.V.transpose() * t.w);
+    for (Eigen::Index k = 0; k < r; ++k) out.input_output_covariance(space.kept[static_cast<std::size_t>(k)], a) = cross(k);
   }
 
   // The n x n and n x D buffers of the pair kernel, kept between calls (per thread).
   thread_local Matrix Q;
   thread_local Matrix work;
   Q.resize(n, n);
-  work.resize(kernels::pair_work_size(n, D), 1);
+  work.resize(kernels::pair_work_size(n, r), 1);
   const auto& kernel = kernels::active();
   for (Eigen::Index a = 0; a < E; ++a) {
     const auto ua = static_cast<std::size_t>(a);
     for (Eigen::Index b = 0; b <= a; ++b) {
       const auto ub = static_cast<std::size_t>(b);
       const auto& gpa = gps[ua];
-      const PairTerms p = pair_terms(terms[ua], terms[ub], Sigma);
+      const PairTerms p = pair_terms(terms[ua], terms[ub], space.Sigma);
       auto args = pair_args(terms[ua], terms[ub], p, gpa, gps[ub], a == b);
       args.Q = Q.data();
       args.work = work.data();
@@ -218,14 +268,17 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
               adjoint.input_output_covariance.rows() == D && adjoint.input_output_covariance.cols() == E,
           ErrorCode::bad_argument, "moment_match_vjp: sizes do not match the model");
   InputAdjoint out{Vector::Zero(D), Matrix::Zero(D, D)};
-  const Matrix nu = X.rowwise() - mu.transpose();  // x_i - mu; d nu_i = -d mu
+  // Over all D inputs: the adjoint of Sigma is wanted on the rows a deterministic input
+  // has zero, too.
+  const Subspace space = full_space(X.rowwise() - mu.transpose(), Sigma);
+  const Matrix& nu = space.nu;  // x_i - mu; d nu_i = -d mu
 
   // Forward pass of the means, kept for the backward passes.
   std::vector<TargetTerms> targets;
   targets.reserve(static_cast<std::size_t>(E));
   Vector mean(E);
   for (Eigen::Index a = 0; a < E; ++a) {
-    targets.push_back(target_terms(gps[static_cast<std::size_t>(a)], nu, Sigma));
+    targets.push_back(target_terms(gps[static_cast<std::size_t>(a)], space));
     mean(a) = targets.back().w.sum();
   }
 

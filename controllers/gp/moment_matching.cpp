@@ -33,7 +33,7 @@ bool spd_inverse(const Matrix& A, Matrix& inverse, double& log_det) {
       L(i, j) = v / root;
     }
   }
-  // L^-1 in place of L's strict upper part's mirror: W lower triangular, W L = I.
+  // W = L^-1, lower triangular, by forward substitution on L W = I, column by column.
   thread_local Matrix W;
   W.setZero(D, D);
   for (Eigen::Index j = 0; j < D; ++j) {
@@ -167,7 +167,8 @@ PairTerms pair_terms(const TargetTerms& ta, const TargetTerms& tb, const Matrix&
   C.diagonal().array() += 1.0;
   double log_det_C = 0;
   require(spd_inverse(C, p.C_inv, log_det_C), ErrorCode::bad_argument,
-          "moment_match: Sigma (Lambda_a^-1 + Lambda_b^-1) + I is singular (is Sigma a covariance?)");
+          "moment_match: Sigma (Lambda_a^-1 + Lambda_b^-1) + I is not positive definite (is Sigma a "
+          "covariance?)");
   const Vector inv_root = p.root.cwiseInverse();
   p.T = inv_root.asDiagonal() * p.C_inv.lazyProduct(S) * inv_root.asDiagonal();
   p.T = 0.5 * (p.T + p.T.transpose()).eval();
@@ -223,7 +224,9 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
     out.mean(a) = t.w.sum();
     // Cov[x, f_a] = Sigma (Sigma + Lambda)^-1 sum_i beta_i q_i nu_i
     const Vector cross = space.Sigma * (t.V.transpose() * t.w);
-    for (Eigen::Index k = 0; k < r; ++k) out.input_output_covariance(space.kept[static_cast<std::size_t>(k)], a) = cross(k);
+    for (Eigen::Index k = 0; k < r; ++k) {
+      out.input_output_covariance(space.kept[static_cast<std::size_t>(k)], a) = cross(k);
+    }
   }
 
   // The n x n and n x D buffers of the pair kernel, kept between calls (per thread).

@@ -1,6 +1,7 @@
 #include "controllers/gp/moment_matching.hpp"
 
 #include <cmath>
+#include <utility>
 #include <vector>
 
 #include "components/error.hpp"
@@ -85,22 +86,22 @@ struct Subspace {
   Matrix nu_fixed;                  ///< n x (D - r)
 };
 
-Subspace full_space(const Matrix& nu, const Matrix& Sigma) {
+Subspace full_space(Matrix nu, const Matrix& Sigma) {
   Subspace s;
   for (Eigen::Index d = 0; d < nu.cols(); ++d) s.kept.push_back(d);
-  s.nu = nu;
+  s.nu = std::move(nu);
   s.Sigma = Sigma;
   return s;
 }
 
-Subspace stochastic_space(const Matrix& nu, const Matrix& Sigma) {
+Subspace stochastic_space(Matrix nu, const Matrix& Sigma) {
   const Eigen::Index D = Sigma.rows();
   std::vector<Eigen::Index> kept, fixed;
   for (Eigen::Index d = 0; d < D; ++d) {
     const bool zero = (Sigma.row(d).array() == 0).all() && (Sigma.col(d).array() == 0).all();
     (zero ? fixed : kept).push_back(d);
   }
-  if (fixed.empty() || kept.empty()) return full_space(nu, Sigma);
+  if (fixed.empty() || kept.empty()) return full_space(std::move(nu), Sigma);
   Subspace s;
   s.kept = std::move(kept);
   s.fixed = std::move(fixed);
@@ -337,7 +338,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       v.G_sum = &G_sum;
       kernel.moment_pair_vjp(v);
       // With M_ij = log Q_ij = log k_a,i + log k_b,j - 1/2 log|R| + 1/2 z_ij^T T z_ij:
-      // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j (solves with R^T, no inverse).
+      // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j (R^-T through the pair's C^-1).
       out.mu += p.solve_transposed(A.transpose() * row + B.transpose() * col);
       // d M_ij / d Sigma = 1/2 R^-T z z^T R^-1 - 1/2 R^-T Delta (dT = R^-1 dSigma R^-T);
       // with Z symmetric, R^-T Z R^-1 = R^-T (R^-T Z)^T.

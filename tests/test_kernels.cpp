@@ -23,11 +23,22 @@ std::vector<double> random_vector(std::size_t size, std::uint64_t seed, double s
   return v;
 }
 
+// A random symmetric n x n matrix (column-major), as K^-1 is: a diagonal pair's kernel
+// sums only the lower half of E against it.
+std::vector<double> symmetric_matrix(std::ptrdiff_t n, std::uint64_t seed, double scale) {
+  auto M = random_vector(static_cast<std::size_t>(n * n), seed, scale);
+  for (std::ptrdiff_t j = 0; j < n; ++j) {
+    for (std::ptrdiff_t i = 0; i < j; ++i) M[static_cast<std::size_t>(j * n + i)] = M[static_cast<std::size_t>(i * n + j)];
+  }
+  return M;
+}
+
 TEST(Kernels, EveryVariantMatchesTheBaseline) {
   const std::ptrdiff_t n = 37, d = 5;
   const auto A = random_vector(n * d, 1, 1.0), B = random_vector(n * d, 2, 1.0);
   auto T = random_vector(d * d, 3, 0.1);
-  const auto ba = random_vector(n, 6, 2.0), bb = random_vector(n, 7, 2.0), Kinv = random_vector(n * n, 8, 1.0);
+  const auto ba = random_vector(n, 6, 2.0), bb = random_vector(n, 7, 2.0);
+  const auto Kinv = symmetric_matrix(n, 8, 1.0);
   for (std::ptrdiff_t i = 0; i < d; ++i) {
     for (std::ptrdiff_t j = 0; j < i; ++j) T[j * d + i] = T[i * d + j];  // symmetric
   }
@@ -43,6 +54,7 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
   diagonal.B = p.A;
   diagonal.s_b = p.s_a;
   diagonal.q_b = p.q_a;
+  diagonal.beta_b = p.beta_a;  // the same pointers throughout: the symmetric shortcut
 
   // Evidence inputs: squared differences of random points, a target, hyperparameters.
   const auto X = random_vector(n * d, 9, 1.0);
@@ -99,7 +111,7 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
   double bq = 0, bbq = 0, qKq = 0;
   for (std::ptrdiff_t i = 0; i < n; ++i) {
     bq += ba[static_cast<std::size_t>(i)] * qa[static_cast<std::size_t>(i)];
-    bbq += bb[static_cast<std::size_t>(i)] * qa[static_cast<std::size_t>(i)];
+    bbq += diagonal.beta_b[i] * qa[static_cast<std::size_t>(i)];
     for (std::ptrdiff_t j = 0; j < n; ++j)
       qKq += qa[static_cast<std::size_t>(i)] * Kinv[static_cast<std::size_t>(j * n + i)] * qa[static_cast<std::size_t>(j)];
   }
@@ -142,7 +154,8 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
     for (auto* q : {&qa, &qb}) {
       for (auto& x : *q) x += 0.5;
     }
-    const auto ba = random_vector(n, 28, 3.0), bb = random_vector(n, 29, 3.0), Kinv = random_vector(n * n, 30, 2.0);
+    const auto ba = random_vector(n, 28, 3.0), bb = random_vector(n, 29, 3.0);
+    const auto Kinv = symmetric_matrix(n, 30, 2.0);
     const double c0 = 0.4 * size;
     std::vector<double> Q(n * n), work(static_cast<std::size_t>(pair_work_size(n, d)));
     PairArgs general{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),

@@ -18,12 +18,13 @@ namespace gpmpc::gp::kernels {
 /// and the uncentred Q_ij = E[k_a(x_i, x) k_b(x_j, x)] = q_a,i q_b,j exp(Delta_ij),
 ///   Delta_ij = c_a[i] + c_b[j] + c0 + (A T B^T)_ij,
 ///   c_a[i] = 1/2 a_i^T T a_i - s_a[i],  c_b[j] = 1/2 b_j^T T b_j - s_b[j],
-/// the kernel writes E = expm1(Delta) (n x n, into Q) and returns
+/// the kernel takes E = expm1(Delta) a column at a time and returns
 ///   quadratic = sum_ij beta_a,i q_a,i E_ij beta_b,j q_b,j = beta_a^T (Q - q_a q_b^T) beta_b
 /// and, when K_inv is not null, trace = sum_ij K_inv_ij q_a,i q_b,j E_ij. Delta and its
 /// terms are of the order of Sigma, so neither sum cancels against the means.
 /// A, B are n x d (rows a_i, b_j), T is d x d symmetric, all column-major. A diagonal
-/// pair passes the same A and s twice (and the same q), and only half of E is evaluated.
+/// pair passes the same A, s, q and beta twice (the same pointers), and then only the
+/// lower half of E is evaluated; K_inv must then be symmetric, as K^-1 is.
 struct PairArgs {
   std::ptrdiff_t n = 0;
   std::ptrdiff_t d = 0;
@@ -38,11 +39,16 @@ struct PairArgs {
   const double* beta_a = nullptr;
   const double* beta_b = nullptr;
   const double* K_inv = nullptr;  ///< n x n, or null
-  double* Q = nullptr;            ///< n x n workspace
+  double* Q = nullptr;            ///< n x n workspace of the reverse pass (unused forward)
   double* work = nullptr;         ///< pair_work_size(n, d) workspace
 };
 /// The workspace doubles PairArgs::work needs.
-constexpr std::ptrdiff_t pair_work_size(std::ptrdiff_t n, std::ptrdiff_t d) { return 2 * n * d + 4 * n; }
+/// (n rounded up to whole blocks of 8 rows, which the kernels pad with zeros, and 4
+/// columns of E at a time.)
+constexpr std::ptrdiff_t pair_work_size(std::ptrdiff_t n, std::ptrdiff_t d) {
+  const std::ptrdiff_t np = (n + 7) / 8 * 8;
+  return 3 * np * d + 11 * np;
+}
 struct PairResult {
   double quadratic = 0;  ///< beta_a^T (Q - q_a q_b^T) beta_b
   double trace = 0;      ///< sum K_inv o (Q - q_a q_b^T) (0 without K_inv)

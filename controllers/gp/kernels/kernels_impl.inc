@@ -7,6 +7,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <vector>
 #if defined(__x86_64__) || defined(__SSE2__)
 #include <xmmintrin.h>
@@ -69,24 +70,22 @@ inline double expm1_reduced(double r) {
   return madd(r * r, p, r);
 }
 
-/// x[i] = expm1(x[i] + shift[i] + offset), in loops that the compiler vectorises (the
-/// libm expm1 is scalar, and Eigen 3.4 has no vectorised expm1 for double).
-/// x = k ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite, ln 2 in two parts), expm1(r) from
-/// expm1_reduced, then expm1(x) = 2^k expm1(r) + (2^k - 1), 2^k from its exponent bits.
-/// k = 0 (|x| <= 0.35, where exp(x) - 1 would cancel) leaves expm1(r) itself, to about
-/// an ulp. Exponents are clamped to [-700, 700]: expm1(-700) is -1 to the last digit, and
-/// an exponent above 700 is far outside any Gaussian moment. NaN stays NaN. The loops
-/// have no branch and no inner loop, so that the compiler vectorises them.
+/// x[i] = expm1(x[i]) over count values, count a whole number of kBlock blocks, in
+/// loops that the compiler vectorises (the libm expm1 is scalar, and Eigen 3.4 has no
+/// vectorised expm1 for double). x = k ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite, ln 2
+/// in two parts), expm1(r) from expm1_reduced, then expm1(x) = 2^k expm1(r) + (2^k - 1),
+/// 2^k from its exponent bits. k = 0 (|x| <= 0.35, where exp(x) - 1 would cancel) leaves
+/// expm1(r) itself, to about an ulp. Exponents are clamped to [-700, 700]: expm1(-700) is
+/// -1 to the last digit, and an exponent above 700 is far outside any Gaussian moment.
+/// NaN stays NaN. The loops have no branch and no inner loop, so that they vectorise.
 ///
-/// When every |x| is below 0.34, k is 0 for all of them (|x| log2 e < 1/2 rounds to 0),
-/// so the reduction is the identity and is skipped: the same bits at half the
-/// operations. Moment matching at a moderate input covariance is mostly in this case
-/// (the exponents are of the order of Sigma / l^2).
-void expm1_in_place(double* x, const double* shift, double offset, std::ptrdiff_t count) {
-  for (std::ptrdiff_t i = 0; i < count; ++i) x[i] = x[i] + shift[i] + offset;
-  Eigen::Map<Eigen::ArrayXd> values(x, count);
+/// When every |x| is below 0.34 (largest, from the caller), k is 0 for all of them
+/// (|x| log2 e < 1/2 rounds to 0), so the reduction is the identity and is skipped: the
+/// same bits at half the operations. Moment matching at a moderate input covariance is
+/// mostly in this case (the exponents are of the order of Sigma / l^2).
+void expm1_in_place(double* x, std::ptrdiff_t count, double largest) {
   // A NaN may hide from the maximum; it stays NaN on either path.
-  if (count > 0 && values.abs().maxCoeff() < 0.34) {
+  if (largest < 0.34) {
     for (std::ptrdiff_t i = 0; i < count; ++i) x[i] = expm1_reduced(x[i]);
     return;
   }
@@ -106,60 +105,178 @@ void expm1_in_place(double* x, const double* shift, double offset, std::ptrdiff_
   }
 }
 
-/// E = expm1(Delta) of a pair, into a.Q (full, mirrored for a diagonal pair), with
-///   Delta_ij = ca_i + cb_j + c0 + (A T B^T)_ij,  ca_i = 1/2 a_i^T T a_i - s_a,i,
-///   cb_j = 1/2 b_j^T T b_j - s_b,j,
-/// and w_a = beta_a o q_a, w_b = beta_b o q_b into the work vectors (returned).
-struct PairWork {
-  const double* w_a;
-  const double* w_b;
-};
-PairWork pair_exponentials(const PairArgs& a) {
-  const std::ptrdiff_t n = a.n, d = a.d;
-  const CMapM A(a.A, n, d), B(a.B, n, d), T(a.T, d, d);
-  const bool symmetric = a.A == a.B && a.s_a == a.s_b;  // then E is symmetric
-  MapM Q(a.Q, n, n);
-  MapM AT(a.work, n, d), BT(a.work + n * d, n, d);
-  double* const vectors = a.work + 2 * n * d;
-  Eigen::Map<Eigen::VectorXd> ca(vectors, n), cb(vectors + n, n), wa(vectors + 2 * n, n), wb(vectors + 3 * n, n);
-  // The n x d x d products are small: coefficient-based (lazy) products skip the GEMM's
-  // packing, which costs more than the arithmetic at these sizes.
-  AT.noalias() = A.lazyProduct(T);
-  ca = 0.5 * AT.cwiseProduct(A).rowwise().sum() - CMapV(a.s_a, n);
-  wa = CMapV(a.beta_a, n).cwiseProduct(CMapV(a.q_a, n));
-  wb = CMapV(a.beta_b, n).cwiseProduct(CMapV(a.q_b, n));
-  if (symmetric) {
-    cb = ca;
-  } else {
-    BT.noalias() = B.lazyProduct(T);
-    cb = 0.5 * BT.cwiseProduct(B).rowwise().sum() - CMapV(a.s_b, n);
-  }
-  Q.noalias() = AT * B.transpose();
-  // One pass: add the row and column terms and take expm1. A diagonal pair has a
-  // symmetric E: the lower triangle, mirrored.
-  for (std::ptrdiff_t j = 0; j < n; ++j) {
-    const std::ptrdiff_t first = symmetric ? j : 0;
-    expm1_in_place(a.Q + j * n + first, ca.data() + first, cb(j) + a.c0, n - first);
-  }
-  if (symmetric) Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
-  return {wa.data(), wb.data()};
+/// Rows of a pair are taken kBlock at a time (one AVX-512 register of doubles, two AVX2
+/// or four SSE2 ones), n padded up to np, a whole number of blocks: every loop over a
+/// column is whole vectors, with no scalar tail. (A 50-point column has 2 rows past the
+/// last whole block, and a scalar tail of 2 expm1s costs as much as 6 vectors of them.)
+/// A block is a GCC vector of kBlock doubles, which GCC splits for the narrower
+/// instruction sets: on plain double[8] arrays or Eigen's fixed-size arrays it kept the
+/// block loops scalar. C++ contracts Lane a * b + c into an FMA where the set has one
+/// (GCC's default -ffp-contract=fast outside ISO C).
+constexpr std::ptrdiff_t kBlock = 8;
+using Lane = double __attribute__((vector_size(kBlock * sizeof(double))));
+inline Lane load(const double* p) {
+  Lane v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
 }
+inline void store(double* p, Lane v) { std::memcpy(p, &v, sizeof v); }
+
+/// Columns of E are formed kColumns at a time: each block of A T is loaded once for
+/// all of them, and their chains through the d products are independent (one chain
+/// alone waits on each FMA's latency). The group shares one range test for expm1.
+constexpr std::ptrdiff_t kColumns = 4;
+
+/// The row and column terms of a pair, in PairArgs::work, padded with zero rows to np:
+///   AT = A T (np x d), ca_i = 1/2 a_i^T T a_i - s_a,i (and cb from B the same way),
+///   w_a = beta_a o q_a, w_b = beta_b o q_b, `valid` (1 on the n rows, 0 past them),
+///   kColumns columns of np for E, one of np for K_inv's column
+///   times q_a, and np x (d + 1) of scratch. A padded row has zero weights, so it adds
+///   nothing, and `valid` keeps it out of the range test.
+struct PairPrep {
+  std::ptrdiff_t n, np, d;
+  bool symmetric;  ///< A = B, s_a = s_b, q_a = q_b, beta_a = beta_b: E and the weights are symmetric
+  const double* AT;
+  const double* ca;
+  const double* cb;
+  const double* wa;
+  const double* wb;
+  const double* valid;
+  double* columns;
+  double* k_column;
+};
+
+/// M T into out (np x d, zero rows past n), and c_i = 1/2 m_i^T T m_i - s_i into c (np),
+/// a block of rows at a time, from M and s copied into `padded` (np x (d + 1)) with
+/// zero rows past n, so that every load is a whole block.
+void row_terms(const PairArgs& a, const double* M, const double* s, std::ptrdiff_t np, double* padded, double* out,
+               double* c) {
+  const std::ptrdiff_t n = a.n, d = a.d;
+  for (std::ptrdiff_t k = 0; k <= d; ++k) {
+    const double* const source = k < d ? M + k * n : s;
+    std::copy(source, source + n, padded + k * np);
+    std::fill(padded + k * np + n, padded + (k + 1) * np, 0.0);
+  }
+  for (std::ptrdiff_t i = 0; i < np; i += kBlock) {
+    Lane quadratic{};
+    for (std::ptrdiff_t k = 0; k < d; ++k) {
+      Lane product{};
+      for (std::ptrdiff_t l = 0; l < d; ++l) product = load(padded + l * np + i) * a.T[k * d + l] + product;
+      store(out + k * np + i, product);
+      quadratic = product * load(padded + k * np + i) + quadratic;
+    }
+    store(c + i, 0.5 * quadratic - load(padded + d * np + i));
+  }
+}
+
+PairPrep prepare_pair(const PairArgs& a) {
+  const std::ptrdiff_t n = a.n, d = a.d, np = (n + kBlock - 1) / kBlock * kBlock;
+  const bool symmetric = a.A == a.B && a.s_a == a.s_b && a.q_a == a.q_b && a.beta_a == a.beta_b;
+  double* const at = a.work;
+  double* const bt = at + np * d;
+  double* const padded = bt + np * d;  // np x (d + 1)
+  double* const vectors = padded + np * (d + 1);
+  double *ca = vectors, *cb = vectors + np, *wa = vectors + 2 * np, *wb = vectors + 3 * np, *valid = vectors + 4 * np;
+  double* const k_column = vectors + 5 * np;
+  double* const columns = vectors + 6 * np;
+  row_terms(a, a.A, a.s_a, np, padded, at, ca);
+  if (symmetric) {
+    std::copy(ca, ca + np, cb);
+  } else {
+    row_terms(a, a.B, a.s_b, np, padded, bt, cb);  // only cb is read; B T is its by-product
+  }
+  for (std::ptrdiff_t i = 0; i < n; ++i) wa[i] = a.beta_a[i] * a.q_a[i];
+  for (std::ptrdiff_t i = 0; i < n; ++i) wb[i] = a.beta_b[i] * a.q_b[i];
+  std::fill(valid, valid + n, 1.0);
+  for (double* v : {wa, wb, valid, k_column}) std::fill(v + n, v + np, 0.0);
+  return {n, np, d, symmetric, at, ca, cb, wa, wb, valid, columns, k_column};
+}
+
+/// Columns [j, j + C) of E = expm1(Delta), rows [first, np), first a multiple of
+/// kBlock, into p.columns (column c at c (np - first)):
+///   Delta_ij = ca_i + cb_j + c0 + (A T B^T)_ij,
+/// a block of rows at a time with the C blocks of Delta in registers through the d
+/// products. The padded rows get Delta = cb_j + c0, finite, and zero weights.
+template <int C>
+void exponential_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t first) {
+  const std::ptrdiff_t np = p.np, d = p.d, length = np - first;
+  const std::ptrdiff_t n = p.n;
+  double offset[C];
+  for (int c = 0; c < C; ++c) offset[c] = p.cb[j + c] + a.c0;
+  const double* const b = a.B + j;  // b[k n + c] = B_(j+c),k
+  Lane largest{};
+  for (std::ptrdiff_t i = first; i < np; i += kBlock) {
+    const Lane row_part = load(p.ca + i);
+    Lane delta[C];
+    for (int c = 0; c < C; ++c) delta[c] = row_part + offset[c];
+    for (std::ptrdiff_t k = 0; k < d; ++k) {
+      const Lane at = load(p.AT + k * np + i);
+      for (int c = 0; c < C; ++c) delta[c] = at * b[k * n + c] + delta[c];
+    }
+    const Lane valid = load(p.valid + i);
+    for (int c = 0; c < C; ++c) {
+      const Lane magnitude = valid * (delta[c] < 0 ? -delta[c] : delta[c]);
+      largest = magnitude > largest ? magnitude : largest;  // a NaN never wins; it stays NaN in E
+      store(p.columns + c * length + (i - first), delta[c]);
+    }
+  }
+  double most = 0;
+  for (std::ptrdiff_t l = 0; l < kBlock; ++l) most = std::max(most, largest[l]);
+  expm1_in_place(p.columns, C * length, most);
+}
+
+/// Columns [j, j + count) of E, count <= kColumns, as exponential_columns.
+void exponential_group(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t count,
+                       std::ptrdiff_t first) {
+  switch (count) {
+    case 4: exponential_columns<4>(a, p, j, first); break;
+    case 3: exponential_columns<3>(a, p, j, first); break;
+    case 2: exponential_columns<2>(a, p, j, first); break;
+    default: exponential_columns<1>(a, p, j, first); break;
+  }
+}
+static_assert(kColumns == 4 && kBlock % kColumns == 0, "exponential_group's cases; a group's columns share a first block");
 }  // namespace
 
 PairResult moment_pair(const PairArgs& a) {
   const FlushSubnormals flush;
-  const auto w = pair_exponentials(a);
-  const std::ptrdiff_t n = a.n;
-  const CMapM E(a.Q, n, n);
+  const PairPrep p = prepare_pair(a);
+  const std::ptrdiff_t n = p.n, np = p.np;
+  // Per-lane sums, reduced once at the end: sum_j w_b,j sum_i w_a,i E_ij and
+  // sum_j q_b,j sum_i K_inv_ij q_a,i E_ij. A symmetric pair sums the lower triangle,
+  // its off-diagonal entries twice (E and K_inv are symmetric): the column's first
+  // block is weighted 0 above the diagonal and 1/2 on it, and the column's sums 2.
+  Lane quadratic{}, trace{};
+  const double column_scale = p.symmetric ? 2.0 : 1.0;
+  for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kColumns) {
+    const std::ptrdiff_t count = std::min(kColumns, n - j0);
+    const std::ptrdiff_t first = p.symmetric ? j0 / kBlock * kBlock : 0, length = np - first;
+    exponential_group(a, p, j0, count, first);
+    for (std::ptrdiff_t c = 0; c < count; ++c) {
+      const std::ptrdiff_t j = j0 + c;
+      double* const e = p.columns + c * length - first;  // e[i], i in [first, np)
+      if (p.symmetric) {
+        for (std::ptrdiff_t i = first; i <= j; ++i) e[i] *= i == j ? 0.5 : 0.0;
+      }
+      Lane q_sum{}, k_sum{};
+      if (a.K_inv != nullptr) {
+        for (std::ptrdiff_t i = first; i < n; ++i) p.k_column[i] = a.K_inv[j * n + i] * a.q_a[i];
+        for (std::ptrdiff_t i = first; i < np; i += kBlock) {
+          const Lane ei = load(e + i);
+          q_sum = load(p.wa + i) * ei + q_sum;
+          k_sum = load(p.k_column + i) * ei + k_sum;
+        }
+      } else {
+        for (std::ptrdiff_t i = first; i < np; i += kBlock) q_sum = load(p.wa + i) * load(e + i) + q_sum;
+      }
+      quadratic = (column_scale * p.wb[j]) * q_sum + quadratic;
+      trace = (column_scale * a.q_b[j]) * k_sum + trace;
+    }
+  }
   PairResult r;
-  r.quadratic = CMapV(w.w_a, n).dot(E * CMapV(w.w_b, n));
-  if (a.K_inv != nullptr) {
-    // sum_ij K_inv_ij q_a,i q_b,j E_ij, column by column (no n x n temporary).
-    const CMapM K_inv(a.K_inv, n, n);
-    const CMapV qa(a.q_a, n), qb(a.q_b, n);
-    double trace = 0;
-    for (std::ptrdiff_t j = 0; j < n; ++j) trace += qb(j) * K_inv.col(j).cwiseProduct(E.col(j)).dot(qa);
-    r.trace = trace;
+  for (std::ptrdiff_t l = 0; l < kBlock; ++l) {
+    r.quadratic += quadratic[l];
+    r.trace += trace[l];
   }
   return r;
 }
@@ -168,10 +285,22 @@ void moment_pair_vjp(const PairVjpArgs& v) {
   const FlushSubnormals flush;
   const PairArgs& a = v.pair;
   const std::ptrdiff_t n = a.n, d = a.d;
-  pair_exponentials(a);
-  // E, overwritten by G = s (beta_a beta_b^T - K_inv) o Q, with Q = q_a q_b^T o (1 + E)
-  // = exp(M), the pair's uncentred second-moment matrix.
+  const PairPrep p = prepare_pair(a);
+  // E into a.Q (full, mirrored for a symmetric pair), then overwritten by
+  // G = s (beta_a beta_b^T - K_inv) o Q, with Q = q_a q_b^T o (1 + E) = exp(M), the
+  // pair's uncentred second-moment matrix.
   MapM G(a.Q, n, n);
+  for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kColumns) {
+    const std::ptrdiff_t count = std::min(kColumns, n - j0);
+    const std::ptrdiff_t first = p.symmetric ? j0 / kBlock * kBlock : 0, length = p.np - first;
+    exponential_group(a, p, j0, count, first);
+    for (std::ptrdiff_t c = 0; c < count; ++c) {
+      const std::ptrdiff_t j = j0 + c, from = p.symmetric ? j : 0;
+      const double* const e = p.columns + c * length - first;
+      std::copy(e + from, e + n, a.Q + j * n + from);
+    }
+  }
+  if (p.symmetric) G.triangularView<Eigen::StrictlyUpper>() = G.transpose();
   const CMapV ba(a.beta_a, n), bb(a.beta_b, n), qa(a.q_a, n), qb(a.q_b, n);
   for (std::ptrdiff_t j = 0; j < n; ++j) {
     auto g = G.col(j).array();
@@ -184,7 +313,7 @@ void moment_pair_vjp(const PairVjpArgs& v) {
   Eigen::Map<Eigen::VectorXd> row(v.row, n), col(v.col, n);
   row = G.rowwise().sum();
   col = G.colwise().sum().transpose();
-  MapM GB(a.work, n, d);  // the forward's A T workspace is free now
+  MapM GB(a.work, n, d);  // the prepared terms are free now
   GB.noalias() = G * CMapM(a.B, n, d);
   MapM(v.AGB, d, d).noalias() = CMapM(a.A, n, d).transpose() * GB;
   *v.G_sum = row.sum();

@@ -20,20 +20,28 @@ bool spd_inverse(const Matrix& A, Matrix& inverse, double& log_det) {
   const Eigen::Index D = A.rows();
   thread_local Matrix L;
   L.setZero(D, D);
+  // log |A| = sum log pivot, as the log of their product (one log, not D; the product
+  // is folded into the sum before it could leave the range of a double).
   log_det = 0;
+  double pivots = 1;
   for (Eigen::Index j = 0; j < D; ++j) {
     double diagonal = A(j, j);
     for (Eigen::Index k = 0; k < j; ++k) diagonal -= L(j, k) * L(j, k);
     if (!(diagonal > 0)) return false;  // also NaN
     const double root = std::sqrt(diagonal);
     L(j, j) = root;
-    log_det += 2.0 * std::log(root);
+    pivots *= diagonal;
+    if (pivots > 1e150 || pivots < 1e-150) {
+      log_det += std::log(pivots);
+      pivots = 1;
+    }
     for (Eigen::Index i = j + 1; i < D; ++i) {
       double v = A(i, j);
       for (Eigen::Index k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
       L(i, j) = v / root;
     }
   }
+  log_det += std::log(pivots);
   // W = L^-1, lower triangular, by forward substitution on L W = I, column by column.
   thread_local Matrix W;
   W.setZero(D, D);
@@ -71,6 +79,7 @@ struct TargetTerms {
   /// (a_i the rows of `scaled`), which centres a pair's exponent.
   Vector s;
   double log_det_self = 0;
+  Matrix S_plus_L, T_self, product;  ///< scratch, reused from call to call
 };
 
 /// The inputs that exact moment matching integrates over. An input whose row and column
@@ -111,36 +120,53 @@ Subspace stochastic_space(Matrix nu, const Matrix& Sigma) {
   return s;
 }
 
-// The n x D x D products below are coefficient-based (lazyProduct): at these sizes the
-// GEMM's packing costs more than the arithmetic.
-TargetTerms target_terms(const GaussianProcess& gp, const Subspace& space) {
+/// out = M N (n x D times D x D) by columns of M, the D x D x n product in axpys.
+void times_small(const Matrix& M, const Matrix& N, Matrix& out) {
+  out.resize(M.rows(), N.cols());
+  for (Eigen::Index k = 0; k < N.cols(); ++k) {
+    auto column = out.col(k);
+    column.noalias() = N(0, k) * M.col(0);
+    for (Eigen::Index l = 1; l < N.rows(); ++l) column.noalias() += N(l, k) * M.col(l);
+  }
+}
+
+/// The target's terms into t, whose storage is reused from call to call (the
+/// allocations of temporaries cost more than the arithmetic at these sizes).
+void target_terms(const GaussianProcess& gp, const Subspace& space, TargetTerms& t) {
   const Matrix& nu = space.nu;
   const Matrix& Sigma = space.Sigma;
+  const Eigen::Index n = nu.rows(), r = nu.cols();
   const Eigen::ArrayXd& log_l = gp.hyperparameters().log_lengthscale.array();
-  TargetTerms t;
   t.inv_lambda = (-2.0 * log_l(space.kept)).exp();
   t.scaled = nu.array().rowwise() * t.inv_lambda.transpose();
   // q_i = sf^2 |Sigma Lambda^-1 + I|^-1/2 exp(-1/2 nu_i^T (Sigma + Lambda)^-1 nu_i)
-  Matrix S_plus_L = Sigma;
-  S_plus_L.diagonal().array() += t.inv_lambda.inverse();
+  t.S_plus_L = Sigma;
+  t.S_plus_L.diagonal().array() += t.inv_lambda.inverse();
   double log_det_P = 0;
-  require(spd_inverse(S_plus_L, t.P_inv, log_det_P), ErrorCode::bad_argument,
+  require(spd_inverse(t.S_plus_L, t.P_inv, log_det_P), ErrorCode::bad_argument,
           "moment_match: Sigma + Lambda is not positive definite (is Sigma a covariance?)");
-  t.V = nu.lazyProduct(t.P_inv);
-  // log |Sigma Lambda^-1 + I| = log |Sigma + Lambda| - log |Lambda|
-  t.log_det_self = log_det_P + t.inv_lambda.log().sum();
-  Eigen::ArrayXd log_q = std::log(gp.hyperparameters().signal_variance()) - 0.5 * t.log_det_self -
-                         0.5 * t.V.cwiseProduct(nu).rowwise().sum().array();
-  if (!space.fixed.empty()) {
-    const Eigen::ArrayXd inv_fixed = (-2.0 * log_l(space.fixed)).exp();
-    log_q -= 0.5 * (space.nu_fixed.array().square().rowwise() * inv_fixed.transpose()).rowwise().sum();
+  times_small(nu, t.P_inv, t.V);
+  // log |Sigma Lambda^-1 + I| = log |Sigma + Lambda| - log |Lambda|, log |Lambda| = 2 sum log l
+  t.log_det_self = log_det_P - 2.0 * log_l(space.kept).sum();
+  t.q.resize(n);
+  t.q.array() = std::log(gp.hyperparameters().signal_variance()) - 0.5 * t.log_det_self;
+  for (Eigen::Index k = 0; k < r; ++k) t.q.array() -= 0.5 * t.V.col(k).array() * nu.col(k).array();
+  for (std::size_t f = 0; f < space.fixed.size(); ++f) {
+    const double inv_fixed = std::exp(-2.0 * log_l(space.fixed[f]));
+    t.q.array() -= 0.5 * inv_fixed * space.nu_fixed.col(static_cast<Eigen::Index>(f)).array().square();
   }
-  t.q = log_q.exp().matrix();
+  t.q.array() = t.q.array().exp();
   t.w = gp.beta().cwiseProduct(t.q);
-  Matrix T_self = t.inv_lambda.inverse().matrix().asDiagonal() * t.P_inv.lazyProduct(Sigma);
-  T_self = 0.5 * (T_self + T_self.transpose()).eval();
-  t.s = 0.5 * t.scaled.lazyProduct(T_self).cwiseProduct(t.scaled).rowwise().sum();
-  return t;
+  t.T_self.resize(r, r);
+  for (Eigen::Index j = 0; j < r; ++j) {
+    for (Eigen::Index i = 0; i < r; ++i) t.T_self(i, j) = t.P_inv.row(i).dot(Sigma.col(j)) / t.inv_lambda(i);
+  }
+  for (Eigen::Index j = 0; j < r; ++j) {
+    for (Eigen::Index i = 0; i < j; ++i) t.T_self(i, j) = t.T_self(j, i) = 0.5 * (t.T_self(i, j) + t.T_self(j, i));
+  }
+  times_small(t.scaled, t.T_self, t.product);
+  t.s.setZero(n);
+  for (Eigen::Index k = 0; k < r; ++k) t.s.array() += 0.5 * t.product.col(k).array() * t.scaled.col(k).array();
 }
 
 /// The D x D part of pair (a, b), with Delta = Lambda_a^-1 + Lambda_b^-1 (diagonal) and
@@ -154,29 +180,43 @@ struct PairTerms {
   Matrix C_inv;  ///< C^-1
   Matrix T;
   double c0 = 0;
+  Matrix S, C;  ///< scratch: Delta^1/2 Sigma Delta^1/2 and C
   /// R^-T M
   Matrix solve_transposed(const Matrix& M) const {
     return root.asDiagonal() * C_inv.lazyProduct(root.cwiseInverse().asDiagonal() * M);
   }
 };
 
-PairTerms pair_terms(const TargetTerms& ta, const TargetTerms& tb, const Matrix& Sigma) {
-  PairTerms p;
+/// The pair's terms into p, whose storage is reused from pair to pair (at these sizes
+/// the allocations of temporaries cost more than the D x D arithmetic), in plain loops.
+void pair_terms(const TargetTerms& ta, const TargetTerms& tb, const Matrix& Sigma, PairTerms& p) {
+  const Eigen::Index D = Sigma.rows();
   p.root = (ta.inv_lambda + tb.inv_lambda).sqrt().matrix();
-  const Matrix S = p.root.asDiagonal() * Sigma * p.root.asDiagonal();
-  Matrix C = S;
-  C.diagonal().array() += 1.0;
+  p.S.resize(D, D);
+  for (Eigen::Index j = 0; j < D; ++j) {
+    for (Eigen::Index i = 0; i < D; ++i) p.S(i, j) = p.root(i) * Sigma(i, j) * p.root(j);
+  }
+  p.C = p.S;
+  p.C.diagonal().array() += 1.0;
   double log_det_C = 0;
-  require(spd_inverse(C, p.C_inv, log_det_C), ErrorCode::bad_argument,
+  require(spd_inverse(p.C, p.C_inv, log_det_C), ErrorCode::bad_argument,
           "moment_match: Sigma (Lambda_a^-1 + Lambda_b^-1) + I is not positive definite (is Sigma a "
           "covariance?)");
-  const Vector inv_root = p.root.cwiseInverse();
-  p.T = inv_root.asDiagonal() * p.C_inv.lazyProduct(S) * inv_root.asDiagonal();
-  p.T = 0.5 * (p.T + p.T.transpose()).eval();
+  // T = Delta^-1/2 C^-1 S Delta^-1/2, symmetrised (it is symmetric in exact arithmetic).
+  p.T.resize(D, D);
+  for (Eigen::Index j = 0; j < D; ++j) {
+    for (Eigen::Index i = 0; i < D; ++i) {
+      double v = 0;
+      for (Eigen::Index k = 0; k < D; ++k) v += p.C_inv(i, k) * p.S(k, j);
+      p.T(i, j) = v / (p.root(i) * p.root(j));
+    }
+  }
+  for (Eigen::Index j = 0; j < D; ++j) {
+    for (Eigen::Index i = 0; i < j; ++i) p.T(i, j) = p.T(j, i) = 0.5 * (p.T(i, j) + p.T(j, i));
+  }
   // Delta_ij = log Q_ij - log q_a,i - log q_b,j: -1/2 log|R| + 1/2 (a_i + b_j)^T T (a_i + b_j)
   // + 1/2 log|R_a| - s_a,i + the same for b.
   p.c0 = 0.5 * (ta.log_det_self + tb.log_det_self - log_det_C);
-  return p;
 }
 
 kernels::PairArgs pair_args(const TargetTerms& ta, const TargetTerms& tb, const PairTerms& p,
@@ -216,12 +256,12 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
 
   const Subspace space = stochastic_space(X.rowwise() - mu.transpose(), Sigma);  // nu_i = x_i - mu
   const Eigen::Index r = space.Sigma.rows();
-  std::vector<TargetTerms> terms;
-  terms.reserve(static_cast<std::size_t>(E));
+  thread_local std::vector<TargetTerms> terms;  // storage kept between calls (per thread)
+  if (terms.size() < static_cast<std::size_t>(E)) terms.resize(static_cast<std::size_t>(E));
   out.input_output_covariance.setZero();  // a fixed input does not covary
   for (Eigen::Index a = 0; a < E; ++a) {
-    terms.push_back(target_terms(gps[static_cast<std::size_t>(a)], space));
-    const auto& t = terms.back();
+    auto& t = terms[static_cast<std::size_t>(a)];
+    target_terms(gps[static_cast<std::size_t>(a)], space, t);
     out.mean(a) = t.w.sum();
     // Cov[x, f_a] = Sigma (Sigma + Lambda)^-1 sum_i beta_i q_i nu_i
     const Vector cross = space.Sigma * (t.V.transpose() * t.w);
@@ -236,12 +276,13 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
   Q.resize(n, n);
   work.resize(kernels::pair_work_size(n, r), 1);
   const auto& kernel = kernels::active();
+  thread_local PairTerms p;
   for (Eigen::Index a = 0; a < E; ++a) {
     const auto ua = static_cast<std::size_t>(a);
     for (Eigen::Index b = 0; b <= a; ++b) {
       const auto ub = static_cast<std::size_t>(b);
       const auto& gpa = gps[ua];
-      const PairTerms p = pair_terms(terms[ua], terms[ub], space.Sigma);
+      pair_terms(terms[ua], terms[ub], space.Sigma, p);
       auto args = pair_args(terms[ua], terms[ub], p, gpa, gps[ub], a == b);
       args.Q = Q.data();
       args.work = work.data();
@@ -278,12 +319,12 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   const Matrix& nu = space.nu;  // x_i - mu; d nu_i = -d mu
 
   // Forward pass of the means, kept for the backward passes.
-  std::vector<TargetTerms> targets;
-  targets.reserve(static_cast<std::size_t>(E));
+  thread_local std::vector<TargetTerms> targets;  // storage kept between calls (per thread)
+  if (targets.size() < static_cast<std::size_t>(E)) targets.resize(static_cast<std::size_t>(E));
   Vector mean(E);
   for (Eigen::Index a = 0; a < E; ++a) {
-    targets.push_back(target_terms(gps[static_cast<std::size_t>(a)], space));
-    mean(a) = targets.back().w.sum();
+    target_terms(gps[static_cast<std::size_t>(a)], space, targets[static_cast<std::size_t>(a)]);
+    mean(a) = targets[static_cast<std::size_t>(a)].w.sum();
   }
 
   // Cov = E[f f^T] - mean mean^T: its adjoint reaches the means as well.
@@ -317,13 +358,14 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   Vector row(n), col(n);
   Matrix AGB(D, D);
   const auto& kernel = kernels::active();
+  thread_local PairTerms p;
   for (Eigen::Index a = 0; a < E; ++a) {
     for (Eigen::Index b = 0; b <= a; ++b) {
       const double s_bar = a == b ? adjoint.covariance(a, a) : S_bar(a, b);
       if (s_bar == 0) continue;
       const auto& ta = targets[static_cast<std::size_t>(a)];
       const auto& tb = targets[static_cast<std::size_t>(b)];
-      const PairTerms p = pair_terms(ta, tb, Sigma);
+      pair_terms(ta, tb, Sigma, p);
       const Matrix& A = ta.scaled;
       const Matrix& B = tb.scaled;
       kernels::PairVjpArgs v;

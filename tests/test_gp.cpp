@@ -348,11 +348,15 @@ TEST(MomentMatching, FixedInputsGiveTheMomentsOfTheFullComputation) {
     nearly(fixed, fixed) = 1e-30;
     const auto reduced = moment_match(gps, mu, Sigma, true);
     const auto full = moment_match(gps, mu, nearly, true);
-    // The same sums in another order over fewer terms: 1e-13 of each moment's size.
+    // The same sums in another order over fewer terms: 1e-13 of each moment's size. A
+    // variance is sf^2 - q^T K^-1 q + ..., a difference of terms of the order of sf^2:
+    // its round-off is 1e-13 of sf^2, not of the variance.
     for (Eigen::Index a = 0; a < 2; ++a) {
       EXPECT_NEAR(reduced.mean(a), full.mean(a), 1e-13 * (1 + std::abs(full.mean(a))));
       for (Eigen::Index b = 0; b < 2; ++b) {
-        EXPECT_NEAR(reduced.covariance(a, b), full.covariance(a, b), 1e-13 * std::abs(full.covariance(a, b)));
+        const double size = std::abs(full.covariance(a, b)) +
+                            (a == b ? gps[static_cast<std::size_t>(a)].hyperparameters().signal_variance() : 0.0);
+        EXPECT_NEAR(reduced.covariance(a, b), full.covariance(a, b), 1e-13 * size) << a << b;
       }
       for (Eigen::Index d = 0; d < 3; ++d) {
         EXPECT_NEAR(reduced.input_output_covariance(d, a), full.input_output_covariance(d, a),

@@ -214,6 +214,41 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
   }
 }
 
+// The target terms' products: out = M T and c_i = m_i^T T m_i against plain loops, in
+// every variant, with n not a whole number of the kernel's 8-row blocks.
+TEST(Kernels, QuadraticFormsOfEveryVariantMatchPlainLoops) {
+  for (const std::ptrdiff_t n : {std::ptrdiff_t{1}, std::ptrdiff_t{8}, std::ptrdiff_t{37}}) {
+    SCOPED_TRACE(n);
+    const std::ptrdiff_t d = 5;
+    const auto M = random_vector(static_cast<std::size_t>(n * d), 41, 2.0), T = random_vector(d * d, 42, 1.0);
+    std::vector<double> out_plain(static_cast<std::size_t>(n * d)), c_plain(static_cast<std::size_t>(n));
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      for (std::ptrdiff_t k = 0; k < d; ++k) {
+        double v = 0;
+        for (std::ptrdiff_t l = 0; l < d; ++l) v += M[static_cast<std::size_t>(l * n + i)] * T[static_cast<std::size_t>(k * d + l)];
+        out_plain[static_cast<std::size_t>(k * n + i)] = v;
+        c_plain[static_cast<std::size_t>(i)] += v * M[static_cast<std::size_t>(k * n + i)];
+      }
+    }
+    for (std::size_t v = 0; v < available_count(); ++v) {
+      SCOPED_TRACE(std::string(available(v).name));
+      std::vector<double> out(static_cast<std::size_t>(n * d), -1.0), c(static_cast<std::size_t>(n), -1.0), c_only(c);
+      std::vector<double> work(static_cast<std::size_t>(quadratic_form_work_size(n, d)), std::nan(""));
+      QuadraticFormArgs args{n, d, M.data(), T.data(), out.data(), c.data(), work.data()};
+      available(v).quadratic_forms(args);
+      args.out = nullptr;
+      args.c = c_only.data();
+      available(v).quadratic_forms(args);
+      // Sums of 5 and 25 products of O(1) terms in another order (and fused): 1e-14.
+      for (std::size_t i = 0; i < out.size(); ++i) EXPECT_NEAR(out[i], out_plain[i], 1e-14 * (1 + std::abs(out_plain[i]))) << i;
+      for (std::size_t i = 0; i < c.size(); ++i) {
+        EXPECT_NEAR(c[i], c_plain[i], 1e-13 * (1 + std::abs(c_plain[i]))) << i;
+        EXPECT_EQ(c_only[i], c[i]) << i;
+      }
+    }
+  }
+}
+
 #if defined(__x86_64__)
 TEST(Kernels, SubnormalsAreFlushedInsideAndTheCallersFloatingPointStateIsKept) {
   // One input on [0, 1] with l = 0.01: the exponents -1/2 (dx / l)^2 run to -5000, and the

@@ -24,12 +24,17 @@ bool spd_inverse(const Matrix& A, Matrix& inverse, double& log_det) {
   // is folded into the sum before it could leave the range of a double).
   log_det = 0;
   double pivots = 1;
+  // The reciprocals of L's diagonal: one division per row, not one per entry (the
+  // divisions' latency was most of this function).
+  thread_local Vector inv_diagonal;
+  inv_diagonal.resize(D);
   for (Eigen::Index j = 0; j < D; ++j) {
     double diagonal = A(j, j);
     for (Eigen::Index k = 0; k < j; ++k) diagonal -= L(j, k) * L(j, k);
     if (!(diagonal > 0)) return false;  // also NaN
     const double root = std::sqrt(diagonal);
     L(j, j) = root;
+    inv_diagonal(j) = 1.0 / root;
     pivots *= diagonal;
     if (pivots > 1e150 || pivots < 1e-150) {
       log_det += std::log(pivots);
@@ -38,7 +43,7 @@ bool spd_inverse(const Matrix& A, Matrix& inverse, double& log_det) {
     for (Eigen::Index i = j + 1; i < D; ++i) {
       double v = A(i, j);
       for (Eigen::Index k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
-      L(i, j) = v / root;
+      L(i, j) = v * inv_diagonal(j);
     }
   }
   log_det += std::log(pivots);
@@ -46,11 +51,11 @@ bool spd_inverse(const Matrix& A, Matrix& inverse, double& log_det) {
   thread_local Matrix W;
   W.setZero(D, D);
   for (Eigen::Index j = 0; j < D; ++j) {
-    W(j, j) = 1.0 / L(j, j);
+    W(j, j) = inv_diagonal(j);
     for (Eigen::Index i = j + 1; i < D; ++i) {
       double v = 0;
       for (Eigen::Index k = j; k < i; ++k) v -= L(i, k) * W(k, j);
-      W(i, j) = v / L(i, i);
+      W(i, j) = v * inv_diagonal(i);
     }
   }
   inverse.resize(D, D);
@@ -79,7 +84,7 @@ struct TargetTerms {
   /// (a_i the rows of `scaled`), which centres a pair's exponent.
   Vector s;
   double log_det_self = 0;
-  Matrix S_plus_L, T_self, product;  ///< scratch, reused from call to call
+  Matrix S_plus_L, T_self;  ///< scratch, reused from call to call
 };
 
 /// The inputs that exact moment matching integrates over. An input whose row and column
@@ -120,14 +125,23 @@ Subspace stochastic_space(Matrix nu, const Matrix& Sigma) {
   return s;
 }
 
-/// out = M N (n x D times D x D) by columns of M, the D x D x n product in axpys.
-void times_small(const Matrix& M, const Matrix& N, Matrix& out) {
-  out.resize(M.rows(), N.cols());
-  for (Eigen::Index k = 0; k < N.cols(); ++k) {
-    auto column = out.col(k);
-    column.noalias() = N(0, k) * M.col(0);
-    for (Eigen::Index l = 1; l < N.rows(); ++l) column.noalias() += N(l, k) * M.col(l);
-  }
+/// out = M N and c_i = m_i^T N m_i (the rows of M), M n x D, N D x D, in the dispatched
+/// kernel: the n x D x D products of the target terms. out may be null.
+void quadratic_forms(const Matrix& M, const Matrix& N, Matrix* out, Vector& c) {
+  const Eigen::Index n = M.rows(), D = M.cols();
+  thread_local Vector work;
+  work.resize(kernels::quadratic_form_work_size(n, D));
+  c.resize(n);
+  if (out != nullptr) out->resize(n, D);
+  kernels::QuadraticFormArgs args;
+  args.n = n;
+  args.d = D;
+  args.M = M.data();
+  args.T = N.data();
+  args.out = out != nullptr ? out->data() : nullptr;
+  args.c = c.data();
+  args.work = work.data();
+  kernels::active().quadratic_forms(args);
 }
 
 /// The target's terms into t, whose storage is reused from call to call (the
@@ -135,7 +149,7 @@ void times_small(const Matrix& M, const Matrix& N, Matrix& out) {
 void target_terms(const GaussianProcess& gp, const Subspace& space, TargetTerms& t) {
   const Matrix& nu = space.nu;
   const Matrix& Sigma = space.Sigma;
-  const Eigen::Index n = nu.rows(), r = nu.cols();
+  const Eigen::Index r = nu.cols();
   const Eigen::ArrayXd& log_l = gp.hyperparameters().log_lengthscale.array();
   t.inv_lambda = (-2.0 * log_l(space.kept)).exp();
   t.scaled = nu.array().rowwise() * t.inv_lambda.transpose();
@@ -145,12 +159,10 @@ void target_terms(const GaussianProcess& gp, const Subspace& space, TargetTerms&
   double log_det_P = 0;
   require(spd_inverse(t.S_plus_L, t.P_inv, log_det_P), ErrorCode::bad_argument,
           "moment_match: Sigma + Lambda is not positive definite (is Sigma a covariance?)");
-  times_small(nu, t.P_inv, t.V);
+  quadratic_forms(nu, t.P_inv, &t.V, t.q);  // q: nu_i^T (Sigma + Lambda)^-1 nu_i for now
   // log |Sigma Lambda^-1 + I| = log |Sigma + Lambda| - log |Lambda|, log |Lambda| = 2 sum log l
   t.log_det_self = log_det_P - 2.0 * log_l(space.kept).sum();
-  t.q.resize(n);
-  t.q.array() = std::log(gp.hyperparameters().signal_variance()) - 0.5 * t.log_det_self;
-  for (Eigen::Index k = 0; k < r; ++k) t.q.array() -= 0.5 * t.V.col(k).array() * nu.col(k).array();
+  t.q.array() = std::log(gp.hyperparameters().signal_variance()) - 0.5 * t.log_det_self - 0.5 * t.q.array();
   for (std::size_t f = 0; f < space.fixed.size(); ++f) {
     const double inv_fixed = std::exp(-2.0 * log_l(space.fixed[f]));
     t.q.array() -= 0.5 * inv_fixed * space.nu_fixed.col(static_cast<Eigen::Index>(f)).array().square();
@@ -164,9 +176,8 @@ void target_terms(const GaussianProcess& gp, const Subspace& space, TargetTerms&
   for (Eigen::Index j = 0; j < r; ++j) {
     for (Eigen::Index i = 0; i < j; ++i) t.T_self(i, j) = t.T_self(j, i) = 0.5 * (t.T_self(i, j) + t.T_self(j, i));
   }
-  times_small(t.scaled, t.T_self, t.product);
-  t.s.setZero(n);
-  for (Eigen::Index k = 0; k < r; ++k) t.s.array() += 0.5 * t.product.col(k).array() * t.scaled.col(k).array();
+  quadratic_forms(t.scaled, t.T_self, nullptr, t.s);
+  t.s *= 0.5;
 }
 
 /// The D x D part of pair (a, b), with Delta = Lambda_a^-1 + Lambda_b^-1 (diagonal) and

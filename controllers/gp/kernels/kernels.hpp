@@ -47,7 +47,7 @@ struct PairArgs {
 /// columns of E at a time.)
 constexpr std::ptrdiff_t pair_work_size(std::ptrdiff_t n, std::ptrdiff_t d) {
   const std::ptrdiff_t np = (n + 7) / 8 * 8;
-  return 3 * np * d + 11 * np;
+  return 3 * np * d + 10 * np;
 }
 struct PairResult {
   double quadratic = 0;  ///< beta_a^T (Q - q_a q_b^T) beta_b
@@ -66,6 +66,23 @@ struct PairVjpArgs {
   double* AGB = nullptr;
   double* G_sum = nullptr;
 };
+
+/// out = M T and c_i = m_i^T T m_i (m_i the rows of M): M n x d, T d x d, out n x d
+/// (or null, for c alone), all column-major. The n x d x d products of a moment-matching
+/// step's per-target terms.
+struct QuadraticFormArgs {
+  std::ptrdiff_t n = 0;
+  std::ptrdiff_t d = 0;
+  const double* M = nullptr;
+  const double* T = nullptr;
+  double* out = nullptr;
+  double* c = nullptr;     ///< n
+  double* work = nullptr;  ///< quadratic_form_work_size(n, d)
+};
+constexpr std::ptrdiff_t quadratic_form_work_size(std::ptrdiff_t n, std::ptrdiff_t d) {
+  const std::ptrdiff_t np = (n + 7) / 8 * 8;
+  return 2 * np * d + np;
+}
 
 /// Negative log marginal likelihood of an SE-ARD GP and its gradient with respect to
 /// theta = [log l_1..log l_d, log sf, log sn] (d + 2 entries).
@@ -157,6 +174,7 @@ struct KernelTable {
   void (*moment_pair_vjp)(const PairVjpArgs&);
   void (*kernel_vector)(const KernelVectorArgs&);
   EvidenceResult (*sparse_evidence)(const SparseEvidenceArgs&);  ///< factorised false: K_mm needs more jitter
+  void (*quadratic_forms)(const QuadraticFormArgs&);
 };
 
 /// The table for this CPU (the best variant it supports). GPMPC_ISA=x86-64 |

@@ -131,7 +131,7 @@ constexpr std::ptrdiff_t kColumns = 4;
 ///   AT = A T (np x d), ca_i = 1/2 a_i^T T a_i - s_a,i (and cb from B the same way),
 ///   w_a = beta_a o q_a, w_b = beta_b o q_b, `valid` (1 on the n rows, 0 past them),
 ///   kColumns columns of np for E, one of np for K_inv's column
-///   times q_a, and np x (d + 1) of scratch. A padded row has zero weights, so it adds
+///   times q_a, and np x d of scratch. A padded row has zero weights, so it adds
 ///   nothing, and `valid` keeps it out of the range test.
 struct PairPrep {
   std::ptrdiff_t n, np, d;
@@ -146,26 +146,24 @@ struct PairPrep {
   double* k_column;
 };
 
-/// M T into out (np x d, zero rows past n), and c_i = 1/2 m_i^T T m_i - s_i into c (np),
-/// a block of rows at a time, from M and s copied into `padded` (np x (d + 1)) with
-/// zero rows past n, so that every load is a whole block.
-void row_terms(const PairArgs& a, const double* M, const double* s, std::ptrdiff_t np, double* padded, double* out,
-               double* c) {
-  const std::ptrdiff_t n = a.n, d = a.d;
-  for (std::ptrdiff_t k = 0; k <= d; ++k) {
-    const double* const source = k < d ? M + k * n : s;
-    std::copy(source, source + n, padded + k * np);
+/// M T into out (np x d, zero rows past n) and c_i = m_i^T T m_i into c (np), M n x d
+/// and T d x d column-major, a block of rows at a time, from M copied into `padded`
+/// (np x d) with zero rows past n, so that every load is a whole block.
+void row_terms(std::ptrdiff_t n, std::ptrdiff_t d, const double* M, const double* T, std::ptrdiff_t np,
+               double* padded, double* out, double* c) {
+  for (std::ptrdiff_t k = 0; k < d; ++k) {
+    std::copy(M + k * n, M + (k + 1) * n, padded + k * np);
     std::fill(padded + k * np + n, padded + (k + 1) * np, 0.0);
   }
   for (std::ptrdiff_t i = 0; i < np; i += kBlock) {
     Lane quadratic{};
     for (std::ptrdiff_t k = 0; k < d; ++k) {
       Lane product{};
-      for (std::ptrdiff_t l = 0; l < d; ++l) product = load(padded + l * np + i) * a.T[k * d + l] + product;
+      for (std::ptrdiff_t l = 0; l < d; ++l) product = load(padded + l * np + i) * T[k * d + l] + product;
       store(out + k * np + i, product);
       quadratic = product * load(padded + k * np + i) + quadratic;
     }
-    store(c + i, 0.5 * quadratic - load(padded + d * np + i));
+    store(c + i, quadratic);
   }
 }
 
@@ -174,16 +172,19 @@ PairPrep prepare_pair(const PairArgs& a) {
   const bool symmetric = a.A == a.B && a.s_a == a.s_b && a.q_a == a.q_b && a.beta_a == a.beta_b;
   double* const at = a.work;
   double* const bt = at + np * d;
-  double* const padded = bt + np * d;  // np x (d + 1)
-  double* const vectors = padded + np * (d + 1);
+  double* const padded = bt + np * d;  // np x d
+  double* const vectors = padded + np * d;
   double *ca = vectors, *cb = vectors + np, *wa = vectors + 2 * np, *wb = vectors + 3 * np, *valid = vectors + 4 * np;
   double* const k_column = vectors + 5 * np;
   double* const columns = vectors + 6 * np;
-  row_terms(a, a.A, a.s_a, np, padded, at, ca);
+  // c_i = 1/2 m_i^T T m_i - s_i; the rows past n are 0 (M's and s's padding).
+  row_terms(n, d, a.A, a.T, np, padded, at, ca);
+  for (std::ptrdiff_t i = 0; i < n; ++i) ca[i] = 0.5 * ca[i] - a.s_a[i];
   if (symmetric) {
     std::copy(ca, ca + np, cb);
   } else {
-    row_terms(a, a.B, a.s_b, np, padded, bt, cb);  // only cb is read; B T is its by-product
+    row_terms(n, d, a.B, a.T, np, padded, bt, cb);  // only cb is read; B T is its by-product
+    for (std::ptrdiff_t i = 0; i < n; ++i) cb[i] = 0.5 * cb[i] - a.s_b[i];
   }
   for (std::ptrdiff_t i = 0; i < n; ++i) wa[i] = a.beta_a[i] * a.q_a[i];
   for (std::ptrdiff_t i = 0; i < n; ++i) wb[i] = a.beta_b[i] * a.q_b[i];
@@ -317,6 +318,18 @@ void moment_pair_vjp(const PairVjpArgs& v) {
   GB.noalias() = G * CMapM(a.B, n, d);
   MapM(v.AGB, d, d).noalias() = CMapM(a.A, n, d).transpose() * GB;
   *v.G_sum = row.sum();
+}
+
+void quadratic_forms(const QuadraticFormArgs& q) {
+  const std::ptrdiff_t n = q.n, d = q.d, np = (n + kBlock - 1) / kBlock * kBlock;
+  double* const padded = q.work;
+  double* const product = padded + np * d;
+  double* const c = product + np * d;
+  row_terms(n, d, q.M, q.T, np, padded, product, c);
+  std::copy(c, c + n, q.c);
+  if (q.out != nullptr) {
+    for (std::ptrdiff_t k = 0; k < d; ++k) std::copy(product + k * np, product + k * np + n, q.out + k * n);
+  }
 }
 
 EvidenceResult evidence(const EvidenceArgs& a) {

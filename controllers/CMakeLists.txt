@@ -44,10 +44,7 @@ foreach(name IN ITEMS baseline v3 v4)
   set(flag -march=${GPMPC_KERNEL_MARCH_${name}})
   set(source gp/kernels/kernels_${name}.cpp)
   target_sources(gpmpc_gp_kernels PRIVATE ${source})
-  # -Wno-psabi: the kernels' 8-double block type (kernels_impl.inc) is wider than the
-  # baseline and v3 registers, and GCC notes that passing it by value has no fixed ABI
-  # there. The functions that take it are internal to each variant's file and inlined.
-  set(options ${flag} -DEigen=GpmpcEigen_${name} -Wno-psabi)
+  set(options ${flag} -DEigen=GpmpcEigen_${name})
   if(GPMPC_SANITIZERS)
     # The sanitizer preset builds at -O1. The kernels' panel walks are most of a
     # sanitized flight (point_moments: 78 % of the 380 s cascade test); at -O2 that test

@@ -105,16 +105,25 @@ void expm1_in_place(double* x, std::ptrdiff_t count, double largest) {
   }
 }
 
-/// Rows of a pair are taken kBlock at a time (one AVX-512 register of doubles, two AVX2
-/// or four SSE2 ones), n padded up to np, a whole number of blocks: every loop over a
-/// column is whole vectors, with no scalar tail. (A 50-point column has 2 rows past the
-/// last whole block, and a scalar tail of 2 expm1s costs as much as 6 vectors of them.)
-/// A block is a GCC vector of kBlock doubles, which GCC splits for the narrower
-/// instruction sets: on plain double[8] arrays or Eigen's fixed-size arrays it kept the
-/// block loops scalar. C++ contracts Lane a * b + c into an FMA where the set has one
-/// (GCC's default -ffp-contract=fast outside ISO C).
+/// Rows of a pair are padded to np, a whole number of blocks of kBlock rows, and taken
+/// a vector at a time: every loop over a column is whole vectors, with no scalar tail.
+/// (A 50-point column has 2 rows past the last whole block, and a scalar tail of 2
+/// expm1s costs as much as 6 vectors of them.) A vector is a GCC vector of kLane
+/// doubles, the instruction set's own width (8 for AVX-512, 4 for AVX2, 2 for SSE2):
+/// on plain double[8] arrays or Eigen's fixed-size arrays GCC kept the block loops
+/// scalar, and a vector wider than the registers came out as scalar compares and
+/// spills (3.4x slower on AVX2). C++ contracts Lane a * b + c into an FMA where the set
+/// has one (GCC's default -ffp-contract=fast outside ISO C).
 constexpr std::ptrdiff_t kBlock = 8;
-using Lane = double __attribute__((vector_size(kBlock * sizeof(double))));
+#if defined(__AVX512F__)
+constexpr std::ptrdiff_t kLane = 8;
+#elif defined(__AVX__)
+constexpr std::ptrdiff_t kLane = 4;
+#else
+constexpr std::ptrdiff_t kLane = 2;
+#endif
+static_assert(kBlock % kLane == 0, "a block is whole vectors");
+using Lane = double __attribute__((vector_size(kLane * sizeof(double))));
 inline Lane load(const double* p) {
   Lane v;
   std::memcpy(&v, p, sizeof v);
@@ -155,7 +164,7 @@ void row_terms(std::ptrdiff_t n, std::ptrdiff_t d, const double* M, const double
     std::copy(M + k * n, M + (k + 1) * n, padded + k * np);
     std::fill(padded + k * np + n, padded + (k + 1) * np, 0.0);
   }
-  for (std::ptrdiff_t i = 0; i < np; i += kBlock) {
+  for (std::ptrdiff_t i = 0; i < np; i += kLane) {
     Lane quadratic{};
     for (std::ptrdiff_t k = 0; k < d; ++k) {
       Lane product{};
@@ -206,7 +215,7 @@ void exponential_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j,
   for (int c = 0; c < C; ++c) offset[c] = p.cb[j + c] + a.c0;
   const double* const b = a.B + j;  // b[k n + c] = B_(j+c),k
   Lane largest{};
-  for (std::ptrdiff_t i = first; i < np; i += kBlock) {
+  for (std::ptrdiff_t i = first; i < np; i += kLane) {
     const Lane row_part = load(p.ca + i);
     Lane delta[C];
     for (int c = 0; c < C; ++c) delta[c] = row_part + offset[c];
@@ -222,7 +231,7 @@ void exponential_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j,
     }
   }
   double most = 0;
-  for (std::ptrdiff_t l = 0; l < kBlock; ++l) most = std::max(most, largest[l]);
+  for (std::ptrdiff_t l = 0; l < kLane; ++l) most = std::max(most, largest[l]);
   expm1_in_place(p.columns, C * length, most);
 }
 
@@ -262,20 +271,20 @@ PairResult moment_pair(const PairArgs& a) {
       Lane q_sum{}, k_sum{};
       if (a.K_inv != nullptr) {
         for (std::ptrdiff_t i = first; i < n; ++i) p.k_column[i] = a.K_inv[j * n + i] * a.q_a[i];
-        for (std::ptrdiff_t i = first; i < np; i += kBlock) {
+        for (std::ptrdiff_t i = first; i < np; i += kLane) {
           const Lane ei = load(e + i);
           q_sum = load(p.wa + i) * ei + q_sum;
           k_sum = load(p.k_column + i) * ei + k_sum;
         }
       } else {
-        for (std::ptrdiff_t i = first; i < np; i += kBlock) q_sum = load(p.wa + i) * load(e + i) + q_sum;
+        for (std::ptrdiff_t i = first; i < np; i += kLane) q_sum = load(p.wa + i) * load(e + i) + q_sum;
       }
       quadratic = (column_scale * p.wb[j]) * q_sum + quadratic;
       trace = (column_scale * a.q_b[j]) * k_sum + trace;
     }
   }
   PairResult r;
-  for (std::ptrdiff_t l = 0; l < kBlock; ++l) {
+  for (std::ptrdiff_t l = 0; l < kLane; ++l) {
     r.quadratic += quadratic[l];
     r.trace += trace[l];
   }

@@ -281,10 +281,9 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
     }
   }
 
-  // The n x n and n x D buffers of the pair kernel, kept between calls (per thread).
-  thread_local Matrix Q;
+  // The pair kernel's buffer, kept between calls (per thread). The forward kernel needs
+  // no n x n matrix.
   thread_local Matrix work;
-  Q.resize(n, n);
   work.resize(kernels::pair_work_size(n, r), 1);
   const auto& kernel = kernels::active();
   thread_local PairTerms p;
@@ -295,7 +294,6 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
       const auto& gpa = gps[ua];
       pair_terms(terms[ua], terms[ub], space.Sigma, p);
       auto args = pair_args(terms[ua], terms[ub], p, gpa, gps[ub], a == b);
-      args.Q = Q.data();
       args.work = work.data();
       const auto pair = kernel.moment_pair(args);
       // Cov[f_a, f_b] = beta_a^T (Q - q_a q_b^T) beta_b, without the cancellation of

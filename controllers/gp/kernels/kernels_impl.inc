@@ -156,8 +156,8 @@ struct PairPrep {
 };
 
 /// M T into out (np x d, zero rows past n) and c_i = m_i^T T m_i into c (np), M n x d
-/// and T d x d column-major, a block of rows at a time, from M copied into `padded`
-/// (np x d) with zero rows past n, so that every load is a whole block.
+/// and T d x d column-major, a vector of rows at a time, from M copied into `padded`
+/// (np x d) with zero rows past n, so that every load is a whole vector.
 void row_terms(std::ptrdiff_t n, std::ptrdiff_t d, const double* M, const double* T, std::ptrdiff_t np,
                double* padded, double* out, double* c) {
   for (std::ptrdiff_t k = 0; k < d; ++k) {
@@ -205,7 +205,7 @@ PairPrep prepare_pair(const PairArgs& a) {
 /// Columns [j, j + C) of E = expm1(Delta), rows [first, np), first a multiple of
 /// kBlock, into p.columns (column c at c (np - first)):
 ///   Delta_ij = ca_i + cb_j + c0 + (A T B^T)_ij,
-/// a block of rows at a time with the C blocks of Delta in registers through the d
+/// a vector of rows at a time with the C vectors of Delta in registers through the d
 /// products. The padded rows get Delta = cb_j + c0, finite, and zero weights.
 template <int C>
 void exponential_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t first) {

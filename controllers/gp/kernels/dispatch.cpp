@@ -21,8 +21,6 @@ GPMPC_DECLARE_VARIANT(v3)
 GPMPC_DECLARE_VARIANT(v4)
 #undef GPMPC_DECLARE_VARIANT
 
-std::ptrdiff_t panel_padded(std::ptrdiff_t n) { return (n + kPanelRows - 1) / kPanelRows * kPanelRows; }
-
 std::size_t panel_storage_size(std::ptrdiff_t n) {
   // Panel p is kPanelRows x (p + 1) kPanelRows.
   const auto panels = static_cast<std::size_t>(panel_padded(n) / kPanelRows);

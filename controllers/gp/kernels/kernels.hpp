@@ -13,6 +13,12 @@
 
 namespace gpmpc::gp::kernels {
 
+/// Every kernel pads its rows to whole blocks of 8 (one AVX-512 register of doubles):
+/// the pair and quadratic-form kernels' vectors, point_moments' panels.
+inline constexpr std::ptrdiff_t kPaddedRows = 8;
+/// n rounded up to whole blocks: the length of the padded work vectors.
+constexpr std::ptrdiff_t panel_padded(std::ptrdiff_t n) { return (n + kPaddedRows - 1) / kPaddedRows * kPaddedRows; }
+
 /// One output pair (a, b) of exact moment matching, in the centred form that keeps the
 /// round-off on the covariance and not on the second moment. With q_a,i = E[k_a(x_i, x)]
 /// and the uncentred Q_ij = E[k_a(x_i, x) k_b(x_j, x)] = q_a,i q_b,j exp(Delta_ij),
@@ -43,10 +49,9 @@ struct PairArgs {
   double* work = nullptr;         ///< pair_work_size(n, d) workspace
 };
 /// The workspace doubles PairArgs::work needs.
-/// (n rounded up to whole blocks of 8 rows, which the kernels pad with zeros, and 4
-/// columns of E at a time.)
+/// (n padded to whole blocks, and 4 columns of E at a time.)
 constexpr std::ptrdiff_t pair_work_size(std::ptrdiff_t n, std::ptrdiff_t d) {
-  const std::ptrdiff_t np = (n + 7) / 8 * 8;
+  const std::ptrdiff_t np = panel_padded(n);
   return 3 * np * d + 10 * np;
 }
 struct PairResult {
@@ -80,7 +85,7 @@ struct QuadraticFormArgs {
   double* work = nullptr;  ///< quadratic_form_work_size(n, d)
 };
 constexpr std::ptrdiff_t quadratic_form_work_size(std::ptrdiff_t n, std::ptrdiff_t d) {
-  const std::ptrdiff_t np = (n + 7) / 8 * 8;
+  const std::ptrdiff_t np = panel_padded(n);
   return 2 * np * d + np;
 }
 
@@ -127,9 +132,7 @@ struct SparseEvidenceArgs {
 /// diagonal and past n: the kernel reads one stream. One pass over a panel gives both
 /// its part of L_inv k and its contribution to L_inv^T (L_inv k), so the triangle is
 /// read from memory once, not twice as by two triangular products.
-inline constexpr std::ptrdiff_t kPanelRows = 8;
-/// n rounded up to a whole number of panels: the length of the padded work vectors.
-std::ptrdiff_t panel_padded(std::ptrdiff_t n);
+inline constexpr std::ptrdiff_t kPanelRows = kPaddedRows;
 /// Doubles of the panel form of an n x n triangle.
 std::size_t panel_storage_size(std::ptrdiff_t n);
 /// Writes the panel form of the lower triangle of the column-major n x n L into out.

@@ -114,7 +114,7 @@ void expm1_in_place(double* x, std::ptrdiff_t count, double largest) {
 /// scalar, and a vector wider than the registers came out as scalar compares and
 /// spills (3.4x slower on AVX2). C++ contracts Lane a * b + c into an FMA where the set
 /// has one (GCC's default -ffp-contract=fast outside ISO C).
-constexpr std::ptrdiff_t kBlock = 8;
+constexpr std::ptrdiff_t kBlock = kPaddedRows;
 #if defined(__AVX512F__)
 constexpr std::ptrdiff_t kLane = 8;
 #elif defined(__AVX__)
@@ -177,7 +177,7 @@ void row_terms(std::ptrdiff_t n, std::ptrdiff_t d, const double* M, const double
 }
 
 PairPrep prepare_pair(const PairArgs& a) {
-  const std::ptrdiff_t n = a.n, d = a.d, np = (n + kBlock - 1) / kBlock * kBlock;
+  const std::ptrdiff_t n = a.n, d = a.d, np = panel_padded(n);
   const bool symmetric = a.A == a.B && a.s_a == a.s_b && a.q_a == a.q_b && a.beta_a == a.beta_b;
   double* const at = a.work;
   double* const bt = at + np * d;
@@ -330,7 +330,7 @@ void moment_pair_vjp(const PairVjpArgs& v) {
 }
 
 void quadratic_forms(const QuadraticFormArgs& q) {
-  const std::ptrdiff_t n = q.n, d = q.d, np = (n + kBlock - 1) / kBlock * kBlock;
+  const std::ptrdiff_t n = q.n, d = q.d, np = panel_padded(n);
   double* const padded = q.work;
   double* const product = padded + np * d;
   double* const c = product + np * d;

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <iterator>
 #include <vector>
 #if defined(__x86_64__) || defined(__SSE2__)
 #include <xmmintrin.h>
@@ -42,69 +43,6 @@ class FlushSubnormals {
 #endif
 };
 
-/// a * b + c, fused where the instruction set has FMA (the variants are compiled in ISO
-/// mode, where GCC does not contract on its own), plain otherwise: a software fma on
-/// the baseline would cost more than the rest of the loop.
-inline double madd(double a, double b, double c) {
-#if defined(__FMA__)
-  return std::fma(a, b, c);
-#else
-  return a * b + c;
-#endif
-}
-
-/// expm1(r) = r + r^2 P(r) for |r| <= ln 2 / 2, P the Taylor polynomial to r^11 / 13!,
-/// whose truncation is 1.2e-17 of expm1(r).
-inline double expm1_reduced(double r) {
-  double p = madd(1.0 / 6227020800, r, 1.0 / 479001600);
-  p = madd(p, r, 1.0 / 39916800);
-  p = madd(p, r, 1.0 / 3628800);
-  p = madd(p, r, 1.0 / 362880);
-  p = madd(p, r, 1.0 / 40320);
-  p = madd(p, r, 1.0 / 5040);
-  p = madd(p, r, 1.0 / 720);
-  p = madd(p, r, 1.0 / 120);
-  p = madd(p, r, 1.0 / 24);
-  p = madd(p, r, 1.0 / 6);
-  p = madd(p, r, 1.0 / 2);
-  return madd(r * r, p, r);
-}
-
-/// x[i] = expm1(x[i]) over count values, count a whole number of kBlock blocks, in
-/// loops that the compiler vectorises (the libm expm1 is scalar, and Eigen 3.4 has no
-/// vectorised expm1 for double). x = k ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite, ln 2
-/// in two parts), expm1(r) from expm1_reduced, then expm1(x) = 2^k expm1(r) + (2^k - 1),
-/// 2^k from its exponent bits. k = 0 (|x| <= 0.35, where exp(x) - 1 would cancel) leaves
-/// expm1(r) itself, to about an ulp. Exponents are clamped to [-700, 700]: expm1(-700) is
-/// -1 to the last digit, and an exponent above 700 is far outside any Gaussian moment.
-/// NaN stays NaN. The loops have no branch and no inner loop, so that they vectorise.
-///
-/// When every |x| is below 0.34 (largest, from the caller), k is 0 for all of them
-/// (|x| log2 e < 1/2 rounds to 0), so the reduction is the identity and is skipped: the
-/// same bits at half the operations. Moment matching at a moderate input covariance is
-/// mostly in this case (the exponents are of the order of Sigma / l^2).
-void expm1_in_place(double* x, std::ptrdiff_t count, double largest) {
-  // A NaN may hide from the maximum; it stays NaN on either path.
-  if (largest < 0.34) {
-    for (std::ptrdiff_t i = 0; i < count; ++i) x[i] = expm1_reduced(x[i]);
-    return;
-  }
-  constexpr double kLog2e = 1.4426950408889634074;
-  constexpr double kLn2Hi = 6.93147180369123816490e-01;  // 32 significant bits: k ln2_hi is exact
-  constexpr double kLn2Lo = 1.90821492927058770002e-10;
-  constexpr double kRound = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to an integer
-  const auto round_bits = std::bit_cast<std::int64_t>(kRound);
-  for (std::ptrdiff_t i = 0; i < count; ++i) {
-    const double v = std::min(std::max(x[i], -700.0), 700.0);
-    const double t = madd(v, kLog2e, kRound);
-    const double k = t - kRound;
-    const std::int64_t ki = std::bit_cast<std::int64_t>(t) - round_bits;
-    const double r = madd(-k, kLn2Lo, madd(-k, kLn2Hi, v));
-    const double s = std::bit_cast<double>(static_cast<std::uint64_t>(ki + 1023) << 52);
-    x[i] = madd(s, expm1_reduced(r), s - 1.0);  // a NaN exponent stays NaN through the clamp and r
-  }
-}
-
 /// Rows of a pair are padded to np, a whole number of blocks of kBlock rows, and taken
 /// a vector at a time: every loop over a column is whole vectors, with no scalar tail.
 /// (A 50-point column has 2 rows past the last whole block, and a scalar tail of 2
@@ -130,6 +68,83 @@ inline Lane load(const double* p) {
   return v;
 }
 inline void store(double* p, Lane v) { std::memcpy(p, &v, sizeof v); }
+
+/// a * b + c, fused where the instruction set has FMA (std::fma says so explicitly,
+/// not leaving it to the compiler's contraction), plain otherwise: a software fma on
+/// the baseline would cost more than the rest of the loop. On Lane, a * b + c, which
+/// GCC contracts the same way (the forward pair's bits were checked to be those of
+/// the scalar polynomial on all three variants).
+inline double madd(double a, double b, double c) {
+#if defined(__FMA__)
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
+inline Lane madd(Lane a, Lane b, Lane c) { return a * b + c; }
+inline Lane madd(Lane a, Lane b, double c) { return a * b + c; }
+inline Lane madd(Lane a, double b, double c) { return a * b + c; }
+
+/// expm1(r) = r + r^2 P(r) for |r| <= ln 2 / 2, P the Taylor polynomial to r^11 / 13!,
+/// whose truncation is 1.2e-17 of expm1(r). V is double or Lane, with the same
+/// operations lane by lane.
+constexpr double kTaylor[] = {1.0 / 6227020800, 1.0 / 479001600, 1.0 / 39916800, 1.0 / 3628800,
+                               1.0 / 362880,     1.0 / 40320,     1.0 / 5040,       1.0 / 720,
+                               1.0 / 120,        1.0 / 24,        1.0 / 6,          1.0 / 2};  // 1/13! .. 1/2!
+constexpr int kTaylorTerms = static_cast<int>(std::size(kTaylor));
+template <typename V>
+inline V expm1_reduced(V r) {
+  V p = madd(r, kTaylor[0], kTaylor[1]);
+  for (int t = 2; t < kTaylorTerms; ++t) p = madd(p, r, kTaylor[t]);
+  return madd(r * r, p, r);
+}
+/// expm1_reduced of C vectors, step by step across them, so that their C chains of
+/// dependent FMAs overlap (one chain alone waits on each FMA's latency).
+template <int C>
+inline void expm1_reduced(const Lane (&r)[C], Lane (&out)[C]) {
+  for (int c = 0; c < C; ++c) out[c] = madd(r[c], kTaylor[0], kTaylor[1]);
+  for (int t = 2; t < kTaylorTerms; ++t) {
+    for (int c = 0; c < C; ++c) out[c] = madd(out[c], r[c], kTaylor[t]);
+  }
+  for (int c = 0; c < C; ++c) out[c] = madd(r[c] * r[c], out[c], r[c]);
+}
+
+/// x[i] = expm1(x[i]) over count values, count a whole number of kBlock blocks, in
+/// loops that the compiler vectorises (the libm expm1 is scalar, and Eigen 3.4 has no
+/// vectorised expm1 for double). x = k ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite, ln 2
+/// in two parts), expm1(r) from expm1_reduced, then expm1(x) = 2^k expm1(r) + (2^k - 1),
+/// 2^k from its exponent bits. k = 0 (|x| <= 0.35, where exp(x) - 1 would cancel) leaves
+/// expm1(r) itself, to about an ulp. Exponents are clamped to [-700, 700]: expm1(-700) is
+/// -1 to the last digit, and an exponent above 700 is far outside any Gaussian moment.
+/// NaN stays NaN. The loops have no branch and no inner loop, so that they vectorise.
+///
+/// When every |x| is below 0.34 (largest, from the caller), k is 0 for all of them
+/// (|x| log2 e < 1/2 rounds to 0), so the reduction is the identity and is skipped: the
+/// same bits at half the operations. Moment matching at a moderate input covariance is
+/// in this case (the exponents are of the order of Sigma / l^2): every column group of
+/// a 10 s H = 5 flight of lorenz_gpmpc.xml (92 million) and of the benchmarks was.
+constexpr double kPolynomialRange = 0.34;
+void expm1_in_place(double* x, std::ptrdiff_t count, double largest) {
+  // A NaN may hide from the maximum; it stays NaN on either path.
+  if (largest < kPolynomialRange) {
+    for (std::ptrdiff_t i = 0; i < count; ++i) x[i] = expm1_reduced(x[i]);
+    return;
+  }
+  constexpr double kLog2e = 1.4426950408889634074;
+  constexpr double kLn2Hi = 6.93147180369123816490e-01;  // 32 significant bits: k ln2_hi is exact
+  constexpr double kLn2Lo = 1.90821492927058770002e-10;
+  constexpr double kRound = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to an integer
+  const auto round_bits = std::bit_cast<std::int64_t>(kRound);
+  for (std::ptrdiff_t i = 0; i < count; ++i) {
+    const double v = std::min(std::max(x[i], -700.0), 700.0);
+    const double t = madd(v, kLog2e, kRound);
+    const double k = t - kRound;
+    const std::int64_t ki = std::bit_cast<std::int64_t>(t) - round_bits;
+    const double r = madd(-k, kLn2Lo, madd(-k, kLn2Hi, v));
+    const double s = std::bit_cast<double>(static_cast<std::uint64_t>(ki + 1023) << 52);
+    x[i] = madd(s, expm1_reduced(r), s - 1.0);  // a NaN exponent stays NaN through the clamp and r
+  }
+}
 
 /// Columns of E are formed kColumns at a time: each block of A T is loaded once for
 /// all of them, and their chains through the d products are independent (one chain
@@ -202,37 +217,52 @@ PairPrep prepare_pair(const PairArgs& a) {
   return {n, np, d, symmetric, at, ca, cb, wa, wb, valid, columns, k_column};
 }
 
-/// Columns [j, j + C) of E = expm1(Delta), rows [first, np), first a multiple of
-/// kBlock, into p.columns (column c at c (np - first)):
+/// The exponents of columns [j, j + C) on one vector of rows i:
 ///   Delta_ij = ca_i + cb_j + c0 + (A T B^T)_ij,
-/// a vector of rows at a time with the C vectors of Delta in registers through the d
-/// products. The padded rows get Delta = cb_j + c0, finite, and zero weights.
+/// with the C vectors in registers through the d products, and `largest` raised to
+/// their largest |Delta| on the n rows (a NaN never wins; it stays NaN in E). The
+/// padded rows get Delta = cb_j + c0, finite, and zero weights.
 template <int C>
-void exponential_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t first) {
-  const std::ptrdiff_t np = p.np, d = p.d, length = np - first;
-  const std::ptrdiff_t n = p.n;
+struct GroupExponents {
+  const PairPrep& p;
+  const double* b;  ///< b[k n + c] = B_(j+c),k
   double offset[C];
-  for (int c = 0; c < C; ++c) offset[c] = p.cb[j + c] + a.c0;
-  const double* const b = a.B + j;  // b[k n + c] = B_(j+c),k
-  Lane largest{};
-  for (std::ptrdiff_t i = first; i < np; i += kLane) {
+  GroupExponents(const PairArgs& a, const PairPrep& prep, std::ptrdiff_t j) : p(prep), b(a.B + j) {
+    for (int c = 0; c < C; ++c) offset[c] = p.cb[j + c] + a.c0;
+  }
+  void form(std::ptrdiff_t i, Lane (&delta)[C], Lane& largest) const {
     const Lane row_part = load(p.ca + i);
-    Lane delta[C];
     for (int c = 0; c < C; ++c) delta[c] = row_part + offset[c];
-    for (std::ptrdiff_t k = 0; k < d; ++k) {
-      const Lane at = load(p.AT + k * np + i);
-      for (int c = 0; c < C; ++c) delta[c] = at * b[k * n + c] + delta[c];
+    for (std::ptrdiff_t k = 0; k < p.d; ++k) {
+      const Lane at = load(p.AT + k * p.np + i);
+      for (int c = 0; c < C; ++c) delta[c] = at * b[k * p.n + c] + delta[c];
     }
     const Lane valid = load(p.valid + i);
     for (int c = 0; c < C; ++c) {
       const Lane magnitude = valid * (delta[c] < 0 ? -delta[c] : delta[c]);
-      largest = magnitude > largest ? magnitude : largest;  // a NaN never wins; it stays NaN in E
-      store(p.columns + c * length + (i - first), delta[c]);
+      largest = magnitude > largest ? magnitude : largest;
     }
   }
+};
+inline double largest_lane(Lane v) {
   double most = 0;
-  for (std::ptrdiff_t l = 0; l < kLane; ++l) most = std::max(most, largest[l]);
-  expm1_in_place(p.columns, C * length, most);
+  for (std::ptrdiff_t l = 0; l < kLane; ++l) most = std::max(most, v[l]);
+  return most;
+}
+
+/// Columns [j, j + C) of E = expm1(Delta), rows [first, np), first a multiple of
+/// kBlock, into p.columns (column c at c (np - first)), a vector of rows at a time.
+template <int C>
+void exponential_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t first) {
+  const std::ptrdiff_t np = p.np, length = np - first;
+  const GroupExponents<C> group(a, p, j);
+  Lane largest{};
+  for (std::ptrdiff_t i = first; i < np; i += kLane) {
+    Lane delta[C];
+    group.form(i, delta, largest);
+    for (int c = 0; c < C; ++c) store(p.columns + c * length + (i - first), delta[c]);
+  }
+  expm1_in_place(p.columns, C * length, largest_lane(largest));
 }
 
 /// Columns [j, j + count) of E, count <= kColumns, as exponential_columns.
@@ -246,6 +276,82 @@ void exponential_group(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, s
   }
 }
 static_assert(kColumns == 4 && kBlock % kColumns == 0, "exponential_group's cases; a group's columns share a first block");
+
+/// A symmetric pair's weights on the first block of column j (row first + r, column
+/// first + c): 0 above the diagonal, 1/2 on it, 1 below (see moment_pair).
+struct TriangleWeights {
+  double w[kBlock][kBlock];
+  constexpr TriangleWeights() : w{} {
+    for (std::ptrdiff_t c = 0; c < kBlock; ++c) {
+      for (std::ptrdiff_t r = 0; r < kBlock; ++r) w[c][r] = r < c ? 0.0 : r == c ? 0.5 : 1.0;
+    }
+  }
+};
+constexpr TriangleWeights kTriangle{};
+
+/// The sums of moment_pair over columns [j, j + C), with E formed, exponentiated and
+/// summed in registers, with no store of E: sums[c] = w_a^T e_c and ksums[c] =
+/// (K_inv q_a)^T e_c, e_c column j + c of E (rows [first, np), weighted on the first
+/// block as a symmetric pair needs). Only for exponents in the polynomial's own range
+/// (|Delta| < kPolynomialRange, where expm1 needs no reduction): false, with sums and
+/// ksums untouched, when some |Delta| of the columns is outside it; the caller then
+/// takes the general path, whose exponents are formed again. The operations and their order are
+/// those of exponential_columns, expm1_in_place's polynomial and moment_pair's column
+/// sums, so the bits are the same as on that path. kcols: C columns of np, K_inv's
+/// columns times q_a, zero past n (unread without K_inv).
+template <int C>
+bool fused_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t first, double* kcols,
+                   Lane* sums, Lane* ksums) {
+  const std::ptrdiff_t np = p.np, n = p.n;
+  const bool with_k = a.K_inv != nullptr;
+  if (with_k) {
+    for (int c = 0; c < C; ++c) {
+      const double* const column = a.K_inv + (j + c) * n;
+      double* const out = kcols + c * np;
+      for (std::ptrdiff_t i = first; i < n; ++i) out[i] = column[i] * a.q_a[i];
+      std::fill(out + n, out + np, 0.0);
+    }
+  }
+  const GroupExponents<C> group(a, p, j);
+  Lane largest{}, q_sum[C]{}, k_sum[C]{};
+  // One vector of rows; Triangle on a symmetric pair's first block.
+  auto rows = [&]<bool Triangle>(std::ptrdiff_t i) {
+    Lane delta[C];
+    group.form(i, delta, largest);
+    Lane e[C];
+    expm1_reduced(delta, e);
+    if constexpr (Triangle) {
+      for (int c = 0; c < C; ++c) e[c] *= load(&kTriangle.w[j + c - first][i - first]);
+    }
+    const Lane wa = load(p.wa + i);
+    for (int c = 0; c < C; ++c) q_sum[c] = wa * e[c] + q_sum[c];
+    if (with_k) {
+      for (int c = 0; c < C; ++c) k_sum[c] = load(kcols + c * np + i) * e[c] + k_sum[c];
+    }
+  };
+  std::ptrdiff_t i = first;
+  if (p.symmetric) {
+    for (; i < first + kBlock; i += kLane) rows.template operator()<true>(i);
+  }
+  for (; i < np; i += kLane) rows.template operator()<false>(i);
+  if (!(largest_lane(largest) < kPolynomialRange)) return false;
+  for (int c = 0; c < C; ++c) {
+    sums[c] = q_sum[c];
+    ksums[c] = k_sum[c];
+  }
+  return true;
+}
+
+/// fused_columns over count <= kColumns columns, kcols in p.columns.
+bool fused_group(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t count, std::ptrdiff_t first,
+                 Lane* sums, Lane* ksums) {
+  switch (count) {
+    case 4: return fused_columns<4>(a, p, j, first, p.columns, sums, ksums);
+    case 3: return fused_columns<3>(a, p, j, first, p.columns, sums, ksums);
+    case 2: return fused_columns<2>(a, p, j, first, p.columns, sums, ksums);
+    default: return fused_columns<1>(a, p, j, first, p.columns, sums, ksums);
+  }
+}
 }  // namespace
 
 PairResult moment_pair(const PairArgs& a) {
@@ -261,6 +367,14 @@ PairResult moment_pair(const PairArgs& a) {
   for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kColumns) {
     const std::ptrdiff_t count = std::min(kColumns, n - j0);
     const std::ptrdiff_t first = p.symmetric ? j0 / kBlock * kBlock : 0, length = np - first;
+    Lane q_sums[kColumns], k_sums[kColumns];
+    if (fused_group(a, p, j0, count, first, q_sums, k_sums)) {
+      for (std::ptrdiff_t c = 0; c < count; ++c) {
+        quadratic = (column_scale * p.wb[j0 + c]) * q_sums[c] + quadratic;
+        trace = (column_scale * a.q_b[j0 + c]) * k_sums[c] + trace;
+      }
+      continue;
+    }
     exponential_group(a, p, j0, count, first);
     for (std::ptrdiff_t c = 0; c < count; ++c) {
       const std::ptrdiff_t j = j0 + c;

@@ -15,59 +15,79 @@ namespace {
 /// plain loops: Cholesky A = L L^T, then L^-1 by substitution, then A^-1 = L^-T L^-1.
 /// At these sizes Eigen's dynamic-size factorisation and solves cost more in calls and
 /// allocations than in arithmetic (the D x D algebra was half of a 25-point step).
-/// False when A is not positive definite.
-bool spd_inverse(const Matrix& A, Matrix& inverse, double& log_det) {
-  const Eigen::Index D = A.rows();
-  thread_local Matrix L;
-  L.setZero(D, D);
+/// A, inverse, L and W are D x D column-major, inv_diagonal D; N is D when it is known
+/// at compile time (the loops then unroll, on local storage), 0 otherwise. False when A
+/// is not positive definite.
+template <int N>
+bool spd_inverse_sized(const double* A, Eigen::Index size, double* inverse, double& log_det, double* L, double* W,
+                       double* inv_diagonal) {
+  const Eigen::Index D = N > 0 ? N : size;
+  const auto at = [D](Eigen::Index i, Eigen::Index j) { return i + j * D; };
   // log |A| = sum log pivot, as the log of their product (one log, not D; the product
   // is folded into the sum before it could leave the range of a double).
   log_det = 0;
   double pivots = 1;
   // The reciprocals of L's diagonal: one division per row, not one per entry (the
   // divisions' latency was most of this function).
-  thread_local Vector inv_diagonal;
-  inv_diagonal.resize(D);
   for (Eigen::Index j = 0; j < D; ++j) {
-    double diagonal = A(j, j);
-    for (Eigen::Index k = 0; k < j; ++k) diagonal -= L(j, k) * L(j, k);
+    double diagonal = A[at(j, j)];
+    for (Eigen::Index k = 0; k < j; ++k) diagonal -= L[at(j, k)] * L[at(j, k)];
     if (!(diagonal > 0)) return false;  // also NaN
     const double root = std::sqrt(diagonal);
-    L(j, j) = root;
-    inv_diagonal(j) = 1.0 / root;
+    L[at(j, j)] = root;
+    inv_diagonal[j] = 1.0 / root;
     pivots *= diagonal;
     if (pivots > 1e150 || pivots < 1e-150) {
       log_det += std::log(pivots);
       pivots = 1;
     }
     for (Eigen::Index i = j + 1; i < D; ++i) {
-      double v = A(i, j);
-      for (Eigen::Index k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
-      L(i, j) = v * inv_diagonal(j);
+      double v = A[at(i, j)];
+      for (Eigen::Index k = 0; k < j; ++k) v -= L[at(i, k)] * L[at(j, k)];
+      L[at(i, j)] = v * inv_diagonal[j];
     }
   }
   log_det += std::log(pivots);
   // W = L^-1, lower triangular, by forward substitution on L W = I, column by column.
-  thread_local Matrix W;
-  W.setZero(D, D);
   for (Eigen::Index j = 0; j < D; ++j) {
-    W(j, j) = inv_diagonal(j);
+    W[at(j, j)] = inv_diagonal[j];
     for (Eigen::Index i = j + 1; i < D; ++i) {
       double v = 0;
-      for (Eigen::Index k = j; k < i; ++k) v -= L(i, k) * W(k, j);
-      W(i, j) = v * inv_diagonal(i);
+      for (Eigen::Index k = j; k < i; ++k) v -= L[at(i, k)] * W[at(k, j)];
+      W[at(i, j)] = v * inv_diagonal[i];
     }
   }
-  inverse.resize(D, D);
   for (Eigen::Index j = 0; j < D; ++j) {
     for (Eigen::Index i = j; i < D; ++i) {
       double v = 0;
-      for (Eigen::Index k = i; k < D; ++k) v += W(k, i) * W(k, j);
-      inverse(i, j) = v;
-      inverse(j, i) = v;
+      for (Eigen::Index k = i; k < D; ++k) v += W[at(k, i)] * W[at(k, j)];
+      inverse[at(i, j)] = v;
+      inverse[at(j, i)] = v;
     }
   }
   return true;
+}
+
+/// spd_inverse_sized for D = N, N - 1, ..., 1 on local storage, and any other D on
+/// storage kept per thread. Only the lower triangles of L and W are read.
+template <int N>
+bool spd_inverse_up_to(const double* A, Eigen::Index D, double* inverse, double& log_det) {
+  if constexpr (N == 0) {
+    thread_local std::vector<double> storage;
+    const auto d = static_cast<std::size_t>(D);
+    storage.resize(2 * d * d + d);
+    return spd_inverse_sized<0>(A, D, inverse, log_det, storage.data(), storage.data() + d * d,
+                                storage.data() + 2 * d * d);
+  } else {
+    if (D != N) return spd_inverse_up_to<N - 1>(A, D, inverse, log_det);
+    double L[N * N], W[N * N], inv_diagonal[N];
+    return spd_inverse_sized<N>(A, D, inverse, log_det, L, W, inv_diagonal);
+  }
+}
+
+bool spd_inverse(const Matrix& A, Matrix& inverse, double& log_det) {
+  inverse.resize(A.rows(), A.rows());
+  return spd_inverse_up_to<12>(A.data(), A.rows(), inverse.data(), log_det);
 }
 
 /// The per-target terms of exact moment matching at x ~ N(mu, Sigma), shared by the

@@ -154,9 +154,10 @@ constexpr std::ptrdiff_t kColumns = 4;
 /// The row and column terms of a pair, in PairArgs::work, padded with zero rows to np:
 ///   AT = A T (np x d), ca_i = 1/2 a_i^T T a_i - s_a,i (and cb from B the same way),
 ///   w_a = beta_a o q_a, w_b = beta_b o q_b, `valid` (1 on the n rows, 0 past them),
-///   kColumns columns of np for E, one of np for K_inv's column
-///   times q_a, and np x d of scratch. A padded row has zero weights, so it adds
-///   nothing, and `valid` keeps it out of the range test.
+///   kColumns columns of np for E (or, on the fused path, for K_inv's columns times
+///   q_a), one of np for K_inv's column times q_a, and np x d of scratch for
+///   row_terms' tail. A padded row has zero weights, so it adds nothing, and `valid`
+///   keeps it out of the range test.
 struct PairPrep {
   std::ptrdiff_t n, np, d;
   bool symmetric;  ///< A = B, s_a = s_b, q_a = q_b, beta_a = beta_b: E and the weights are symmetric
@@ -170,44 +171,71 @@ struct PairPrep {
   double* k_column;
 };
 
+/// Products of kRowGroup columns of T at a time in row_terms: each vector of M's rows
+/// is loaded once for all of them, and their chains through the d products overlap.
+constexpr int kRowGroup = 4;
+
+/// Columns [k, k + K) of out = M T on the vector of rows i (M's column l at
+/// rows + l stride), and quadratic += m_i^T (M T)_(:, k..k+K) in order of the columns.
+template <int K>
+inline void row_group(std::ptrdiff_t d, const double* rows, std::ptrdiff_t stride, const double* T, std::ptrdiff_t k,
+                      std::ptrdiff_t np, std::ptrdiff_t i, double* out, Lane& quadratic) {
+  Lane product[K]{};
+  for (std::ptrdiff_t l = 0; l < d; ++l) {
+    const Lane m = load(rows + l * stride);
+    for (int g = 0; g < K; ++g) product[g] = m * T[(k + g) * d + l] + product[g];
+  }
+  for (int g = 0; g < K; ++g) {
+    store(out + (k + g) * np + i, product[g]);
+    quadratic = product[g] * load(rows + (k + g) * stride) + quadratic;
+  }
+}
+
 /// M T into out (np x d, zero rows past n) and c_i = m_i^T T m_i into c (np), M n x d
-/// and T d x d column-major, a vector of rows at a time, from M copied into `padded`
-/// (np x d) with zero rows past n, so that every load is a whole vector.
+/// and T d x d column-major, a vector of rows at a time. The whole vectors of rows are
+/// read from M in place; the rows past the last of them are copied into `tail` (up to
+/// np x d) with zero rows past n, so that every load is a whole vector.
 void row_terms(std::ptrdiff_t n, std::ptrdiff_t d, const double* M, const double* T, std::ptrdiff_t np,
-               double* padded, double* out, double* c) {
+               double* tail, double* out, double* c) {
+  const std::ptrdiff_t whole = n / kLane * kLane, rest = np - whole;
   for (std::ptrdiff_t k = 0; k < d; ++k) {
-    std::copy(M + k * n, M + (k + 1) * n, padded + k * np);
-    std::fill(padded + k * np + n, padded + (k + 1) * np, 0.0);
+    std::copy(M + k * n + whole, M + (k + 1) * n, tail + k * rest);
+    std::fill(tail + k * rest + (n - whole), tail + (k + 1) * rest, 0.0);
   }
   for (std::ptrdiff_t i = 0; i < np; i += kLane) {
+    const double* const rows = i < whole ? M + i : tail + (i - whole);
+    const std::ptrdiff_t stride = i < whole ? n : rest;
     Lane quadratic{};
-    for (std::ptrdiff_t k = 0; k < d; ++k) {
-      Lane product{};
-      for (std::ptrdiff_t l = 0; l < d; ++l) product = load(padded + l * np + i) * T[k * d + l] + product;
-      store(out + k * np + i, product);
-      quadratic = product * load(padded + k * np + i) + quadratic;
+    for (std::ptrdiff_t k = 0; k < d; k += kRowGroup) {
+      switch (std::min<std::ptrdiff_t>(kRowGroup, d - k)) {
+        case 4: row_group<4>(d, rows, stride, T, k, np, i, out, quadratic); break;
+        case 3: row_group<3>(d, rows, stride, T, k, np, i, out, quadratic); break;
+        case 2: row_group<2>(d, rows, stride, T, k, np, i, out, quadratic); break;
+        default: row_group<1>(d, rows, stride, T, k, np, i, out, quadratic); break;
+      }
     }
     store(c + i, quadratic);
   }
 }
+static_assert(kRowGroup == 4, "row_terms' cases");
 
 PairPrep prepare_pair(const PairArgs& a) {
   const std::ptrdiff_t n = a.n, d = a.d, np = panel_padded(n);
   const bool symmetric = a.A == a.B && a.s_a == a.s_b && a.q_a == a.q_b && a.beta_a == a.beta_b;
   double* const at = a.work;
   double* const bt = at + np * d;
-  double* const padded = bt + np * d;  // np x d
-  double* const vectors = padded + np * d;
+  double* const tail = bt + np * d;  // up to np x d
+  double* const vectors = tail + np * d;
   double *ca = vectors, *cb = vectors + np, *wa = vectors + 2 * np, *wb = vectors + 3 * np, *valid = vectors + 4 * np;
   double* const k_column = vectors + 5 * np;
   double* const columns = vectors + 6 * np;
   // c_i = 1/2 m_i^T T m_i - s_i; the rows past n are 0 (M's and s's padding).
-  row_terms(n, d, a.A, a.T, np, padded, at, ca);
+  row_terms(n, d, a.A, a.T, np, tail, at, ca);
   for (std::ptrdiff_t i = 0; i < n; ++i) ca[i] = 0.5 * ca[i] - a.s_a[i];
   if (symmetric) {
     std::copy(ca, ca + np, cb);
   } else {
-    row_terms(n, d, a.B, a.T, np, padded, bt, cb);  // only cb is read; B T is its by-product
+    row_terms(n, d, a.B, a.T, np, tail, bt, cb);  // only cb is read; B T is its by-product
     for (std::ptrdiff_t i = 0; i < n; ++i) cb[i] = 0.5 * cb[i] - a.s_b[i];
   }
   for (std::ptrdiff_t i = 0; i < n; ++i) wa[i] = a.beta_a[i] * a.q_a[i];
@@ -445,10 +473,10 @@ void moment_pair_vjp(const PairVjpArgs& v) {
 
 void quadratic_forms(const QuadraticFormArgs& q) {
   const std::ptrdiff_t n = q.n, d = q.d, np = panel_padded(n);
-  double* const padded = q.work;
-  double* const product = padded + np * d;
+  double* const tail = q.work;
+  double* const product = tail + np * d;
   double* const c = product + np * d;
-  row_terms(n, d, q.M, q.T, np, padded, product, c);
+  row_terms(n, d, q.M, q.T, np, tail, product, c);
   std::copy(c, c + n, q.c);
   if (q.out != nullptr) {
     for (std::ptrdiff_t k = 0; k < d; ++k) std::copy(product + k * np, product + k * np + n, q.out + k * n);

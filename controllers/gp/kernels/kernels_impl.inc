@@ -171,30 +171,62 @@ struct PairPrep {
   double* k_column;
 };
 
-/// Products of kRowGroup columns of T at a time in row_terms: each vector of M's rows
-/// is loaded once for all of them, and their chains through the d products overlap.
+/// Products of kRowGroup columns of T at a time in row_terms, on V vectors of rows:
+/// each vector of M's rows is loaded once for all the columns, each entry of T once
+/// for all the vectors, and their K V chains through the d products overlap.
 constexpr int kRowGroup = 4;
 
-/// Columns [k, k + K) of out = M T on the vector of rows i (M's column l at
-/// rows + l stride), and quadratic += m_i^T (M T)_(:, k..k+K) in order of the columns.
-template <int K>
-inline void row_group(std::ptrdiff_t d, const double* rows, std::ptrdiff_t stride, const double* T, std::ptrdiff_t k,
-                      std::ptrdiff_t np, std::ptrdiff_t i, double* out, Lane& quadratic) {
-  Lane product[K]{};
+/// Columns [k, k + K) of out = M T on the V vectors of rows from i (M's column l at
+/// rows[v] + l stride[v]), and quadratic[v] += m^T (M T)_(:, k..k+K) in order of the
+/// columns.
+template <int K, int V>
+inline void row_group(std::ptrdiff_t d, const double* const (&rows)[V], const std::ptrdiff_t (&stride)[V],
+                      const double* T, std::ptrdiff_t k, std::ptrdiff_t np, std::ptrdiff_t i, double* out,
+                      Lane (&quadratic)[V]) {
+  Lane product[V][K]{};
   for (std::ptrdiff_t l = 0; l < d; ++l) {
-    const Lane m = load(rows + l * stride);
-    for (int g = 0; g < K; ++g) product[g] = m * T[(k + g) * d + l] + product[g];
+    Lane m[V];
+    for (int v = 0; v < V; ++v) m[v] = load(rows[v] + l * stride[v]);
+    for (int g = 0; g < K; ++g) {
+      const double t = T[(k + g) * d + l];
+      for (int v = 0; v < V; ++v) product[v][g] = m[v] * t + product[v][g];
+    }
   }
   for (int g = 0; g < K; ++g) {
-    store(out + (k + g) * np + i, product[g]);
-    quadratic = product[g] * load(rows + (k + g) * stride) + quadratic;
+    for (int v = 0; v < V; ++v) {
+      store(out + (k + g) * np + i + v * kLane, product[v][g]);
+      quadratic[v] = product[v][g] * load(rows[v] + (k + g) * stride[v]) + quadratic[v];
+    }
   }
 }
 
+/// row_terms on the V vectors of rows from i.
+template <int V>
+inline void row_vectors(std::ptrdiff_t n, std::ptrdiff_t d, const double* M, const double* T, std::ptrdiff_t np,
+                        const double* tail, std::ptrdiff_t whole, std::ptrdiff_t i, double* out, double* c) {
+  const double* rows[V];
+  std::ptrdiff_t stride[V];
+  for (int v = 0; v < V; ++v) {
+    const std::ptrdiff_t r = i + v * kLane;
+    rows[v] = r < whole ? M + r : tail + (r - whole);
+    stride[v] = r < whole ? n : np - whole;
+  }
+  Lane quadratic[V]{};
+  for (std::ptrdiff_t k = 0; k < d; k += kRowGroup) {
+    switch (std::min<std::ptrdiff_t>(kRowGroup, d - k)) {
+      case 4: row_group<4, V>(d, rows, stride, T, k, np, i, out, quadratic); break;
+      case 3: row_group<3, V>(d, rows, stride, T, k, np, i, out, quadratic); break;
+      case 2: row_group<2, V>(d, rows, stride, T, k, np, i, out, quadratic); break;
+      default: row_group<1, V>(d, rows, stride, T, k, np, i, out, quadratic); break;
+    }
+  }
+  for (int v = 0; v < V; ++v) store(c + i + v * kLane, quadratic[v]);
+}
+
 /// M T into out (np x d, zero rows past n) and c_i = m_i^T T m_i into c (np), M n x d
-/// and T d x d column-major, a vector of rows at a time. The whole vectors of rows are
-/// read from M in place; the rows past the last of them are copied into `tail` (up to
-/// np x d) with zero rows past n, so that every load is a whole vector.
+/// and T d x d column-major, two vectors of rows at a time. The whole vectors of rows
+/// are read from M in place; the rows past the last of them are copied into `tail` (up
+/// to np x d) with zero rows past n, so that every load is a whole vector.
 void row_terms(std::ptrdiff_t n, std::ptrdiff_t d, const double* M, const double* T, std::ptrdiff_t np,
                double* tail, double* out, double* c) {
   const std::ptrdiff_t whole = n / kLane * kLane, rest = np - whole;
@@ -202,20 +234,9 @@ void row_terms(std::ptrdiff_t n, std::ptrdiff_t d, const double* M, const double
     std::copy(M + k * n + whole, M + (k + 1) * n, tail + k * rest);
     std::fill(tail + k * rest + (n - whole), tail + (k + 1) * rest, 0.0);
   }
-  for (std::ptrdiff_t i = 0; i < np; i += kLane) {
-    const double* const rows = i < whole ? M + i : tail + (i - whole);
-    const std::ptrdiff_t stride = i < whole ? n : rest;
-    Lane quadratic{};
-    for (std::ptrdiff_t k = 0; k < d; k += kRowGroup) {
-      switch (std::min<std::ptrdiff_t>(kRowGroup, d - k)) {
-        case 4: row_group<4>(d, rows, stride, T, k, np, i, out, quadratic); break;
-        case 3: row_group<3>(d, rows, stride, T, k, np, i, out, quadratic); break;
-        case 2: row_group<2>(d, rows, stride, T, k, np, i, out, quadratic); break;
-        default: row_group<1>(d, rows, stride, T, k, np, i, out, quadratic); break;
-      }
-    }
-    store(c + i, quadratic);
-  }
+  std::ptrdiff_t i = 0;
+  for (; i + 2 * kLane <= np; i += 2 * kLane) row_vectors<2>(n, d, M, T, np, tail, whole, i, out, c);
+  if (i < np) row_vectors<1>(n, d, M, T, np, tail, whole, i, out, c);
 }
 static_assert(kRowGroup == 4, "row_terms' cases");
 

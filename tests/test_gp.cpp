@@ -505,6 +505,44 @@ TEST(MomentMatching, CovarianceKeepsItsDigitsOnIllConditionedShippedModels) {
   }
 }
 
+// The D x D algebra of a step (the SPD inverses, the pairs' T) is unrolled for up to 12
+// inputs and runs in general loops beyond: both sides of that line, and a small D, against
+// the long-double reference, at an input covariance on the expm1 polynomial's fast path
+// and at one large enough for the general path.
+TEST(MomentMatching, EveryInputCountMatchesTheLongDoubleReference) {
+  for (const Eigen::Index D : {3, 6, 12, 13, 16}) {
+    const Matrix X = random_inputs(30, D, 70 + static_cast<std::uint64_t>(D), -1, 1);
+    std::vector<GaussianProcess> gps;
+    for (int a = 0; a < 2; ++a) {
+      Vector y(30);
+      for (Eigen::Index i = 0; i < 30; ++i) y(i) = smooth_function(X.row(i).transpose(), a);
+      Hyperparameters h = some_hyper(D);
+      if (a == 1) h.log_lengthscale = h.log_lengthscale.reverse();
+      gps.emplace_back(X, y, h);
+    }
+    Random r(5 + static_cast<std::uint64_t>(D));
+    Matrix F(D, D);
+    for (Eigen::Index i = 0; i < F.size(); ++i) F.data()[i] = r.normal();
+    const Vector mu = X.row(3).transpose().array() + 0.05;
+    for (const double scale : {0.002, 0.3}) {
+      SCOPED_TRACE("D = " + std::to_string(D) + ", Sigma scale " + std::to_string(scale));
+      const Matrix Sigma = scale * (F * F.transpose()) / static_cast<double>(D);
+      const auto mm = moment_match(gps, mu, Sigma, false);
+      const auto ref = long_double_moment_match(gps, mu, Sigma);
+      for (Eigen::Index a = 0; a < 2; ++a) {
+        for (Eigen::Index b = 0; b <= a; ++b) {
+          // The centred sums' round-off: at most 5e-14 of sd_a sd_b (+ sf^2 on the
+          // diagonal), measured; 1e-11 leaves a margin, and a factor 1.000001 on T or on
+          // one Cholesky entry still fails it.
+          const double size = std::sqrt(static_cast<double>(ref.centred(a, a) * ref.centred(b, b))) +
+                              (a == b ? gps[static_cast<std::size_t>(a)].hyperparameters().signal_variance() : 0.0);
+          EXPECT_NEAR(mm.covariance(a, b), static_cast<double>(ref.centred(a, b)), 1e-11 * size) << a << b;
+        }
+      }
+    }
+  }
+}
+
 TEST(MomentMatching, FullJacobiansAgreeWithTheReverseModeAndDifferences) {
   const auto gps = two_gps();
   const Vector mu = (Vector(3) << -0.1, 0.4, 0.2).finished();

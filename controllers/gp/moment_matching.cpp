@@ -68,26 +68,36 @@ bool spd_inverse_sized(const double* A, Eigen::Index size, double* inverse, doub
   return true;
 }
 
-/// spd_inverse_sized for D = N, N - 1, ..., 1 on local storage, and any other D on
-/// storage kept per thread. Only the lower triangles of L and W are read.
-template <int N>
-bool spd_inverse_up_to(const double* A, Eigen::Index D, double* inverse, double& log_det) {
+/// f.template operator()<D>() when 1 <= D <= N, so that D is known at compile time
+/// there, and f.template operator()<0>() for any other D.
+template <int N, typename F>
+decltype(auto) with_fixed_size(Eigen::Index D, F&& f) {
   if constexpr (N == 0) {
-    thread_local std::vector<double> storage;
-    const auto d = static_cast<std::size_t>(D);
-    storage.resize(2 * d * d + d);
-    return spd_inverse_sized<0>(A, D, inverse, log_det, storage.data(), storage.data() + d * d,
-                                storage.data() + 2 * d * d);
+    return f.template operator()<0>();
   } else {
-    if (D != N) return spd_inverse_up_to<N - 1>(A, D, inverse, log_det);
-    double L[N * N], W[N * N], inv_diagonal[N];
-    return spd_inverse_sized<N>(A, D, inverse, log_det, L, W, inv_diagonal);
+    if (D == N) return f.template operator()<N>();
+    return with_fixed_size<N - 1>(D, std::forward<F>(f));
   }
 }
+constexpr int kFixedSizes = 12;  ///< inputs up to this many get unrolled D x D loops
 
+/// spd_inverse_sized on local storage for D up to kFixedSizes, and on storage kept per
+/// thread for any other D. Only the lower triangles of L and W are read.
 bool spd_inverse(const Matrix& A, Matrix& inverse, double& log_det) {
-  inverse.resize(A.rows(), A.rows());
-  return spd_inverse_up_to<12>(A.data(), A.rows(), inverse.data(), log_det);
+  const Eigen::Index D = A.rows();
+  inverse.resize(D, D);
+  return with_fixed_size<kFixedSizes>(D, [&]<int N>() {
+    if constexpr (N == 0) {
+      thread_local std::vector<double> storage;
+      const auto d = static_cast<std::size_t>(D);
+      storage.resize(2 * d * d + d);
+      return spd_inverse_sized<0>(A.data(), D, inverse.data(), log_det, storage.data(), storage.data() + d * d,
+                                  storage.data() + 2 * d * d);
+    } else {
+      double L[N * N], W[N * N], inv_diagonal[N];
+      return spd_inverse_sized<N>(A.data(), D, inverse.data(), log_det, L, W, inv_diagonal);
+    }
+  });
 }
 
 /// The per-target terms of exact moment matching at x ~ N(mu, Sigma), shared by the
@@ -235,16 +245,21 @@ void pair_terms(const TargetTerms& ta, const TargetTerms& tb, const Matrix& Sigm
           "covariance?)");
   // T = Delta^-1/2 C^-1 S Delta^-1/2, symmetrised (it is symmetric in exact arithmetic).
   p.T.resize(D, D);
-  for (Eigen::Index j = 0; j < D; ++j) {
-    for (Eigen::Index i = 0; i < D; ++i) {
-      double v = 0;
-      for (Eigen::Index k = 0; k < D; ++k) v += p.C_inv(i, k) * p.S(k, j);
-      p.T(i, j) = v / (p.root(i) * p.root(j));
+  with_fixed_size<kFixedSizes>(D, [&]<int N>() {
+    const Eigen::Index d = N > 0 ? N : D;
+    const double *C_inv = p.C_inv.data(), *S = p.S.data(), *root = p.root.data();
+    double* const T = p.T.data();
+    for (Eigen::Index j = 0; j < d; ++j) {
+      for (Eigen::Index i = 0; i < d; ++i) {
+        double v = 0;
+        for (Eigen::Index k = 0; k < d; ++k) v += C_inv[i + k * d] * S[k + j * d];
+        T[i + j * d] = v / (root[i] * root[j]);
+      }
     }
-  }
-  for (Eigen::Index j = 0; j < D; ++j) {
-    for (Eigen::Index i = 0; i < j; ++i) p.T(i, j) = p.T(j, i) = 0.5 * (p.T(i, j) + p.T(j, i));
-  }
+    for (Eigen::Index j = 0; j < d; ++j) {
+      for (Eigen::Index i = 0; i < j; ++i) T[i + j * d] = T[j + i * d] = 0.5 * (T[i + j * d] + T[j + i * d]);
+    }
+  });
   // Delta_ij = log Q_ij - log q_a,i - log q_b,j: -1/2 log|R| + 1/2 (a_i + b_j)^T T (a_i + b_j)
   // + 1/2 log|R_a| - s_a,i + the same for b.
   p.c0 = 0.5 * (ta.log_det_self + tb.log_det_self - log_det_C);

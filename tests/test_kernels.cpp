@@ -137,12 +137,14 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
 // A pair's centred sums against plain long-double loops with expm1l, in every variant:
 // exponents Delta up to |Delta| = 11.9 (the range reduction's k up to 17); scaled by
 // 0.02, exponents all below 0.34, where the kernel skips the range reduction (the
-// polynomial then spans most of its interval); and scaled by 1e-9, exponents near zero,
-// where exp(Delta) - 1 would keep only seven digits of each entry (that form fails this
-// test).
+// polynomial then spans most of its interval); scaled by 0.002 and 2e-4, exponents
+// where the polynomial's lower degrees (8 and below) take over, their column groups
+// crossing from one degree's range into the next's; and scaled by 1e-9, exponents near
+// zero, where exp(Delta) - 1 would keep only seven digits of each entry (that form fails
+// this test).
 TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
   const std::ptrdiff_t n = 29, d = 4;
-  for (const double size : {1.0, 0.02, 1e-9}) {
+  for (const double size : {1.0, 0.02, 0.002, 2e-4, 1e-9}) {
     SCOPED_TRACE(size);
     const auto A = random_vector(n * d, 21, 1.5), B = random_vector(n * d, 22, 1.5);
     auto T = random_vector(d * d, 23, 0.8 * size);
@@ -202,6 +204,12 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
         // every exponent on the path without range reduction, most of its interval used
         EXPECT_LT(largest, 0.34L);
         EXPECT_GT(largest, 0.15L);
+      } else if (size == 0.002) {
+        EXPECT_LT(largest, 0.038L);  // degree 8 covers every group
+        EXPECT_GT(largest, 0.0174L);  // and degree 7 not all
+      } else if (size == 2e-4) {
+        EXPECT_LT(largest, 0.00626L);  // degree 6
+        EXPECT_GT(largest, 0.00153L);  // and not 5
       }
       for (std::size_t v = 0; v < available_count(); ++v) {
         SCOPED_TRACE(std::string(available(v).name));
@@ -209,6 +217,37 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
         // Each entry to a few ulp, summed: 1e-14 of the summed magnitudes.
         EXPECT_NEAR(r.quadratic, static_cast<double>(quadratic), 1e-14 * static_cast<double>(quadratic_size));
         EXPECT_NEAR(r.trace, static_cast<double>(trace), 1e-14 * static_cast<double>(trace_size));
+      }
+    }
+  }
+}
+
+// The pair kernel takes expm1 at the lowest polynomial degree that covers a column
+// group's exponents, guessed from the group before and taken again when the guess is
+// too low. Each degree at the top of its range, through that second pass: a pair of 8
+// rows and columns whose first group of columns has Delta = 0 (expm1 exactly 0 at any
+// degree, so that the second group's guess is the lowest degree) and whose second has
+// Delta = x; the sum is then 32 expm1(x), against long double. A degree whose range were
+// too wide, by one degree at the low end or two at the top, misses 4 ulp.
+TEST(Kernels, EveryExpm1DegreeIsExactToAFewUlpAtTheTopOfItsRange) {
+  const std::ptrdiff_t n = 8, d = 1;
+  const std::vector<double> zeros(n, 0.0), ones(n, 1.0), T{0.0};
+  // The ranges of the kernel's degrees 4 to 13 (kernels_impl.inc, kDegrees), and just
+  // below them.
+  for (const double range : {1.94e-4, 1.53e-3, 6.26e-3, 0.0174, 0.0380, 0.0705, 0.116, 0.178, 0.254, 0.34}) {
+    for (const double x : {0.999 * range, -0.999 * range}) {
+      SCOPED_TRACE(x);
+      std::vector<double> s_b(n, 0.0);
+      for (std::ptrdiff_t j = 4; j < n; ++j) s_b[static_cast<std::size_t>(j)] = -x;  // Delta_ij = c0 - s_b,j
+      std::vector<double> Q(n * n), work(static_cast<std::size_t>(pair_work_size(n, d)));
+      const PairArgs args{n, d, zeros.data(), zeros.data(), T.data(), zeros.data(), s_b.data(), 0.0, ones.data(),
+                          ones.data(), ones.data(), ones.data(), nullptr, Q.data(), work.data()};
+      const long double expected = 32.0L * std::expm1(static_cast<long double>(x));
+      for (std::size_t v = 0; v < available_count(); ++v) {
+        SCOPED_TRACE(std::string(available(v).name));
+        const auto r = available(v).moment_pair(args);
+        // 4 ulp: the polynomial's own rounding (about 1 ulp) and the sums' (32 equal terms).
+        EXPECT_NEAR(r.quadratic, static_cast<double>(expected), 4 * 2.2e-16 * std::abs(static_cast<double>(expected)));
       }
     }
   }

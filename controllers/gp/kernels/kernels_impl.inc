@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <cstring>
 #include <iterator>
+#include <limits>
 #include <vector>
 #if defined(__x86_64__) || defined(__SSE2__)
 #include <xmmintrin.h>
@@ -68,6 +69,13 @@ inline Lane load(const double* p) {
   return v;
 }
 inline void store(double* p, Lane v) { std::memcpy(p, &v, sizeof v); }
+/// |v|, by clearing the sign bits (one bitwise and; GCC makes v < 0 ? -v : v a compare,
+/// a negation and a blend). A NaN stays NaN.
+inline Lane magnitude_of(Lane v) {
+  using Bits = std::int64_t __attribute__((vector_size(sizeof(Lane))));
+  constexpr std::int64_t kMagnitudeBits = std::numeric_limits<std::int64_t>::max();
+  return (Lane)((Bits)v & kMagnitudeBits);  // a GCC vector cast keeps the bits
+}
 
 /// a * b + c, fused where the instruction set has FMA (std::fma says so explicitly,
 /// not leaving it to the compiler's contraction), plain otherwise: a software fma on
@@ -85,49 +93,100 @@ inline Lane madd(Lane a, Lane b, Lane c) { return a * b + c; }
 inline Lane madd(Lane a, Lane b, double c) { return a * b + c; }
 inline Lane madd(Lane a, double b, double c) { return a * b + c; }
 
-/// expm1(r) = r + r^2 P(r) for |r| <= ln 2 / 2, P the Taylor polynomial to r^11 / 13!,
-/// whose truncation is 1.2e-17 of expm1(r). V is double or Lane, with the same
-/// operations lane by lane.
+/// expm1(r) = r + r^2 P(r), P the Taylor polynomial of degree M - 2 (the series to r^M),
+/// for |r| <= ln 2 / 2. V is double or Lane, with the same operations lane by lane.
+/// At M = 13 the truncation is 1.2e-17 of expm1(r) at |r| = ln 2 / 2; a smaller |r|
+/// keeps that truncation with fewer terms (kDegrees).
 constexpr double kTaylor[] = {1.0 / 6227020800, 1.0 / 479001600, 1.0 / 39916800, 1.0 / 3628800,
                                1.0 / 362880,     1.0 / 40320,     1.0 / 5040,       1.0 / 720,
                                1.0 / 120,        1.0 / 24,        1.0 / 6,          1.0 / 2};  // 1/13! .. 1/2!
 constexpr int kTaylorTerms = static_cast<int>(std::size(kTaylor));
-template <typename V>
-inline V expm1_reduced(V r) {
-  V p = madd(r, kTaylor[0], kTaylor[1]);
-  for (int t = 2; t < kTaylorTerms; ++t) p = madd(p, r, kTaylor[t]);
+constexpr int kMaxPower = kTaylorTerms + 1;  // 13
+template <int M, typename V>
+inline V expm1_taylor(V r) {
+  static_assert(M >= 3 && M <= kMaxPower, "a degree of the table");
+  constexpr int first = kMaxPower - M;  // kTaylor[first] = 1 / M!
+  V p = madd(r, kTaylor[first], kTaylor[first + 1]);
+  for (int t = first + 2; t < kTaylorTerms; ++t) p = madd(p, r, kTaylor[t]);
   return madd(r * r, p, r);
 }
-/// expm1_reduced of C vectors, step by step across them, so that their C chains of
+/// expm1_taylor of C vectors, step by step across them, so that their C chains of
 /// dependent FMAs overlap (one chain alone waits on each FMA's latency).
-template <int C>
-inline void expm1_reduced(const Lane (&r)[C], Lane (&out)[C]) {
-  for (int c = 0; c < C; ++c) out[c] = madd(r[c], kTaylor[0], kTaylor[1]);
-  for (int t = 2; t < kTaylorTerms; ++t) {
+template <int M, int C>
+inline void expm1_taylor(const Lane (&r)[C], Lane (&out)[C]) {
+  constexpr int first = kMaxPower - M;
+  for (int c = 0; c < C; ++c) out[c] = madd(r[c], kTaylor[first], kTaylor[first + 1]);
+  for (int t = first + 2; t < kTaylorTerms; ++t) {
     for (int c = 0; c < C; ++c) out[c] = madd(out[c], r[c], kTaylor[t]);
   }
   for (int c = 0; c < C; ++c) out[c] = madd(r[c] * r[c], out[c], r[c]);
 }
 
+/// The exponents below which expm1 needs no range reduction (see expm1_in_place).
+constexpr double kPolynomialRange = 0.34;
+
+/// The degrees of expm1_taylor that moment matching uses, each with the |r| below which
+/// its truncation, r^M / (M + 1)!, is at most that of degree 13 at ln 2 / 2 (1.2e-17 of
+/// expm1(r)); the ranges are rounded down. Exponents of a moderate input covariance
+/// are small: in a 3 s H = 5 flight of lorenz_gpmpc.xml all but 0.03 % of the column
+/// groups had every |Delta| below 0.0063 (degree 6), and in the benchmarks below 0.038
+/// (degree 8), against 13 multiply-adds a value at degree 13.
+struct Degree {
+  int power;
+  double range;
+};
+constexpr Degree kDegrees[] = {{4, 1.94e-4}, {5, 1.53e-3}, {6, 6.26e-3}, {7, 0.0174}, {8, 0.0380},
+                               {9, 0.0705},  {10, 0.116},  {11, 0.178},  {12, 0.254}, {13, kPolynomialRange}};
+constexpr int kDegreeCount = static_cast<int>(std::size(kDegrees));
+static_assert(kDegrees[kDegreeCount - 1].power == kMaxPower, "the last degree is the whole polynomial");
+
+/// The index in kDegrees of the lowest degree for exponents of magnitude below
+/// `largest`; kDegreeCount when `largest` is kPolynomialRange or more (or NaN).
+inline int degree_index(double largest) {
+  int k = 0;
+  while (k < kDegreeCount && !(largest < kDegrees[k].range)) ++k;
+  return k;
+}
+
+/// f.template operator()<kDegrees[index].power>(), index < kDegreeCount.
+template <typename F>
+decltype(auto) with_degree(int index, F&& f) {
+  switch (index) {
+    case 0: return f.template operator()<kDegrees[0].power>();
+    case 1: return f.template operator()<kDegrees[1].power>();
+    case 2: return f.template operator()<kDegrees[2].power>();
+    case 3: return f.template operator()<kDegrees[3].power>();
+    case 4: return f.template operator()<kDegrees[4].power>();
+    case 5: return f.template operator()<kDegrees[5].power>();
+    case 6: return f.template operator()<kDegrees[6].power>();
+    case 7: return f.template operator()<kDegrees[7].power>();
+    case 8: return f.template operator()<kDegrees[8].power>();
+    default: return f.template operator()<kDegrees[9].power>();
+  }
+}
+static_assert(kDegreeCount == 10, "with_degree's cases");
+
 /// x[i] = expm1(x[i]) over count values, count a whole number of kBlock blocks, in
 /// loops that the compiler vectorises (the libm expm1 is scalar, and Eigen 3.4 has no
 /// vectorised expm1 for double). x = k ln 2 + r with |r| <= ln 2 / 2 (Cody-Waite, ln 2
-/// in two parts), expm1(r) from expm1_reduced, then expm1(x) = 2^k expm1(r) + (2^k - 1),
+/// in two parts), expm1(r) from expm1_taylor, then expm1(x) = 2^k expm1(r) + (2^k - 1),
 /// 2^k from its exponent bits. k = 0 (|x| <= 0.35, where exp(x) - 1 would cancel) leaves
 /// expm1(r) itself, to about an ulp. Exponents are clamped to [-700, 700]: expm1(-700) is
 /// -1 to the last digit, and an exponent above 700 is far outside any Gaussian moment.
 /// NaN stays NaN. The loops have no branch and no inner loop, so that they vectorise.
 ///
-/// When every |x| is below 0.34 (largest, from the caller), k is 0 for all of them
-/// (|x| log2 e < 1/2 rounds to 0), so the reduction is the identity and is skipped: the
-/// same bits at half the operations. Moment matching at a moderate input covariance is
-/// in this case (the exponents are of the order of Sigma / l^2): every column group of
-/// a 10 s H = 5 flight of lorenz_gpmpc.xml (92 million) and of the benchmarks was.
-constexpr double kPolynomialRange = 0.34;
+/// When every |x| is below kPolynomialRange = 0.34 (largest, from the caller), k is 0
+/// for all of them (|x| log2 e < 1/2 rounds to 0), so the reduction is the identity and
+/// is skipped, and the polynomial is of the lowest degree that covers `largest`
+/// (kDegrees). Moment matching at a moderate input covariance is in this case (the
+/// exponents are of the order of Sigma / l^2): every column group of a 10 s H = 5
+/// flight of lorenz_gpmpc.xml (92 million) and of the benchmarks was.
 void expm1_in_place(double* x, std::ptrdiff_t count, double largest) {
   // A NaN may hide from the maximum; it stays NaN on either path.
   if (largest < kPolynomialRange) {
-    for (std::ptrdiff_t i = 0; i < count; ++i) x[i] = expm1_reduced(x[i]);
+    with_degree(degree_index(largest), [&]<int M>() {
+      for (std::ptrdiff_t i = 0; i < count; ++i) x[i] = expm1_taylor<M>(x[i]);
+    });
     return;
   }
   constexpr double kLog2e = 1.4426950408889634074;
@@ -142,7 +201,7 @@ void expm1_in_place(double* x, std::ptrdiff_t count, double largest) {
     const std::int64_t ki = std::bit_cast<std::int64_t>(t) - round_bits;
     const double r = madd(-k, kLn2Lo, madd(-k, kLn2Hi, v));
     const double s = std::bit_cast<double>(static_cast<std::uint64_t>(ki + 1023) << 52);
-    x[i] = madd(s, expm1_reduced(r), s - 1.0);  // a NaN exponent stays NaN through the clamp and r
+    x[i] = madd(s, expm1_taylor<kMaxPower>(r), s - 1.0);  // a NaN exponent stays NaN through the clamp and r
   }
 }
 
@@ -282,13 +341,14 @@ struct GroupExponents {
   void form(std::ptrdiff_t i, Lane (&delta)[C], Lane& largest) const {
     const Lane row_part = load(p.ca + i);
     for (int c = 0; c < C; ++c) delta[c] = row_part + offset[c];
+#pragma GCC unroll 4
     for (std::ptrdiff_t k = 0; k < p.d; ++k) {
       const Lane at = load(p.AT + k * p.np + i);
       for (int c = 0; c < C; ++c) delta[c] = at * b[k * p.n + c] + delta[c];
     }
     const Lane valid = load(p.valid + i);
     for (int c = 0; c < C; ++c) {
-      const Lane magnitude = valid * (delta[c] < 0 ? -delta[c] : delta[c]);
+      const Lane magnitude = valid * magnitude_of(delta[c]);
       largest = magnitude > largest ? magnitude : largest;
     }
   }
@@ -302,7 +362,7 @@ inline double largest_lane(Lane v) {
 /// Columns [j, j + C) of E = expm1(Delta), rows [first, np), first a multiple of
 /// kBlock, into p.columns (column c at c (np - first)), a vector of rows at a time.
 template <int C>
-void exponential_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t first) {
+double exponential_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t first) {
   const std::ptrdiff_t np = p.np, length = np - first;
   const GroupExponents<C> group(a, p, j);
   Lane largest{};
@@ -311,17 +371,20 @@ void exponential_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j,
     group.form(i, delta, largest);
     for (int c = 0; c < C; ++c) store(p.columns + c * length + (i - first), delta[c]);
   }
-  expm1_in_place(p.columns, C * length, largest_lane(largest));
+  const double most = largest_lane(largest);
+  expm1_in_place(p.columns, C * length, most);
+  return most;
 }
 
-/// Columns [j, j + count) of E, count <= kColumns, as exponential_columns.
-void exponential_group(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t count,
-                       std::ptrdiff_t first) {
+/// Columns [j, j + count) of E, count <= kColumns, as exponential_columns; their
+/// largest |Delta|.
+double exponential_group(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t count,
+                         std::ptrdiff_t first) {
   switch (count) {
-    case 4: exponential_columns<4>(a, p, j, first); break;
-    case 3: exponential_columns<3>(a, p, j, first); break;
-    case 2: exponential_columns<2>(a, p, j, first); break;
-    default: exponential_columns<1>(a, p, j, first); break;
+    case 4: return exponential_columns<4>(a, p, j, first);
+    case 3: return exponential_columns<3>(a, p, j, first);
+    case 2: return exponential_columns<2>(a, p, j, first);
+    default: return exponential_columns<1>(a, p, j, first);
   }
 }
 static_assert(kColumns == 4 && kBlock % kColumns == 0, "exponential_group's cases; a group's columns share a first block");
@@ -338,19 +401,18 @@ struct TriangleWeights {
 };
 constexpr TriangleWeights kTriangle{};
 
-/// The sums of moment_pair over columns [j, j + C), with E formed, exponentiated and
-/// summed in registers, with no store of E: sums[c] = w_a^T e_c and ksums[c] =
-/// (K_inv q_a)^T e_c, e_c column j + c of E (rows [first, np), weighted on the first
-/// block as a symmetric pair needs). Only for exponents in the polynomial's own range
-/// (|Delta| < kPolynomialRange, where expm1 needs no reduction): false, with sums and
-/// ksums untouched, when some |Delta| of the columns is outside it; the caller then
-/// takes the general path, whose exponents are formed again. The operations and their order are
-/// those of exponential_columns, expm1_in_place's polynomial and moment_pair's column
-/// sums, so the bits are the same as on that path. kcols: C columns of np, K_inv's
-/// columns times q_a, zero past n (unread without K_inv).
-template <int C>
+/// The sums of moment_pair over columns [j, j + C), with E formed, exponentiated (at
+/// degree M) and summed in registers, with no store of E: sums[c] = w_a^T e_c and
+/// ksums[c] = (K_inv q_a)^T e_c, e_c column j + c of E (rows [first, np), weighted on
+/// the first block as a symmetric pair needs), and `largest` the columns' largest
+/// |Delta|. True when degree M covers it (kDegrees); false otherwise, and then the
+/// sums are not to be used: the caller goes again at the degree `largest` needs, or,
+/// past kPolynomialRange, takes the general path (whose exponents are formed again).
+/// kcols: C columns of np, K_inv's columns times q_a, zero past n (unread without
+/// K_inv).
+template <int C, int M>
 bool fused_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t first, double* kcols,
-                   Lane* sums, Lane* ksums) {
+                   Lane* sums, Lane* ksums, double& largest) {
   const std::ptrdiff_t np = p.np, n = p.n;
   const bool with_k = a.K_inv != nullptr;
   if (with_k) {
@@ -362,13 +424,13 @@ bool fused_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::
     }
   }
   const GroupExponents<C> group(a, p, j);
-  Lane largest{}, q_sum[C]{}, k_sum[C]{};
+  Lane most{}, q_sum[C]{}, k_sum[C]{};
   // One vector of rows; Triangle on a symmetric pair's first block.
   auto rows = [&]<bool Triangle>(std::ptrdiff_t i) {
     Lane delta[C];
-    group.form(i, delta, largest);
+    group.form(i, delta, most);
     Lane e[C];
-    expm1_reduced(delta, e);
+    expm1_taylor<M>(delta, e);
     if constexpr (Triangle) {
       for (int c = 0; c < C; ++c) e[c] *= load(&kTriangle.w[j + c - first][i - first]);
     }
@@ -383,24 +445,37 @@ bool fused_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::
     for (; i < first + kBlock; i += kLane) rows.template operator()<true>(i);
   }
   for (; i < np; i += kLane) rows.template operator()<false>(i);
-  if (!(largest_lane(largest) < kPolynomialRange)) return false;
+  largest = largest_lane(most);
   for (int c = 0; c < C; ++c) {
     sums[c] = q_sum[c];
     ksums[c] = k_sum[c];
   }
-  return true;
+  constexpr int index = [] {
+    int k = 0;
+    while (kDegrees[k].power != M) ++k;
+    return k;
+  }();
+  return largest < kDegrees[index].range;
 }
 
-/// fused_columns over count <= kColumns columns, kcols in p.columns.
+/// fused_columns over count <= kColumns columns at degree kDegrees[degree], kcols in
+/// p.columns.
 bool fused_group(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t count, std::ptrdiff_t first,
-                 Lane* sums, Lane* ksums) {
-  switch (count) {
-    case 4: return fused_columns<4>(a, p, j, first, p.columns, sums, ksums);
-    case 3: return fused_columns<3>(a, p, j, first, p.columns, sums, ksums);
-    case 2: return fused_columns<2>(a, p, j, first, p.columns, sums, ksums);
-    default: return fused_columns<1>(a, p, j, first, p.columns, sums, ksums);
-  }
+                 int degree, Lane* sums, Lane* ksums, double& largest) {
+  return with_degree(degree, [&]<int M>() {
+    switch (count) {
+      case 4: return fused_columns<4, M>(a, p, j, first, p.columns, sums, ksums, largest);
+      case 3: return fused_columns<3, M>(a, p, j, first, p.columns, sums, ksums, largest);
+      case 2: return fused_columns<2, M>(a, p, j, first, p.columns, sums, ksums, largest);
+      default: return fused_columns<1, M>(a, p, j, first, p.columns, sums, ksums, largest);
+    }
+  });
 }
+
+/// A group's degree is guessed from the group before it, whose largest |Delta| times
+/// this margin picks it: the columns of a pair have exponents of one size, and a guess
+/// too low costs the group a second pass.
+constexpr double kGuessMargin = 1.5;
 }  // namespace
 
 PairResult moment_pair(const PairArgs& a) {
@@ -411,13 +486,23 @@ PairResult moment_pair(const PairArgs& a) {
   // sum_j q_b,j sum_i K_inv_ij q_a,i E_ij. A symmetric pair sums the lower triangle,
   // its off-diagonal entries twice (E and K_inv are symmetric): the column's first
   // block is weighted 0 above the diagonal and 1/2 on it, and the column's sums 2.
+  // The first group of columns is taken at the whole polynomial's degree, and each
+  // next one at a degree guessed from the one before.
   Lane quadratic{}, trace{};
   const double column_scale = p.symmetric ? 2.0 : 1.0;
+  int degree = kDegreeCount - 1;
   for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kColumns) {
     const std::ptrdiff_t count = std::min(kColumns, n - j0);
     const std::ptrdiff_t first = p.symmetric ? j0 / kBlock * kBlock : 0, length = np - first;
     Lane q_sums[kColumns], k_sums[kColumns];
-    if (fused_group(a, p, j0, count, first, q_sums, k_sums)) {
+    double largest = 0;
+    bool covered = fused_group(a, p, j0, count, first, degree, q_sums, k_sums, largest);
+    if (!covered && largest < kPolynomialRange) {
+      degree = degree_index(largest);  // the guess was too low: the degree the group needs
+      covered = fused_group(a, p, j0, count, first, degree, q_sums, k_sums, largest);
+    }
+    if (covered) {
+      degree = std::min(degree_index(kGuessMargin * largest), kDegreeCount - 1);
       for (std::ptrdiff_t c = 0; c < count; ++c) {
         quadratic = (column_scale * p.wb[j0 + c]) * q_sums[c] + quadratic;
         trace = (column_scale * a.q_b[j0 + c]) * k_sums[c] + trace;

@@ -487,7 +487,8 @@ PairResult moment_pair(const PairArgs& a) {
   // its off-diagonal entries twice (E and K_inv are symmetric): the column's first
   // block is weighted 0 above the diagonal and 1/2 on it, and the column's sums 2.
   // The first group of columns is taken at the whole polynomial's degree, and each
-  // next one at a degree guessed from the one before.
+  // next one at a degree guessed from the one before. (So a group's last bits depend on
+  // the pair's other exponents, always the same way: the same pair gives the same bits.)
   Lane quadratic{}, trace{};
   const double column_scale = p.symmetric ? 2.0 : 1.0;
   int degree = kDegreeCount - 1;

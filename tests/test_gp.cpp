@@ -238,6 +238,33 @@ TEST_P(MomentMatchingVsMonteCarlo, MeanCovarianceAndCrossCovarianceWithinFourSta
 
 INSTANTIATE_TEST_SUITE_P(Covariances, MomentMatchingVsMonteCarlo, testing::Values(0, 1, 2));
 
+// An input covariance that is not one is refused with a clear message, at the first
+// check it fails. Sigma = -0.8 l^2 (one input) passes the target's Sigma + Lambda =
+// 0.2 l^2 > 0 but not the diagonal pair's Sigma (2 / l^2) + 1 = -0.6, so it reaches the
+// pair's own check; -1.2 l^2 fails the target's first.
+TEST(MomentMatching, AnIndefiniteInputCovarianceIsAClearError) {
+  const Matrix X = random_inputs(12, 1, 17);
+  Vector y(12);
+  for (Eigen::Index i = 0; i < 12; ++i) y(i) = std::sin(X(i, 0));
+  Hyperparameters h{Vector::Constant(1, std::log(0.9)), 0.0, std::log(0.05)};
+  const std::vector<GaussianProcess> gps{GaussianProcess(X, y, h)};
+  const double l2 = 0.9 * 0.9;
+  const Vector mu = Vector::Constant(1, 0.1);
+  const auto message = [&](double variance) {
+    try {
+      (void)moment_match(gps, mu, Matrix::Constant(1, 1, variance), false);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message(-0.8 * l2).find("Sigma (Lambda_a^-1 + Lambda_b^-1) + I is not positive definite"),
+            std::string::npos)
+      << message(-0.8 * l2);
+  EXPECT_NE(message(-1.2 * l2).find("Sigma + Lambda is not positive definite"), std::string::npos)
+      << message(-1.2 * l2);
+}
+
 TEST(MomentMatching, VanishingInputCovarianceGivesTheDeterministicPrediction) {
   const auto gps = two_gps();
   const Vector mu = (Vector(3) << -0.4, 0.6, 0.1).finished();

@@ -129,8 +129,9 @@ constexpr double kPolynomialRange = 0.34;
 /// its truncation, r^M / (M + 1)!, is at most that of degree 13 at ln 2 / 2 (1.2e-17 of
 /// expm1(r)); the ranges are rounded down. Exponents of a moderate input covariance
 /// are small: in a 3 s H = 5 flight of lorenz_gpmpc.xml all but 0.03 % of the column
-/// groups had every |Delta| below 0.0063 (degree 6), and in the benchmarks below 0.038
-/// (degree 8), against 13 multiply-adds a value at degree 13.
+/// groups had every |Delta| below 0.0063 (degree 6), in the sparse M = 50 benchmark
+/// below 0.038 (degree 8) and in the full 170-point one below 0.117 (degree 10),
+/// against 13 multiply-adds a value at degree 13.
 struct Degree {
   int power;
   double range;

@@ -506,6 +506,19 @@ std::string Component::save_state() const {
   return w.take();
 }
 
+namespace {
+
+/// Equal values, reals by their bits (a NaN equals itself, -0 does not equal +0).
+bool same_value(const Value& a, const Value& b) {
+  if (a.index() != b.index()) return false;
+  if (const auto* x = std::get_if<double>(&a)) {
+    return std::bit_cast<std::uint64_t>(*x) == std::bit_cast<std::uint64_t>(std::get<double>(b));
+  }
+  return a == b;
+}
+
+}  // namespace
+
 void Component::restore_state(std::string_view bytes) {
   StateReader r(bytes, instance_name_);
   if (r.text() != kStateMagic) r.fail("no state header");
@@ -513,6 +526,7 @@ void Component::restore_state(std::string_view bytes) {
   if (r.pod<std::uint64_t>() != storage_.size()) r.fail("another number of variables");
   const auto state = r.pod<std::int32_t>();
   if (state < 0 || state > static_cast<std::int32_t>(LifecycleState::error)) r.fail("bad lifecycle state");
+  const auto restored = static_cast<LifecycleState>(state);
   const auto start_time = r.pod<double>();
   const auto time = r.pod<double>();
   const bool has_stop = r.pod<bool>();
@@ -530,21 +544,52 @@ void Component::restore_state(std::string_view bytes) {
         },
         storage);
   }
-  restore_internal(r);
-  r.expect_end();
+  // The values as stored, whatever the lifecycle (get_value() keeps the FMI rules).
+  const auto stored = [this](std::size_t k) {
+    return std::visit([](const auto* p) { return Value(*p); }, storage_[k]);
+  };
+  // What an initialised instance built from its fixed parameters (a solver, a cost
+  // function, bounds) stays as it is: a state that says otherwise is another
+  // configuration's, not one this instance can return to. Constants never differ.
   for (std::size_t k = 0; k < storage_.size(); ++k) {
-    std::visit(
-        [&](auto* p) {
-          using T = std::remove_cv_t<std::remove_pointer_t<decltype(p)>>;
-          *p = std::get<T>(values[k]);
-        },
-        storage_[k]);
+    const auto& d = variable(static_cast<ValueReference>(k));
+    const bool frozen = d.variability == Variability::constant ||
+                        (d.variability == Variability::fixed && state_ != LifecycleState::instantiated);
+    const Value current = stored(k);
+    if (frozen && !same_value(values[k], current)) {
+      r.fail(std::string(to_string(d.variability)) + " " + d.name + " is " + format_value(values[k]) +
+             " in the saved state and " + format_value(current) + " in this " + std::string(to_string(state_)) +
+             " instance");
+    }
+  }
+  // The variables first, so that the type's own part is restored against the saved
+  // parameters (a fresh instance builds from them); put back if that part is refused.
+  std::vector<Value> previous;
+  previous.reserve(storage_.size());
+  for (std::size_t k = 0; k < storage_.size(); ++k) previous.push_back(stored(k));
+  const auto assign = [this](const std::vector<Value>& from) {
+    for (std::size_t k = 0; k < storage_.size(); ++k) {
+      std::visit(
+          [&](auto* p) {
+            using T = std::remove_cv_t<std::remove_pointer_t<decltype(p)>>;
+            *p = std::get<T>(from[k]);
+          },
+          storage_[k]);
+    }
+  };
+  assign(values);
+  try {
+    restore_internal(r, restored);
+    r.expect_end();
+  } catch (...) {
+    assign(previous);
+    throw;
   }
   start_time_ = start_time;
   time_ = time;
   stop_time_ = has_stop ? std::optional<double>(stop) : std::nullopt;
   tolerance_ = has_tolerance ? std::optional<double>(tolerance) : std::nullopt;
-  set_state(static_cast<LifecycleState>(state));
+  set_state(restored);
 }
 
 }  // namespace gpmpc

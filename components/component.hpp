@@ -61,6 +61,12 @@ class StateReader;
 
 enum class LifecycleState { instantiated, initialization, stepping, terminated, error };
 std::string_view to_string(LifecycleState state) noexcept;
+/// Whether a component in `state` has been through enter_initialization_mode and can
+/// still be used (error is inert: no step, no initialisation).
+constexpr bool past_instantiation(LifecycleState state) noexcept {
+  return state == LifecycleState::initialization || state == LifecycleState::stepping ||
+         state == LifecycleState::terminated;
+}
 
 /// A named solver or component statistic reported in the run summary.
 struct Statistic {
@@ -156,7 +162,8 @@ class Component {
   /// Throws lifecycle_error when the type cannot copy its state.
   [[nodiscard]] std::string save_state() const;
   /// Returns to a save_state() of a component of the same type. Throws bad_argument,
-  /// changing nothing, when the bytes are not such a state.
+  /// changing nothing, when the bytes are not such a state, or (once this instance is
+  /// past instantiation) when their fixed parameters differ from this instance's.
   void restore_state(std::string_view bytes);
 
   /// Why the component has no variable `name`, when it can tell, e.g. "ref previews 5
@@ -227,8 +234,11 @@ class Component {
   /// The type's state beyond its variables, for save_state() (can_save_state() true).
   virtual void save_internal(StateWriter& /*out*/) const {}
   /// Reads what save_internal wrote: read everything, call in.expect_end(), then
-  /// apply, so that a throw leaves the component as it was.
-  virtual void restore_internal(StateReader& /*in*/) {}
+  /// apply, so that a throw leaves the component as it was. The variables already
+  /// hold the saved values (put back if this throws); `restored` is the saved
+  /// lifecycle state. Past instantiation (past_instantiation(restored)) a state
+  /// must bring everything a step uses: the bytes may be forged.
+  virtual void restore_internal(StateReader& /*in*/, LifecycleState /*restored*/) {}
 
  private:
   using Storage = std::variant<double*, std::int32_t*, bool*, std::string*>;

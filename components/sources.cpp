@@ -87,7 +87,7 @@ void GaussianNoise::save_internal(StateWriter& out) const {
   }
 }
 
-void GaussianNoise::restore_internal(StateReader& in) {
+void GaussianNoise::restore_internal(StateReader& in, LifecycleState restored) {
   std::optional<Random> random;
   if (in.pod<bool>()) {
     Random::State state;
@@ -98,6 +98,9 @@ void GaussianNoise::restore_internal(StateReader& in) {
     if (!random) in.fail("a random generator state of all zeros");
   }
   in.expect_end();
+  if (!random && past_instantiation(restored)) {
+    in.fail("an initialised noise source's state without its random generator");
+  }
   random_ = random;
 }
 

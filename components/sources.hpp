@@ -23,7 +23,7 @@ class GaussianNoise final : public Component {
 
  private:
   void save_internal(StateWriter& out) const override;
-  void restore_internal(StateReader& in) override;
+  void restore_internal(StateReader& in, LifecycleState restored) override;
   void validate(std::vector<ParameterProblem>& problems) const override;
   void on_enter_initialization() override;
   void on_do_step(double t, double h) override;

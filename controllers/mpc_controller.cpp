@@ -550,19 +550,23 @@ void MpcController::save_internal(StateWriter& out) const {
   for (double v : warm_) out.pod(v);
 }
 
-void MpcController::restore_internal(StateReader& in) {
+void MpcController::restore_internal(StateReader& in, LifecycleState restored) {
   const auto time = in.pod<double>();
   const auto n = in.pod<std::uint64_t>();
   const auto expected = static_cast<std::uint64_t>(horizon_ * kControls);
-  if (n != 0 && n != expected) {
-    in.fail("the warm start has " + std::to_string(n) + " controls, expected " + std::to_string(expected));
+  const bool initialised = past_instantiation(restored);
+  if ((n != 0 || initialised) && n != expected) {
+    in.fail("the warm start has " + std::to_string(n) + " controls, expected " + std::to_string(expected) +
+            (initialised ? " in an initialised controller" : ""));
   }
   std::vector<double> warm(n);
   for (auto& v : warm) v = in.pod<double>();
   in.expect_end();
   // A state saved after initialisation restores into a fresh instance too: build what
-  // the solves need from the (already restored) parameters.
-  if (n != 0 && !cost_function_) prepare();
+  // the solves need from the restored parameters (Component::restore_state has set
+  // them; an initialised instance's fixed ones equal the saved ones, an instantiated
+  // one's may have changed since it last prepared).
+  if (initialised && (!cost_function_ || state() == LifecycleState::instantiated)) prepare();
   warm_time_ = time;
   warm_ = std::move(warm);
 }

@@ -97,7 +97,7 @@ class MpcController final : public Component {
   void on_exit_initialization() override;
   void on_do_step(double t, double h) override;
   void save_internal(StateWriter& out) const override;
-  void restore_internal(StateReader& in) override;
+  void restore_internal(StateReader& in, LifecycleState restored) override;
 
   /// Loads (once per path) and checks the GP model; the problem text, or empty.
   std::string load_model() const;

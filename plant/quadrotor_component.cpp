@@ -218,7 +218,7 @@ void QuadrotorComponent::save_internal(StateWriter& out) const {
   }
 }
 
-void QuadrotorComponent::restore_internal(StateReader& in) {
+void QuadrotorComponent::restore_internal(StateReader& in, LifecycleState restored) {
   RotorOutput rotors;
   rotors.Omega = in.pod<decltype(rotors.Omega)>();
   rotors.applied = in.pod<Controls>();
@@ -235,6 +235,7 @@ void QuadrotorComponent::restore_internal(StateReader& in) {
     hint = h;
   }
   in.expect_end();
+  if (!hint && past_instantiation(restored)) in.fail("an initialised plant's state without its solver's");
   if (hint && !integrator_) in.fail("a running plant's state needs an initialised plant to restore into");
   rotors_ = rotors;
   held_applied_ = held_applied;

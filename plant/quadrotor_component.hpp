@@ -39,7 +39,7 @@ class QuadrotorComponent final : public Component, private OdeSystem {
   void on_exit_initialization() override;
   void on_do_step(double t, double h) override;
   void save_internal(StateWriter& out) const override;
-  void restore_internal(StateReader& in) override;
+  void restore_internal(StateReader& in, LifecycleState restored) override;
 
   void rhs(double t, const double* x, double* x_dot) override;
   [[nodiscard]] bool has_jacobian() const override { return true; }

@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <set>
+#include <string>
+#include <tuple>
 
 #include "components/error.hpp"
 #include "components/random.hpp"
@@ -152,6 +155,11 @@ TEST(StateCopy, EveryCorruptedByteIsRefusedOrHarmless) {
       auto target = started(registry, type);
       try {
         target->restore_state(corrupt);
+        // Harmless: the restored component steps, or refuses the step cleanly.
+        if (target->state() == LifecycleState::stepping) {
+          drive(*target, 3, true);
+          target->do_step(target->time(), 0.01);
+        }
       } catch (const Error&) {
         ++refused;
       }
@@ -164,6 +172,102 @@ TEST(StateCopy, EveryCorruptedByteIsRefusedOrHarmless) {
   EXPECT_TRUE(good.pod<bool>());
   EXPECT_FALSE(good.pod<bool>());
   EXPECT_FALSE(Random::from_state({}).has_value());  // xoshiro's all-zero state gives only zeros
+}
+
+/// `state` with its lifecycle field (after the magic, the type name and the variable
+/// count) set to `lifecycle`.
+std::string with_lifecycle(std::string state, LifecycleState lifecycle) {
+  StateReader header(state, "test");
+  (void)header.text();
+  (void)header.text();
+  (void)header.pod<std::uint64_t>();
+  const auto value = static_cast<std::int32_t>(lifecycle);
+  std::memcpy(state.data() + header.position(), &value, sizeof value);
+  return state;
+}
+
+// A state saved before initialisation whose lifecycle field is forged to a later one
+// claims a running component without what a step needs (the noise generator, the
+// plant's solver, the controller's warm start and cost). It is refused, into an
+// initialised instance and into a fresh one; before, the noise source drew from a
+// generator that was never made (undefined behaviour, found by fuzz_state in CI). The
+// memoryless types restore it and step.
+TEST(StateCopy, AForgedLifecycleAheadOfTheStateIsRefusedOrSteps) {
+  Registry registry;
+  register_builtin_components(registry);
+  const std::set<std::string> need_more = {"gaussian_noise", "quadrotor", "gpmpc_translation", "gpmpc_rotation",
+                                           "nmpc_translation", "nmpc_rotation"};
+  std::size_t checked = 0;
+  for (const auto& type : registry.names()) {
+    SCOPED_TRACE(type);
+    auto unstarted = registry.get(type).create("c");
+    if (!unstarted->can_save_state()) continue;
+    unstarted->set_resource_directory(source_dir() / "scenarios");
+    const std::string saved = unstarted->save_state();
+    for (const auto lifecycle : {LifecycleState::initialization, LifecycleState::stepping}) {
+      const std::string forged = with_lifecycle(saved, lifecycle);
+      for (const bool into_started : {true, false}) {
+        SCOPED_TRACE(into_started ? "into an initialised instance" : "into a fresh instance");
+        auto target = into_started ? started(registry, type) : registry.get(type).create("c");
+        target->set_resource_directory(source_dir() / "scenarios");
+        const auto before = target->state();
+        if (need_more.contains(type)) {
+          EXPECT_THROW(target->restore_state(forged), Error);
+          EXPECT_EQ(target->state(), before);
+          continue;
+        }
+        target->restore_state(forged);
+        EXPECT_EQ(target->state(), lifecycle);
+        if (lifecycle == LifecycleState::stepping) {
+          drive(*target, 0, true);
+          target->do_step(target->time(), 0.01);
+        }
+      }
+    }
+    ++checked;
+  }
+  EXPECT_GE(checked, 8u);
+}
+
+// Restoring writes the saved parameters before the type's own part: a fresh controller
+// builds its cost from the saved weights, not its defaults, and repeats the original's
+// future bit for bit. An initialised instance, whose cost was built from its own
+// fixed parameters, refuses a state whose fixed parameters differ, naming the first.
+TEST(StateCopy, SavedFixedParametersRebuildAFreshInstanceAndAreCheckedByAStartedOne) {
+  Registry registry;
+  register_builtin_components(registry);
+  // A weight the cost is built from, and a noise level the draws are scaled by.
+  for (const auto& [type, changed, value] :
+       {std::tuple{"nmpc_translation", "Q_x", 7.0}, std::tuple{"gaussian_noise", "sigma1", 0.5}}) {
+    SCOPED_TRACE(type);
+    auto original = registry.get(type).create("c");
+    const auto vr = original->value_reference(changed);
+    ASSERT_NE(std::get<double>(original->variable(vr).start), value);
+    original->set_real(vr, value);
+    original->setup_experiment(0.0, std::nullopt, std::nullopt);
+    original->enter_initialization_mode();
+    original->exit_initialization_mode();
+    run(*original, 0, 5, true);
+    const std::string saved = original->save_state();
+    const auto future = run(*original, 5, 10, true);
+
+    auto fresh = registry.get(type).create("c");
+    fresh->restore_state(saved);
+    EXPECT_EQ(fresh->state(), LifecycleState::stepping);
+    EXPECT_TRUE(bitwise_equal(run(*fresh, 5, 10, true), future)) << "restored into a fresh instance";
+
+    auto other = started(registry, type);
+    const auto before = outputs(*other);
+    try {
+      other->restore_state(saved);
+      ADD_FAILURE() << "an initialised instance took another configuration's state";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string("fixed ") + changed + " is "), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("in this stepping instance"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(outputs(*other), before);
+    EXPECT_EQ(other->get_real(vr), std::get<double>(other->variable(vr).start));
+  }
 }
 
 // One tagged encoding of a variable's value serves the component state and the FMU

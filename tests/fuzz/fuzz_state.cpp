@@ -1,7 +1,8 @@
 // The saved-state reader (FMU state deserialisation) on arbitrary bytes: the first byte
-// picks the component (the CVODE plant or the noise source), the rest is restored into
-// a fresh, initialised one. A corrupt state must be an Error, and never a bool or enum
-// read from an invalid byte.
+// picks the component (the CVODE plant, the noise source or the nominal-model MPC), the
+// rest is restored into a fresh, initialised one, which then steps. A corrupt state
+// must be an Error, and never a bool or enum read from an invalid byte, nor a step
+// without what it uses (a state forged to step mode without the noise generator was).
 #include <memory>
 #include <string_view>
 
@@ -15,7 +16,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return r;
   }();
   if (size == 0) return 0;
-  const char* type = data[0] % 2 == 0 ? "quadrotor" : "gaussian_noise";
+  static constexpr const char* kTypes[] = {"quadrotor", "gaussian_noise", "nmpc_translation"};
+  const char* type = kTypes[data[0] % 3];
   auto c = registry.get(type).create("c", {});
   c->setup_experiment(0, std::nullopt, std::nullopt);
   c->enter_initialization_mode();

@@ -142,6 +142,7 @@ TEST(Training, PenaltyGradientMatchesCentralDifferences) {
   // The prior alone, against its closed form: l_0 = exp(2), std(x_0) = exp(-0.5), D = 2.
   TrainingOptions with, without;
   with.lengthscale_prior_sd = 0.7;
+  without.lengthscale_prior_sd = 0;
   const double mu = std::sqrt(2.0) + 0.5 * std::log(24.0);
   const double u0 = 2.0 + 0.5 - mu, u1 = -3.5 - 0.3 - mu;
   // 1e-12: a sum of a few terms of order 10.
@@ -628,8 +629,8 @@ TEST(GpModel, CentredTargetsRevertToTheTrainingMeanWithThePriorVarianceFarFromTh
                      1e3 * (X.colwise().maxCoeff() - X.colwise().minCoeff()).transpose();
   for (auto scaling : {Scaling::none, Scaling::standard, Scaling::minmax}) {
     SCOPED_TRACE(std::string(to_string(scaling)));
-    TrainingOptions options;
-    options.centre_targets = true;
+    const TrainingOptions options;  // the default: centred targets
+    ASSERT_TRUE(options.centre_targets);
     const auto model = GpModel::train({"a", "b", "c"}, {"f", "g"}, X, Y, scaling, options);
     for (const bool noise : {false, true}) {
       const auto p = model.predict(far, noise);
@@ -644,9 +645,12 @@ TEST(GpModel, CentredTargetsRevertToTheTrainingMeanWithThePriorVarianceFarFromTh
       }
     }
   }
-  // Without centring, minmax puts the prior mean at 0.1 of the way up from the minimum
-  // (the paper's scaling), so far predictions are not the mean: what §2 mends.
-  const auto uncentred = GpModel::train({"a", "b", "c"}, {"f", "g"}, X, Y, Scaling::minmax, TrainingOptions{});
+  // Without centring (no longer the default), minmax puts the prior mean at 0.1 of the
+  // way up from the minimum (the paper's scaling), so far predictions are not the mean:
+  // what §2 mends.
+  TrainingOptions paper;
+  paper.centre_targets = false;
+  const auto uncentred = GpModel::train({"a", "b", "c"}, {"f", "g"}, X, Y, Scaling::minmax, paper);
   const double sd = std::sqrt((Y.col(1).array() - mean(1)).square().mean());
   EXPECT_GT(std::abs(uncentred.predict(far, false).mean(1) - mean(1)), 0.5 * sd);
 }

@@ -355,7 +355,7 @@ TEST(GpCommands, TheLengthscalePriorKeepsCentredTargetsOutOfTheInterpolatingOpti
     EXPECT_FALSE(std::filesystem::exists(dir / "bad.xml"));
   }
   const auto shipped = evaluate((test::source_dir() / "scenarios" / "models" / "translation.xml").string(), "shipped");
-  const auto evidence = train("evidence", {});
+  const auto evidence = train("evidence", {"--lengthscale-prior", "0"});
   const auto prior = train("prior", {"--lengthscale-prior", "0.7"});
   // The trap is there: without the prior one target holds out worse than its mean.
   EXPECT_GT(std::max(evidence.at("d_x_dot").rmse / evidence.at("d_x_dot").rmse_mean,

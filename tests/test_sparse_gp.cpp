@@ -183,6 +183,12 @@ TEST(SparseGp, OptimisingTheInducingInputsRaisesTheBoundsTogether) {
   fill(Xt, Yt, 0.0);
   TrainingOptions options;
   options.sparse_points = 8;
+  // The evidence alone: this function's lengthscales (about 0.4 of the inputs' spread)
+  // lie 5 prior SDs below the default lengthscale prior's median (20 spreads at two
+  // inputs), which assumes smooth dynamics; with it the bound's optimum moves the
+  // inducing points for a smoother fit (measured: target 1 then holds out 2x worse
+  // than k-means).
+  options.lengthscale_prior_sd = 0;
   std::vector<TrainingResult> fixed, moved;
   const auto kmeans = GpModel::train({"a", "b"}, {"f", "g"}, X, Y, Scaling::standard, options, &fixed);
   options.inducing = InducingSelection::optimised;

@@ -51,8 +51,8 @@ struct TrainArgs {
   int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::uint64_t seed = 1;
   double noise_floor = 1e-6;
-  double lengthscale_prior = 0;  ///< TrainingOptions::lengthscale_prior_sd
-  bool centre_targets = false;
+  double lengthscale_prior = TrainingOptions{}.lengthscale_prior_sd;
+  bool centre_targets = TrainingOptions{}.centre_targets;
   std::optional<double> period;
   std::optional<std::size_t> sparse;  ///< inducing points of a sparse (VFE) model
   std::string inducing = "kmeans";
@@ -437,9 +437,11 @@ std::vector<CommandExtension> gp_commands() {
                                      "MAP training: a log-normal prior of this sd on every lengthscale, "
                                      "scaled to the input count (0: the evidence alone)")
                             ->capture_default_str();
-                        c.add_flag("--centre-targets", args->centre_targets,
+                        c.add_flag("--centre-targets,!--no-centre-targets", args->centre_targets,
                                    "offset the targets by their training mean under every --scale, so "
-                                   "that far from the data the model predicts that mean");
+                                   "that far from the data the model predicts that mean (the default); "
+                                   "--no-centre-targets scales them as the inputs are")
+                            ->capture_default_str();
                         c.add_option("--period", args->period,
                                      "sample period [s] of the data (default: its 'period' column)");
                         c.add_option("--sparse", args->sparse,

@@ -249,6 +249,14 @@ TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Mat
         // landscapes have two typical basins, smooth-and-noisy (where the data-driven
         // guess leads) and wiggly-and-precise; this start aims at the second.
         for (Eigen::Index d = 0; d < D; ++d) x[static_cast<std::size_t>(d)] = std::max(guess[d] + std::log(0.1), lower[d]);
+      } else if (start == 2) {
+        // The long start: every lengthscale at 10 times its input's spread and sf at
+        // 5 std(y), half its bound: the near-linear fit of a target that is almost a
+        // linear function of its inputs (d_z = z_dot dt + ...). With centred targets
+        // and the lengthscale prior, the guess and the short start both missed it on
+        // speed/models/translation_velocity.xml's d_z (9 % worse hold-out RMSE).
+        for (Eigen::Index d = 0; d < D; ++d) x[static_cast<std::size_t>(d)] = std::min(guess[d] + std::log(10.0), upper[d]);
+        x[static_cast<std::size_t>(D)] = upper[D] - std::log(2.0);
       } else {
         // Spread starts, deterministic from the seed: each lengthscale log-uniform over
         // its whole box (the basins of an evidence landscape differ mostly in the

@@ -44,8 +44,9 @@ class EvidenceWorkspace {
 };
 
 struct TrainingOptions {
-  /// Optimiser starts: the data-driven guess, a short-lengthscale start, then starts
-  /// spread over the lengthscale box (see train_hyperparameters).
+  /// Optimiser starts: the data-driven guess, a short-lengthscale start, a
+  /// long-lengthscale start, then starts spread over the lengthscale box (see
+  /// train_hyperparameters).
   int restarts = 3;
   std::uint64_t seed = 1;       ///< for the spread starts
   double noise_floor = 1e-6;    ///< smallest sn, relative to the target's standard deviation
@@ -72,11 +73,14 @@ struct TrainingOptions {
   /// mu_D = sqrt(2) + log(12 D) / 2: the dimension-scaled prior of Hvarfner et al. (2024,
   /// "Vanilla Bayesian optimization performs great in high dimensions") for inputs on
   /// the unit cube, whose standard deviation is 1/sqrt(12). It keeps the optimiser out
-  /// of the basin where short lengthscales turn the noise into signal.
-  double lengthscale_prior_sd = 0;
-  /// false: the targets are scaled as the inputs are. true: their offset is the
-  /// training mean under every scaling, so that the GP's zero prior mean stands for it.
-  bool centre_targets = false;
+  /// of the basin where short lengthscales turn the noise into signal, which centred
+  /// targets alone fall into (README, "Scaling"); 0.7 is the default for that reason.
+  double lengthscale_prior_sd = 0.7;
+  /// true (the default): the targets' offset is the training mean under every
+  /// scaling, so that the GP's zero prior mean stands for it and far from the data the
+  /// model predicts that mean. false: the targets are scaled as the inputs are (under
+  /// minmax the prior mean then sits 0.1 of the way up from the targets' minimum).
+  bool centre_targets = true;
   /// 0: the full GP. M > 0: a sparse (VFE) GP on M inducing inputs chosen by
   /// `inducing` from the training inputs, shared by every target; the hyperparameters
   /// then maximise the VFE bound (sparse.hpp).

@@ -303,6 +303,45 @@ TEST(GpCommands, ShippedModelsAreWhatTheirCommandsRegenerate) {
   }
 }
 
+// Issue 12 §2: `train` centres the targets by default under every scaling (the offset
+// is the training mean), and --no-centre-targets keeps the paper's minmax offset (the
+// minimum less 0.1 of the range over 0.8).
+TEST(GpCommands, TrainCentresTargetsByDefaultAndNoCentreTargetsKeepsTheScalingsOffset) {
+  const auto dir = test::scratch_dir("gp_centre");
+  std::string csv = "a,b,f\n";
+  std::vector<double> f;
+  for (int i = 0; i < 40; ++i) {
+    const double a = 0.05 * i, b = std::cos(0.3 * i);
+    f.push_back(3.0 + std::sin(2 * a) + 0.5 * b);
+    csv += format_real(a) + "," + format_real(b) + "," + format_real(f.back()) + "\n";
+  }
+  test::write_text(dir / "d.csv", csv);
+  double mean = 0;
+  for (double v : f) mean += v;
+  mean /= static_cast<double>(f.size());
+  const double lo = *std::min_element(f.begin(), f.end()), hi = *std::max_element(f.begin(), f.end());
+  for (const char* scale : {"none", "standard", "minmax"}) {
+    SCOPED_TRACE(scale);
+    for (const bool centre : {true, false}) {
+      const auto out = (dir / (std::string(scale) + (centre ? "_c.xml" : "_u.xml"))).string();
+      std::vector<std::string> args = {"train", (dir / "d.csv").string(), "--inputs", "a,b", "--targets", "f",
+                                       "--scale", scale, "--period", "0.01", "-o", out};
+      if (!centre) args.push_back("--no-centre-targets");
+      const auto r = cli(args);
+      ASSERT_EQ(r.code, 0) << r.err;
+      const double offset = gp::read_model(out).target_scaling().offset(0);
+      // 1e-12: a mean of 40 values of order 3, written with round-trip precision.
+      if (centre || std::string(scale) == "standard") {
+        EXPECT_NEAR(offset, mean, 1e-12);
+      } else if (std::string(scale) == "none") {
+        EXPECT_EQ(offset, 0.0);
+      } else {
+        EXPECT_NEAR(offset, lo - 0.1 * (hi - lo) / 0.8, 1e-12);
+      }
+    }
+  }
+}
+
 // Issue 12 §2 on the collected data: centred targets alone let d_x_dot and d_z_dot fall
 // into the optimum where short lengthscales make the noise signal (measured: sn 5e-5
 // against a noise of 5e-3; hold-out RMSE 1.03 and 1.09 x predicting the mean); the

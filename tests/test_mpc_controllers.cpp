@@ -493,6 +493,19 @@ TEST(ClosedLoop, TheCascadeModelBeatsTheNominalMpcOverTheSameAttitudeLoop) {
   EXPECT_LT(rms3(gp), 0.45 * rms3(nominal)) << rms3(gp) << " m against " << rms3(nominal) << " m";
 }
 
+// The speed study's translation-only GP-MPC (speed/gpmpc.xml, H = 1, 8 m/s, seed 1)
+// holds its altitude through the ramp. A 400-point model of the same data, retrained
+// after the trainer changed, fitted d_z_dot as pure noise (sigma_f -> 0): its predicted
+// vertical acceleration ignored U1, and the vehicle fell 1.1 m by t = 5 s. The shipped
+// model is a sparse GP on all 10,000 rows.
+TEST(ClosedLoop, TheSpeedStudysTranslationOnlyModelHoldsItsAltitudeAtEightMetresPerSecond) {
+  const auto f = fly(shipped("speed/gpmpc.xml"), {}, 6.0);
+  ASSERT_TRUE(f.report.completed) << f.report.failure;
+  // Measured z RMS over the 6 s: 4.1 cm; the 400-point model of before the trainer
+  // changed 5.7 cm, the retrained one 40 cm. Stated: 10 cm, between them.
+  EXPECT_LT(f.rms.at("z"), 0.10) << f.rms.at("z") << " m";
+}
+
 TEST(ClosedLoop, OnTheLorenzReferenceGpMpcStaysWithinAFewTimesTheBaselinesError) {
   // 20 s of the paper's task under its unit-variance noise. The cascade baseline (PD with
   // feed-forward) tracks to about 1.3 cm RMS; G-PMPC and PMPC at H = 1 on the 170-point

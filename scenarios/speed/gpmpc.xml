@@ -3,10 +3,11 @@
   speed/gpmpc.xml - what it shows: the speed study's GP-MPC. G-PMPC (H = 1) flies a 5 m
   circle at 2 m height, ramping up to ref.speed (8 m/s; set 2 or 5) over 4 s, on GP
   models trained on speed/collect.xml: the translation model on velocities and
-  controls only, 400 points (models/translation_velocity.xml). The plant has its drag;
+  controls only, a sparse GP on all 10,000 rows (models/translation_velocity.xml,
+  100 inducing points). The plant has its drag;
   compare with nmpc.xml, whose model assumes none.
-  Measured (seed 1), position RMS x / y / z: 7.0 / 7.0 / 0.5 cm at 2 m/s, 13.6 / 12.5 /
-  3.8 cm at 5 m/s, 15.5 / 15.7 / 14.9 cm at 8 m/s; nmpc.xml: 7.2 / 7.4 / 0.5, 13.6 /
+  Measured (seed 1), position RMS x / y / z: 6.9 / 7.2 / 0.6 cm at 2 m/s, 13.4 / 12.7 /
+  4.3 cm at 5 m/s, 16.2 / 15.6 / 10.5 cm at 8 m/s; nmpc.xml: 7.2 / 7.4 / 0.5, 13.6 /
   12.7 / 4.1, 16.1 / 15.4 / 10.6 cm. The two track alike: at H = 1 the error is the
   one-step controller's lag on the curving reference, which both share, more than the
   drag the NMPC does not know. A model of the translation alone cannot reach the
@@ -14,12 +15,15 @@
   an NMPC that knows the true drag), and gpmpc_cascade.xml, whose model has the tilt as
   a state, reaches it.
   With 170 points the GP mispredicted the vertical acceleration near hover and the
-  vehicle sank at 2 and 5 m/s; 400 points cover the speeds. The attitude controller's
+  vehicle sank at 2 and 5 m/s. 400 points did for the trainer of before; retrained
+  today their d_z_dot is pure noise (sigma_f -> 0), the predicted vertical acceleration
+  ignores U1, and the vehicle falls at 8 m/s. All rows, through the sparse GP, cover
+  the speeds. The attitude controller's
   torque weights are 0.01 (not 1), as in nmpc.xml: with 1 it lagged the attitude
   that 8 m/s asks for (0.92 rad of tilt turning at 1.6 rad/s) and lost the vehicle.
 -->
 <scenario name="speed_gpmpc">
-  <description>G-PMPC (H = 1) on GP models learned on the circle data (400 points), 5 m circle at 8 m/s (ref.speed sets 2 or 5).</description>
+  <description>G-PMPC (H = 1) on GP models learned on the circle data (translation: sparse, all 10,000 rows), 5 m circle at 8 m/s (ref.speed sets 2 or 5).</description>
   <experiment start="0" stop="20" step="0.01" seed="1"/>
 
   <component name="plant" type="quadrotor">

@@ -254,7 +254,7 @@ TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Mat
         // 5 std(y), half its bound: the near-linear fit of a target that is almost a
         // linear function of its inputs (d_z = z_dot dt + ...). With centred targets
         // and the lengthscale prior, the guess and the short start both missed it on
-        // speed/models/translation_velocity.xml's d_z (9 % worse hold-out RMSE).
+        // d_z of the speed study's data, 400 points (9 % worse hold-out RMSE).
         for (Eigen::Index d = 0; d < D; ++d) x[static_cast<std::size_t>(d)] = std::min(guess[d] + std::log(10.0), upper[d]);
         x[static_cast<std::size_t>(D)] = upper[D] - std::log(2.0);
       } else {

@@ -545,9 +545,9 @@ void Component::restore_state(std::string_view bytes) {
         storage);
   }
   // The values as stored, whatever the lifecycle (get_value() keeps the FMI rules).
-  const auto stored = [this](std::size_t k) {
-    return std::visit([](const auto* p) { return Value(*p); }, storage_[k]);
-  };
+  std::vector<Value> previous;
+  previous.reserve(storage_.size());
+  for (const auto& storage : storage_) previous.push_back(std::visit([](const auto* p) { return Value(*p); }, storage));
   // What an initialised instance built from its fixed parameters (a solver, a cost
   // function, bounds) stays as it is: a state that says otherwise is another
   // configuration's, not one this instance can return to. Constants never differ.
@@ -555,18 +555,14 @@ void Component::restore_state(std::string_view bytes) {
     const auto& d = variable(static_cast<ValueReference>(k));
     const bool frozen = d.variability == Variability::constant ||
                         (d.variability == Variability::fixed && state_ != LifecycleState::instantiated);
-    const Value current = stored(k);
-    if (frozen && !same_value(values[k], current)) {
+    if (frozen && !same_value(values[k], previous[k])) {
       r.fail(std::string(to_string(d.variability)) + " " + d.name + " is " + format_value(values[k]) +
-             " in the saved state and " + format_value(current) + " in this " + std::string(to_string(state_)) +
-             " instance");
+             " in the saved state and " + format_value(previous[k]) + " in this " +
+             std::string(to_string(state_)) + " instance");
     }
   }
   // The variables first, so that the type's own part is restored against the saved
   // parameters (a fresh instance builds from them); put back if that part is refused.
-  std::vector<Value> previous;
-  previous.reserve(storage_.size());
-  for (std::size_t k = 0; k < storage_.size(); ++k) previous.push_back(stored(k));
   const auto assign = [this](const std::vector<Value>& from) {
     for (std::size_t k = 0; k < storage_.size(); ++k) {
       std::visit(

@@ -4,7 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
-#include <set>
+#include <map>
 #include <string>
 #include <tuple>
 
@@ -195,8 +195,14 @@ std::string with_lifecycle(std::string state, LifecycleState lifecycle) {
 TEST(StateCopy, AForgedLifecycleAheadOfTheStateIsRefusedOrSteps) {
   Registry registry;
   register_builtin_components(registry);
-  const std::set<std::string> need_more = {"gaussian_noise", "quadrotor", "gpmpc_translation", "gpmpc_rotation",
-                                           "nmpc_translation", "nmpc_rotation"};
+  // Each type's refusal, as the message names it.
+  const std::map<std::string, std::string> need_more = {
+      {"gaussian_noise", "an initialised noise source's state without its random generator"},
+      {"quadrotor", "an initialised plant's state without its solver's"},
+      {"gpmpc_translation", "the warm start has 0 controls, expected 3 in an initialised controller"},
+      {"gpmpc_rotation", "the warm start has 0 controls, expected 3 in an initialised controller"},
+      {"nmpc_translation", "the warm start has 0 controls, expected 3 in an initialised controller"},
+      {"nmpc_rotation", "the warm start has 0 controls, expected 3 in an initialised controller"}};
   std::size_t checked = 0;
   for (const auto& type : registry.names()) {
     SCOPED_TRACE(type);
@@ -211,8 +217,15 @@ TEST(StateCopy, AForgedLifecycleAheadOfTheStateIsRefusedOrSteps) {
         auto target = into_started ? started(registry, type) : registry.get(type).create("c");
         target->set_resource_directory(source_dir() / "scenarios");
         const auto before = target->state();
-        if (need_more.contains(type)) {
-          EXPECT_THROW(target->restore_state(forged), Error);
+        if (const auto why = need_more.find(type); why != need_more.end()) {
+          try {
+            target->restore_state(forged);
+            ADD_FAILURE() << "a forged state was restored";
+          } catch (const Error& e) {
+            EXPECT_NE(std::string(e.what()).find("not a saved state of this component (" + why->second + ")"),
+                      std::string::npos)
+                << e.what();
+          }
           EXPECT_EQ(target->state(), before);
           continue;
         }

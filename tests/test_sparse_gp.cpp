@@ -31,9 +31,13 @@ struct DenseVfe {
     }
     return K;
   }
+  /// k(Z, Z) with the inducing values' noise, kSparseJitter sf^2 (sparse.hpp).
+  [[nodiscard]] Matrix kmm() const {
+    return k(Z, Z) + kSparseJitter * std::exp(2 * h.log_signal_std) * Matrix::Identity(Z.rows(), Z.rows());
+  }
   [[nodiscard]] double bound() const {
     const double sn2 = std::exp(2 * h.log_noise_std);
-    const Matrix Kmm = k(Z, Z), Kmn = k(Z, X), Knn = k(X, X);
+    const Matrix Kmm = kmm(), Kmn = k(Z, X), Knn = k(X, X);
     const Matrix Q = Kmn.transpose() * Kmm.inverse() * Kmn;
     const Matrix S = Q + sn2 * Matrix::Identity(X.rows(), X.rows());
     const auto n = static_cast<double>(X.rows());
@@ -43,7 +47,7 @@ struct DenseVfe {
   /// Titsias' predictive mean and latent variance at x.
   [[nodiscard]] std::pair<double, double> predict(const Vector& x) const {
     const double sn2 = std::exp(2 * h.log_noise_std);
-    const Matrix Kmm = k(Z, Z), Kmn = k(Z, X);
+    const Matrix Kmm = kmm(), Kmn = k(Z, X);
     const Matrix Sigma = (Kmm + Kmn * Kmn.transpose() / sn2).inverse();
     const Vector ks = k(Z, x.transpose()).col(0);
     const double mean = ks.dot(Sigma * Kmn * y) / sn2;
@@ -97,6 +101,7 @@ TEST(SparseGp, EveryInstructionSetVariantGivesTheSameBoundAndGradient) {
     args.y = p.y.data();
     args.theta = theta.data();
     args.gradient = g.data();
+    args.jitter_relative = kSparseJitter;
     const auto r = table.sparse_evidence(args);
     ASSERT_TRUE(r.factorised) << table.name;
     // Tolerance: the variants round differently (FMA, vector widths) in sums of ~1e4 terms.
@@ -118,7 +123,13 @@ TEST(SparseGp, TheBoundIsBelowTheEvidenceAndReachesItWhenTheInducingInputsAreThe
   const GaussianProcess full(p.X, p.y, p.h);
   EXPECT_LT(make_sparse_gp(p.X, p.y, p.Z, p.h).log_marginal_likelihood(), full.log_marginal_likelihood());
   // Tolerance: the two factorise differently conditioned matrices (K_mm, then I + A A^T).
-  EXPECT_NEAR(make_sparse_gp(p.X, p.y, p.X, p.h).log_marginal_likelihood(), full.log_marginal_likelihood(), 1e-7);
+  EXPECT_NEAR(make_sparse_gp(p.X, p.y, p.X, p.h, 0.0).log_marginal_likelihood(), full.log_marginal_likelihood(), 1e-7);
+  // With the default jitter j the inducing values are noisy, and the bound stays below
+  // the evidence, by about tr(K - K (K + j I)^-1 K) / (2 sn^2) <= N j / (2 sn^2).
+  const double j = kSparseJitter * p.h.signal_variance(), sn2 = p.h.noise_variance();
+  const double jittered = make_sparse_gp(p.X, p.y, p.X, p.h).log_marginal_likelihood();
+  EXPECT_LT(jittered, full.log_marginal_likelihood());
+  EXPECT_GT(jittered, full.log_marginal_likelihood() - static_cast<double>(p.X.rows()) * j / sn2);
 }
 
 TEST(SparseGp, BoundGradientMatchesCentralDifferences) {
@@ -138,6 +149,88 @@ TEST(SparseGp, BoundGradientMatchesCentralDifferences) {
       // Tolerance: central differences of a value ~1e2 carry ~1e-9 / 1e-5 round-off plus O(h^2).
       EXPECT_NEAR(g(i), fd, 1e-5 * std::max(1.0, std::abs(fd))) << "target " << which << ", theta " << i;
     }
+  }
+}
+
+TEST(SparseGp, TheBoundsSignalGradientCarriesTheJitterThatScalesWithIt) {
+  // A jitter of 1e-2 sf^2, far above kSparseJitter, so that its share of the gradient
+  // (2 j tr(dF/dK_mm)) is far above the differences' error.
+  const auto p = problem(50, 10);
+  const Vector theta = p.h.pack();
+  const auto value = [&](const Vector& t, double* gradient) {
+    kernels::SparseEvidenceArgs args;
+    args.n = p.X.rows();
+    args.m = p.Z.rows();
+    args.d = p.X.cols();
+    args.X = p.X.data();
+    args.Z = p.Z.data();
+    args.y = p.y.data();
+    args.theta = t.data();
+    args.gradient = gradient;
+    args.jitter_relative = 1e-2;
+    const auto r = kernels::active().sparse_evidence(args);
+    EXPECT_TRUE(r.factorised);
+    return r.value;
+  };
+  Vector g(theta.size());
+  (void)value(theta, g.data());
+  for (Eigen::Index i = 0; i < theta.size(); ++i) {
+    const double step = 1e-5;
+    Vector a = theta, b = theta;
+    a(i) += step;
+    b(i) -= step;
+    const double fd = (value(a, nullptr) - value(b, nullptr)) / (2 * step);
+    // Tolerance: central differences of a value ~1e2 carry ~1e-9 / 1e-5 round-off plus O(h^2).
+    EXPECT_NEAR(g(i), fd, 1e-5 * std::max(1.0, std::abs(fd))) << "theta " << i;
+  }
+}
+
+TEST(SparseGp, TheLatentVarianceOfANearlyLinearHighSignalTargetIsNotRoundOff) {
+  // The case of the speed study's d_x: a nearly linear target, long lengthscales and
+  // sf^2 / sn^2 = 1e6, where K_mm without jitter has a condition number of ~1e13 and
+  // sf^2 - k^T S k cancelled to a few sn^2 of round-off. The reference is Titsias'
+  // variance through triangular solves in long double, with the same jitter.
+  const Matrix X = random_inputs(2000, 3, 41);
+  Vector y(X.rows());
+  for (Eigen::Index i = 0; i < X.rows(); ++i) y(i) = 0.3 * X(i, 0) - 0.2 * X(i, 1) + 0.01 * X(i, 2) * X(i, 2);
+  Hyperparameters h;
+  h.log_lengthscale = (Vector(3) << std::log(8.0), std::log(10.0), std::log(6.0)).finished();
+  h.log_signal_std = 0;
+  h.log_noise_std = std::log(1e-3);
+  const Matrix Z = select_inducing_inputs(X, 40, InducingSelection::kmeans, 7);
+  const GaussianProcess gp = make_sparse_gp(X, y, Z, h);
+  using LD = long double;
+  using MatrixL = Eigen::Matrix<LD, Eigen::Dynamic, Eigen::Dynamic>;
+  const auto kernel = [&](const Matrix& A, const Matrix& B) {
+    MatrixL K(A.rows(), B.rows());
+    for (Eigen::Index i = 0; i < A.rows(); ++i) {
+      for (Eigen::Index k = 0; k < B.rows(); ++k) {
+        LD s = 0;
+        for (Eigen::Index d = 0; d < A.cols(); ++d) {
+          const LD r = (static_cast<LD>(A(i, d)) - static_cast<LD>(B(k, d))) / std::exp(static_cast<LD>(h.log_lengthscale(d)));
+          s += r * r;
+        }
+        K(i, k) = std::exp(-s / 2);
+      }
+    }
+    return K;
+  };
+  MatrixL Kmm = kernel(Z, Z);
+  Kmm.diagonal().array() += static_cast<LD>(kSparseJitter);
+  const Eigen::LLT<MatrixL> L(Kmm);
+  ASSERT_EQ(L.info(), Eigen::Success);
+  const LD sn = static_cast<LD>(1e-3);
+  const MatrixL A = L.matrixL().solve(kernel(Z, X)) / sn;
+  MatrixL B = A * A.transpose();
+  B.diagonal().array() += 1;
+  const Eigen::LLT<MatrixL> LB(B);
+  const Matrix tests = random_inputs(20, 3, 43, -1.9, 1.9);
+  for (Eigen::Index t = 0; t < tests.rows(); ++t) {
+    const MatrixL phi = L.matrixL().solve(kernel(Z, tests.row(t)));
+    const LD reference = 1 - phi.squaredNorm() + LB.matrixL().solve(phi).squaredNorm();
+    // Tolerance: a tenth of the noise variance, well inside what +-2 SD coverage can
+    // tell (a latent variance of 0.1 sn^2 moves it by 0.2 %).
+    EXPECT_NEAR(gp.variance(tests.row(t).transpose(), false), static_cast<double>(reference), 0.1 * 1e-6) << "point " << t;
   }
 }
 
@@ -265,28 +358,37 @@ TEST(SparseGp, PredictionMatchesTheDenseFormulasWithGradientsMatchingDifferences
 
 TEST(SparseGp, WithTheTrainingInputsAsInducingInputsItIsTheFullGp) {
   const auto p = problem(25, 5);
-  std::vector<GaussianProcess> full, sparse;
+  std::vector<GaussianProcess> full, sparse, jittered;
   for (int which : {0, 1}) {
     auto q = problem(25, 5, which);
     q.X = p.X;  // shared inputs, as the targets of one model have
     for (Eigen::Index i = 0; i < q.X.rows(); ++i) q.y(i) = smooth_function(q.X.row(i).transpose(), which);
     full.emplace_back(q.X, q.y, q.h);
-    sparse.push_back(make_sparse_gp(q.X, q.y, q.X, q.h));
+    sparse.push_back(make_sparse_gp(q.X, q.y, q.X, q.h, 0.0));  // the formulas, without the jitter
+    jittered.push_back(make_sparse_gp(q.X, q.y, q.X, q.h));
   }
   const Matrix tests = random_inputs(5, 3, 78);
   // Tolerance: S = K^-1 - (K + K K / sn^2)^-1 against (K + sn^2 I)^-1: differences of
   // inverses of a matrix of condition ~1e5 leave ~1e-10 of sf^2.
   constexpr double tol = 1e-8;
+  // Tolerance: inducing values observed with noise j move the posterior by O(j / sn^2)
+  // of sf^2.
+  const double sf2 = p.h.signal_variance();
+  const double jitter_tol = kSparseJitter * sf2 / p.h.noise_variance() * sf2;
   for (Eigen::Index t = 0; t < tests.rows(); ++t) {
     const Vector x = tests.row(t).transpose();
     for (std::size_t a = 0; a < 2; ++a) {
-      Vector gf, gs, vf, vs;
+      Vector gf, gs, vf, vs, gj, vj;
       const auto f = full[a].moments(x, true, &gf, &vf);
       const auto s = sparse[a].moments(x, true, &gs, &vs);
       EXPECT_NEAR(s.mean, f.mean, tol);
       EXPECT_NEAR(s.variance, f.variance, tol);
       EXPECT_LT((gs - gf).norm(), tol);
       EXPECT_LT((vs - vf).norm(), tol);
+      const auto j = jittered[a].moments(x, true, &gj, &vj);
+      EXPECT_NEAR(j.mean, f.mean, jitter_tol);
+      EXPECT_NEAR(j.variance, f.variance, jitter_tol);
+      EXPECT_GE(j.variance, f.variance);  // noisier inducing values: less certain
     }
   }
   // Moment matching, Taylor and mean modes, and the reverse pass: the same code on

@@ -29,16 +29,20 @@ Matrix kernel_matrix(const Matrix& A, const Matrix& B, const Hyperparameters& hy
   return (std::log(hyper.signal_variance()) - 0.5 * sq.array().max(0.0)).exp().matrix();
 }
 
-CholeskyResult factorise_with_jitter(Matrix K) {
+CholeskyResult factorise_with_jitter(Matrix K, double first_relative) {
   const auto n = K.rows();
   require(K.allFinite(), ErrorCode::bad_model_file,
           "the kernel matrix (" + std::to_string(n) + " x " + std::to_string(n) +
               ") has entries that are not finite numbers; the hyperparameters or data are out of range");
   const double scale = n > 0 ? K.diagonal().mean() : 1.0;
   CholeskyResult result;
+  if (first_relative > 0) {
+    result.jitter = first_relative * scale;
+    K.diagonal().array() += result.jitter;
+  }
   result.llt.compute(K);
   if (result.llt.info() == Eigen::Success) return result;
-  for (double relative = 1e-10; relative <= 1e-4 * 1.0001; relative *= 10) {
+  for (double relative = std::max(1e-10, 10 * first_relative); relative <= 1e-4 * 1.0001; relative *= 10) {
     const double jitter = relative * scale;
     K.diagonal().array() += jitter - result.jitter;
     result.jitter = jitter;

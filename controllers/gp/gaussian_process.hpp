@@ -36,7 +36,7 @@ struct CholeskyResult {
   Eigen::LLT<Matrix> llt;
   double jitter = 0;  ///< added to the diagonal
 };
-CholeskyResult factorise_with_jitter(Matrix K);
+CholeskyResult factorise_with_jitter(Matrix K, double first_relative = 0);
 /// The error for an n x n kernel matrix that no jitter makes positive definite.
 Error not_positive_definite(Eigen::Index n);
 
@@ -92,7 +92,7 @@ class GaussianProcess {
  private:
   GaussianProcess() = default;
   friend GaussianProcess make_sparse_gp(const Matrix& X, const Vector& y, const Matrix& Z,
-                                        const Hyperparameters& hyper);
+                                        const Hyperparameters& hyper, double jitter_relative);
   Matrix X_;
   Vector y_;
   Hyperparameters hyper_;

@@ -117,7 +117,7 @@ struct VfeParts {
   double bound = 0;      ///< F
 };
 
-VfeParts vfe_parts(const Matrix& X, const Vector& y, const Matrix& Z, const Hyperparameters& hyper) {
+VfeParts vfe_parts(const Matrix& X, const Vector& y, const Matrix& Z, const Hyperparameters& hyper, double jitter_relative) {
   const auto N = static_cast<double>(X.rows());
   const Eigen::Index M = Z.rows();
   const double sn = std::exp(hyper.log_noise_std), sn2 = sn * sn, sf2 = hyper.signal_variance();
@@ -126,7 +126,7 @@ VfeParts vfe_parts(const Matrix& X, const Vector& y, const Matrix& Z, const Hype
   p.Kmn = kernel_matrix(Z, X, hyper);
   require(p.Kmn.allFinite(), ErrorCode::bad_model_file,
           "sparse GP: the kernel matrix has entries that are not finite numbers; the hyperparameters are out of range");
-  auto factor = factorise_with_jitter(p.Kmm);
+  auto factor = factorise_with_jitter(p.Kmm, jitter_relative);
   p.L = std::move(factor.llt);
   p.A = p.L.matrixL().solve(p.Kmn) / sn;
   p.AAt = p.A * p.A.transpose();
@@ -158,10 +158,9 @@ SparseEvidence::SparseEvidence(const Matrix& X, const Vector& y, const Matrix& Z
 
 double SparseEvidence::evaluate(const Vector& theta, Vector* gradient, Matrix* z_gradient) const {
   // In the dispatched kernel (kernels_impl.inc: the O(N M^2) products in the CPU's
-  // widest instruction set), with K_mm's jitter escalated as factorise_with_jitter
-  // does, so that the bound is the one make_sparse_gp conditions on.
+  // widest instruction set), with K_mm's jitter from kSparseJitter up, escalated as
+  // factorise_with_jitter does, so that the bound is the one make_sparse_gp conditions on.
   require(theta.size() == X_.cols() + 2, ErrorCode::bad_argument, "sparse GP: theta must hold D + 2 values");
-  const double sf2 = std::exp(2 * theta(X_.cols()));
   if (gradient != nullptr) gradient->resize(theta.size());
   kernels::SparseEvidenceArgs args;
   args.n = X_.rows();
@@ -176,19 +175,20 @@ double SparseEvidence::evaluate(const Vector& theta, Vector* gradient, Matrix* z
     z_gradient->resize(Z_.rows(), Z_.cols());
     args.z_gradient = z_gradient->data();
   }
-  for (double relative = 0; relative <= 1e-4 * 1.0001; relative = relative == 0 ? 1e-10 : relative * 10) {
-    args.jitter = relative * sf2;
+  for (double relative = kSparseJitter; relative <= 1e-4 * 1.0001; relative *= 10) {
+    args.jitter_relative = relative;
     const auto r = kernels::active().sparse_evidence(args);
     if (r.factorised) return r.value;
   }
   throw not_positive_definite(Z_.rows());
 }
 
-GaussianProcess make_sparse_gp(const Matrix& X, const Vector& y, const Matrix& Z, const Hyperparameters& hyper) {
+GaussianProcess make_sparse_gp(const Matrix& X, const Vector& y, const Matrix& Z, const Hyperparameters& hyper,
+                               double jitter_relative) {
   require(X.rows() == y.size() && X.rows() > 0 && Z.rows() > 0 && Z.cols() == X.cols() &&
               hyper.log_lengthscale.size() == X.cols(),
           ErrorCode::bad_argument, "sparse GP: inputs, targets, inducing inputs and lengthscales do not fit together");
-  const auto p = vfe_parts(X, y, Z, hyper);
+  const auto p = vfe_parts(X, y, Z, hyper, jitter_relative);
   GaussianProcess gp;
   gp.X_ = Z;
   gp.hyper_ = hyper;

@@ -12,8 +12,17 @@
 /// That is the full GP's form with the D training points replaced by the M inducing
 /// points, beta by its sparse counterpart and (K + sn^2 I)^-1 by S: a GaussianProcess
 /// built by make_sparse_gp goes through the same prediction, moment matching, VJP,
-/// Taylor and mean code. With Z = X, F is the exact log evidence and the prediction is
-/// the full GP's.
+/// Taylor and mean code. With Z = X and no jitter (below), F is the exact log evidence
+/// and the prediction is the full GP's.
+///
+/// K_mm always carries a jitter of at least kSparseJitter sf^2 on its diagonal, in the
+/// bound and in the posterior alike: the inducing values are then observed with that
+/// small noise, and F stays a lower bound of the evidence. Without it, k^T S k cancels
+/// against sf^2 with a round-off of about eps cond(K_mm) sf^2. On the speed study's
+/// d_x (sf^2 / sn^2 = 1e6, M = 100) cond(K_mm) reached 9e13, and the predicted latent
+/// variance was 3 to 9 sn^2 where a long-double evaluation gives 0.003 sn^2: the model
+/// looked unsure of a target it fits to the noise (98.6 % of held-out errors within
+/// +-2 SD). At 1e-7 the two agree to within 10 %, and the bound gives up 0.4 %.
 ///
 /// Everything here costs O(N M^2) time and O(N M) memory for N training points.
 
@@ -24,6 +33,9 @@
 #include "controllers/gp/gaussian_process.hpp"
 
 namespace gpmpc::gp {
+
+/// The smallest jitter on K_mm, relative to sf^2 (see the file comment).
+inline constexpr double kSparseJitter = 1e-7;
 
 /// How the inducing inputs are chosen from the training inputs.
 enum class InducingSelection {
@@ -58,6 +70,9 @@ class SparseEvidence {
 /// The sparse GP of inducing inputs Z conditioned on X, y with `hyper`. Its inputs()
 /// are Z, its beta() and inverse_kernel() the sparse beta and S above, and its
 /// log_marginal_likelihood() the bound F.
-GaussianProcess make_sparse_gp(const Matrix& X, const Vector& y, const Matrix& Z, const Hyperparameters& hyper);
+/// `jitter_relative`: the smallest jitter on K_mm relative to sf^2; 0 only to check
+/// the formulas (with Z = X and no jitter the model is the full GP).
+GaussianProcess make_sparse_gp(const Matrix& X, const Vector& y, const Matrix& Z, const Hyperparameters& hyper,
+                               double jitter_relative = kSparseJitter);
 
 }  // namespace gpmpc::gp

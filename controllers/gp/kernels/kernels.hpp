@@ -121,7 +121,9 @@ struct SparseEvidenceArgs {
   const double* Z = nullptr;  ///< m x d, column-major
   const double* y = nullptr;  ///< n
   const double* theta = nullptr;
-  double jitter = 0;            ///< added to the diagonal of K_mm
+  /// jitter_relative sf^2 is added to the diagonal of K_mm; the gradient treats it as
+  /// the multiple of sf^2 it is
+  double jitter_relative = 0;
   double* gradient = nullptr;   ///< d + 2 entries, or null for the value only
   double* z_gradient = nullptr; ///< m x d, column-major: d(-F)/dZ, or null
 };

@@ -784,7 +784,8 @@ EvidenceResult sparse_evidence(const SparseEvidenceArgs& a) {
   se_kernel(Zs, Zs, log_sf2, Kmm);
   se_kernel(Zs, Xs, log_sf2, Kmn);
   Mat Kj = Kmm;
-  Kj.diagonal().array() += a.jitter;
+  const double jitter = a.jitter_relative * sf2;
+  Kj.diagonal().array() += jitter;
   const Eigen::LLT<Mat> L(Kj);
   if (L.info() != Eigen::Success) return {0, false};
   A = Kmn / sn;
@@ -815,7 +816,10 @@ EvidenceResult sparse_evidence(const SparseEvidenceArgs& a) {
   W /= sn2;
   W.noalias() += Palpha * alpha.transpose();
   W.array() *= Kmn.array();  // E_mn = W_mn o K_mn
-  Mat Emm = (-0.5 * Palpha * Palpha.transpose() - (0.5 / sn2) * C * PAt.transpose()).cwiseProduct(Kmm);
+  Mat dF_dKmm = -0.5 * Palpha * Palpha.transpose() - (0.5 / sn2) * C * PAt.transpose();
+  // The jitter moves with sf^2: d(jitter I)/d log sf = 2 jitter I.
+  const double jitter_term = 2.0 * jitter * dF_dKmm.trace();
+  Mat Emm = dF_dKmm.cwiseProduct(Kmm);
   if (a.z_gradient != nullptr) {
     // dk(z, x)/dz_d = -k (z_d - x_d) / l_d^2. K_mn gives -l_d^-2 (rowsum(E) z_d - E x_d);
     // K_mm, whose entry (i, j) moves with z_i and z_j alike (Emm is symmetric), twice that
@@ -833,7 +837,7 @@ EvidenceResult sparse_evidence(const SparseEvidenceArgs& a) {
   for (Eigen::Index d = 0; d < D + 2; ++d) g[d] = 0;
   weighted_squared_differences(W, Z, X, 1.0, inv_l2.data(), g);
   weighted_squared_differences(Emm, Z, Z, 1.0, inv_l2.data(), g);
-  g[D] = 2.0 * W.sum() + 2.0 * Emm.sum() - N * sf2 / sn2;
+  g[D] = 2.0 * W.sum() + 2.0 * Emm.sum() + jitter_term - N * sf2 / sn2;
   const double trace_Binv = LB.solve(Mat::Identity(m, m)).trace();
   const double M = static_cast<double>(m);
   const double dF_dsn2 = 0.5 * (alpha.squaredNorm() - (N - M + trace_Binv) / sn2) + (N * sf2 - sn2 * AAt.trace()) / (2 * sn2 * sn2);

@@ -501,8 +501,9 @@ TEST(ClosedLoop, TheCascadeModelBeatsTheNominalMpcOverTheSameAttitudeLoop) {
 TEST(ClosedLoop, TheSpeedStudysTranslationOnlyModelHoldsItsAltitudeAtEightMetresPerSecond) {
   const auto f = fly(shipped("speed/gpmpc.xml"), {}, 6.0);
   ASSERT_TRUE(f.report.completed) << f.report.failure;
-  // Measured z RMS over the 6 s: 4.1 cm; the 400-point model of before the trainer
-  // changed 5.7 cm, the retrained one 40 cm. Stated: 10 cm, between them.
+  // Measured z RMS over the 6 s: 4.0 cm (4.1 cm before the sparse K_mm jitter floor);
+  // the 400-point model of before the trainer changed 5.7 cm, the retrained one 40 cm.
+  // Stated: 10 cm, between them.
   EXPECT_LT(f.rms.at("z"), 0.10) << f.rms.at("z") << " m";
 }
 

@@ -6,8 +6,8 @@
   controls only, a sparse GP on all 10,000 rows (models/translation_velocity.xml,
   100 inducing points). The plant has its drag;
   compare with nmpc.xml, whose model assumes none.
-  Measured (seed 1), position RMS x / y / z: 6.9 / 7.2 / 0.6 cm at 2 m/s, 13.4 / 12.7 /
-  4.3 cm at 5 m/s, 16.2 / 15.6 / 10.5 cm at 8 m/s; nmpc.xml: 7.2 / 7.4 / 0.5, 13.6 /
+  Measured (seed 1), position RMS x / y / z: 6.9 / 7.2 / 0.6 cm at 2 m/s, 13.4 / 12.6 /
+  4.5 cm at 5 m/s, 15.9 / 15.4 / 10.1 cm at 8 m/s; nmpc.xml: 7.2 / 7.4 / 0.5, 13.6 /
   12.7 / 4.1, 16.1 / 15.4 / 10.6 cm. The two track alike: at H = 1 the error is the
   one-step controller's lag on the curving reference, which both share, more than the
   drag the NMPC does not know. A model of the translation alone cannot reach the

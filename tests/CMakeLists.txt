@@ -28,7 +28,7 @@ gpmpc_add_test(test_state test_state.cpp LIBS gpmpc_builtin)
 gpmpc_add_test(test_components test_component.cpp test_master.cpp LIBS gpmpc_components)
 gpmpc_add_test(test_scenarios test_scenario.cpp test_cli.cpp test_references.cpp
                LIBS gpmpc_cli gpmpc_gp_cli gpmpc_builtin)
-gpmpc_add_test(test_gp test_gp.cpp test_training.cpp test_sparse_gp.cpp LIBS gpmpc_gp)
+gpmpc_add_test(test_gp test_gp.cpp test_training.cpp test_sparse_gp.cpp test_linear_mean.cpp LIBS gpmpc_gp)
 gpmpc_add_test(test_mpc test_mpc.cpp LIBS gpmpc_mpc)
 gpmpc_add_test(test_study test_study.cpp LIBS gpmpc_cli gpmpc_gp_cli gpmpc_builtin)
 find_package(ZLIB REQUIRED)

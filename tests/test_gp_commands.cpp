@@ -342,6 +342,36 @@ TEST(GpCommands, TrainCentresTargetsByDefaultAndNoCentreTargetsKeepsTheScalingsO
   }
 }
 
+// `train --mean linear`: the model file carries each target's plane, the report says
+// so, and the training rows' errors include it (a plane the GP could not follow alone
+// from 30 rows). Any other --mean is refused.
+TEST(GpCommands, TrainWithALinearMeanWritesThePlaneAndRefusesOtherMeans) {
+  const auto dir = test::scratch_dir("gp_linear_mean");
+  std::string csv = "a,b,f\n";
+  for (int i = 0; i < 30; ++i) {
+    const double a = -1.0 + 0.07 * i, b = std::cos(0.9 * i);
+    csv += format_real(a) + "," + format_real(b) + "," + format_real(4.0 * a - 2.0 * b + 0.01 * std::sin(5 * a)) + "\n";
+  }
+  test::write_text(dir / "d.csv", csv);
+  const auto out = (dir / "m.xml").string();
+  const auto r = cli({"train", (dir / "d.csv").string(), "--inputs", "a,b", "--targets", "f", "--period", "0.01",
+                      "--mean", "linear", "-o", out});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("linear prior mean"), std::string::npos) << r.out;
+  const auto model = gp::read_model(out);
+  ASSERT_TRUE(model.linear_mean().has_value());
+  // The plane in physical units: slopes 4 and -2 (the sine is 0.01 of the target), to 2 %.
+  const gp::Vector slope = model.target_scaling().scale(0) * model.linear_mean()->row(0).transpose().cwiseQuotient(
+                                                                  model.input_scaling().scale);
+  EXPECT_NEAR(slope(0), 4.0, 0.08);
+  EXPECT_NEAR(slope(1), -2.0, 0.04);
+  const auto bad = cli({"train", (dir / "d.csv").string(), "--inputs", "a,b", "--targets", "f", "--period", "0.01",
+                        "--mean", "quadratic", "-o", (dir / "q.xml").string()});
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("--mean quadratic: expected zero or linear"), std::string::npos) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "q.xml"));
+}
+
 // Issue 12 §2 on the collected data: centred targets alone let d_x_dot and d_z_dot fall
 // into the optimum where short lengthscales make the noise signal (measured: sn 5e-5
 // against a noise of 5e-3; hold-out RMSE 1.03 and 1.09 x predicting the mean); the

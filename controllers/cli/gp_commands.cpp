@@ -56,6 +56,7 @@ struct TrainArgs {
   std::optional<double> period;
   std::optional<std::size_t> sparse;  ///< inducing points of a sparse (VFE) model
   std::string inducing = "kmeans";
+  std::string mean = "zero";  ///< the GPs' prior mean: zero (a constant) or linear
 };
 
 /// The sample period of the training data: --period, else the constant `period` column
@@ -162,6 +163,9 @@ int train(const TrainArgs& a, std::ostream& out) {
   options.centre_targets = a.centre_targets;
   options.sparse_points = a.sparse ? static_cast<Eigen::Index>(*a.sparse) : 0;
   options.inducing = *inducing;
+  require(a.mean == "zero" || a.mean == "linear", ErrorCode::bad_argument,
+          "--mean " + a.mean + ": expected zero or linear");
+  options.linear_mean = a.mean == "linear";
   std::vector<TrainingResult> results;
   const auto start = std::chrono::steady_clock::now();
   GpModel model = [&] {
@@ -177,6 +181,7 @@ int train(const TrainArgs& a, std::ostream& out) {
   out << "trained " << targets.size() << (a.sparse ? " sparse" : "") << " GPs on " << n << " of " << total << " rows of "
       << a.data << " (" << inputs.size() << " inputs, scaling " << a.scale;
   if (a.sparse) out << ", " << *a.sparse << " inducing points by " << a.inducing << ", VFE bound";
+  if (options.linear_mean) out << ", linear prior mean";
   out << ") in " << std::fixed << std::setprecision(3) << seconds << " s\n";
   const Matrix Xh = columns(table, inputs, held_out);
   const Matrix Yh = columns(table, targets, held_out);
@@ -187,12 +192,17 @@ int train(const TrainArgs& a, std::ostream& out) {
     const auto ti = static_cast<Eigen::Index>(t);
     const double sy = model.target_scaling().scale(ti);
     double train_se = 0, hold_se = 0;
+    // The scaled mean at a scaled row: the GP's, plus the linear mean's plane.
+    const auto scaled_mean = [&](const Matrix& Xs, Eigen::Index i) {
+      const Vector x = Xs.row(i).transpose();
+      return model.gps()[t].mean(x) + (model.linear_mean() ? model.linear_mean()->row(ti).dot(x) : 0.0);
+    };
     for (Eigen::Index i = 0; i < X.rows(); ++i) {
-      const double e = model.gps()[t].mean(scaled_X.row(i).transpose()) * sy + model.target_scaling().offset(ti) - Y(i, ti);
+      const double e = scaled_mean(scaled_X, i) * sy + model.target_scaling().offset(ti) - Y(i, ti);
       train_se += e * e;
     }
     for (Eigen::Index i = 0; i < Xh.rows(); ++i) {
-      const double e = model.gps()[t].mean(scaled_Xh.row(i).transpose()) * sy + model.target_scaling().offset(ti) - Yh(i, ti);
+      const double e = scaled_mean(scaled_Xh, i) * sy + model.target_scaling().offset(ti) - Yh(i, ti);
       hold_se += e * e;
     }
     const auto& h = model.gps()[t].hyperparameters();
@@ -447,6 +457,10 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_option("--sparse", args->sparse,
                                      "a sparse (VFE) GP on M inducing points, for large data and fast moment matching")
                             ->check(unsigned_in(1, 10'000'000));
+                        c.add_option("--mean", args->mean,
+                                     "the GPs' prior mean: zero (a constant, the targets' offset) or linear "
+                                     "(least squares in the inputs, for targets that are mostly linear in them)")
+                            ->capture_default_str();
                         c.add_option("--inducing", args->inducing, "how the inducing points are chosen: kmeans, greedy, or optimise (k-means, then moved with the hyperparameters)")
                             ->capture_default_str();
                         c.add_option("-o,--output", args->output, "model file to write")->required();

@@ -1,5 +1,6 @@
 #include "controllers/gp/gp_model.hpp"
 
+#include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
 
@@ -67,7 +68,8 @@ Matrix AffineScaling::to_scaled(const Matrix& physical) const {
 
 GpModel::GpModel(std::vector<std::string> input_names, std::vector<std::string> target_names, Scaling scaling,
                  AffineScaling input_scaling, AffineScaling target_scaling, Matrix X, Matrix Y,
-                 std::vector<Hyperparameters> hyperparameters, std::optional<Matrix> inducing_inputs)
+                 std::vector<Hyperparameters> hyperparameters, std::optional<Matrix> inducing_inputs,
+                 std::optional<Matrix> linear_mean)
     : input_names_(std::move(input_names)),
       target_names_(std::move(target_names)),
       scaling_(scaling),
@@ -75,7 +77,8 @@ GpModel::GpModel(std::vector<std::string> input_names, std::vector<std::string> 
       target_scaling_(std::move(target_scaling)),
       X_(std::move(X)),
       Y_(std::move(Y)),
-      inducing_(std::move(inducing_inputs)) {
+      inducing_(std::move(inducing_inputs)),
+      linear_mean_(std::move(linear_mean)) {
   require(static_cast<Eigen::Index>(input_names_.size()) == X_.cols() &&
               static_cast<Eigen::Index>(target_names_.size()) == Y_.cols() && X_.rows() == Y_.rows() &&
               hyperparameters.size() == target_names_.size(),
@@ -124,8 +127,16 @@ GpModel::GpModel(std::vector<std::string> input_names, std::vector<std::string> 
               " rows; expected 1 to the number of training points (" + std::to_string(X_.rows()) + ")");
     check(inducing_->allFinite(), "inducing_inputs: a value that is not a finite number");
   }
+  if (linear_mean_) {
+    check(linear_mean_->rows() == Y_.cols() && linear_mean_->cols() == X_.cols(),
+          "linear_mean: " + std::to_string(linear_mean_->rows()) + " x " + std::to_string(linear_mean_->cols()) +
+              " coefficients; expected one per input (" + std::to_string(X_.cols()) + ") for each target (" +
+              std::to_string(Y_.cols()) + ")");
+    check(linear_mean_->allFinite(), "linear_mean: a coefficient that is not a finite number");
+  }
   const Matrix Xs = input_scaling_.to_scaled(X_);
-  const Matrix Ys = target_scaling_.to_scaled(Y_);
+  Matrix Ys = target_scaling_.to_scaled(Y_);
+  if (linear_mean_) Ys -= Xs * linear_mean_->transpose();  // the GPs model what the plane leaves
   gps_.reserve(target_names_.size());
   const Matrix Zs = inducing_ ? input_scaling_.to_scaled(*inducing_) : Matrix();
   for (std::size_t a = 0; a < target_names_.size(); ++a) {
@@ -141,10 +152,22 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
                        const Matrix& X, const Matrix& Y, Scaling scaling, const TrainingOptions& options,
                        std::vector<TrainingResult>* results) {
   auto input_scaling = AffineScaling::fit(X, scaling, input_names);
-  auto target_scaling = options.centre_targets ? AffineScaling::fit_targets(Y, scaling, target_names)
-                                               : AffineScaling::fit(Y, scaling, target_names);
   const Matrix Xs = input_scaling.to_scaled(X);
-  const Matrix Ys = target_scaling.to_scaled(Y);
+  // The linear mean: least squares of Y on [1, Xs] (physical targets, scaled inputs);
+  // the targets' scaling is then fitted to the residual R = Y - Xs B^T, so that the
+  // GP sees the residual scaled as any target would be, and W = B / scale.
+  Matrix B;
+  if (options.linear_mean) {
+    Matrix A(Xs.rows(), Xs.cols() + 1);
+    A << Matrix::Ones(Xs.rows(), 1), Xs;
+    B = A.colPivHouseholderQr().solve(Y).bottomRows(Xs.cols()).transpose();
+  }
+  const Matrix R = options.linear_mean ? Matrix(Y - Xs * B.transpose()) : Y;
+  auto target_scaling = options.centre_targets ? AffineScaling::fit_targets(R, scaling, target_names)
+                                               : AffineScaling::fit(R, scaling, target_names);
+  const Matrix Ys = target_scaling.to_scaled(R);
+  std::optional<Matrix> linear_mean;
+  if (options.linear_mean) linear_mean = Matrix(target_scaling.scale.cwiseInverse().asDiagonal() * B);
   // Shared by every target, read only: the pairwise input differences of the full GP
   // (N^2 per input), or a sparse model's inducing inputs.
   const bool sparse = options.sparse_points > 0;
@@ -196,7 +219,7 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
                    .matrix();
   }
   GpModel model(std::move(input_names), std::move(target_names), scaling, std::move(input_scaling),
-                std::move(target_scaling), X, Y, std::move(hyper), std::move(inducing));
+                std::move(target_scaling), X, Y, std::move(hyper), std::move(inducing), std::move(linear_mean));
   model.set_training_reports(std::move(reports));
   return model;
 }
@@ -224,7 +247,11 @@ GpModel::PointPrediction GpModel::predict(const Vector& x, bool with_noise, bool
     const auto& gp = gps_[static_cast<std::size_t>(a)];
     const double sy = target_scaling_.scale(a);
     Vector gm, gv;
-    const auto m = gp.moments(xs, with_noise, derivatives ? &gm : nullptr, derivatives ? &gv : nullptr);
+    auto m = gp.moments(xs, with_noise, derivatives ? &gm : nullptr, derivatives ? &gv : nullptr);
+    if (linear_mean_) {
+      m.mean += linear_mean_->row(a).dot(xs);
+      if (derivatives) gm += linear_mean_->row(a).transpose();
+    }
     p.mean(a) = target_scaling_.offset(a) + sy * m.mean;
     p.variance(a) = sy * sy * m.variance;
     if (derivatives) {
@@ -236,6 +263,20 @@ GpModel::PointPrediction GpModel::predict(const Vector& x, bool with_noise, bool
   return p;
 }
 
+namespace {
+/// Adds the linear mean W x_s to a scaled prediction at x_s ~ N(mu_s, Sigma_s): its
+/// mean W mu_s and, unless `mean` mode (which propagates no input uncertainty), its
+/// share of the covariance and of the input-output covariance, exactly.
+void add_linear_mean(const Matrix& W, const Vector& mu_s, const Matrix& Sigma_s, PropagationMode mode,
+                     GaussianPrediction& s) {
+  s.mean += W * mu_s;
+  if (mode == PropagationMode::mean) return;
+  const Matrix WC = W * s.input_output_covariance;  // Cov[W x, f]
+  s.covariance += W * Sigma_s * W.transpose() + WC + WC.transpose();
+  s.input_output_covariance += Sigma_s * W.transpose();
+}
+}  // namespace
+
 GaussianPrediction GpModel::predict(const Vector& mu, const Matrix& Sigma, PropagationMode mode,
                                     bool with_noise, Linearisation* keep) const {
   const Eigen::Index D = X_.cols();
@@ -246,6 +287,7 @@ GaussianPrediction GpModel::predict(const Vector& mu, const Matrix& Sigma, Propa
   const Vector mu_s = (mu - input_scaling_.offset).cwiseProduct(inv_sx);
   const Matrix Sigma_s = inv_sx.asDiagonal() * Sigma * inv_sx.asDiagonal();
   GaussianPrediction s = predict_gaussian(gps_, mu_s, Sigma_s, mode, with_noise, keep);
+  if (linear_mean_) add_linear_mean(*linear_mean_, mu_s, Sigma_s, mode, s);
   const Vector& sy = target_scaling_.scale;
   s.mean = target_scaling_.offset + sy.cwiseProduct(s.mean);
   s.covariance = sy.asDiagonal() * s.covariance * sy.asDiagonal();
@@ -266,7 +308,20 @@ InputAdjoint GpModel::predict_vjp(const Vector& mu, const Matrix& Sigma, const P
   scaled.mean = adjoint.mean.cwiseProduct(sy);
   scaled.covariance = sy.asDiagonal() * adjoint.covariance * sy.asDiagonal();
   scaled.input_output_covariance = sx.asDiagonal() * adjoint.input_output_covariance * sy.asDiagonal();
+  // Through the linear mean (scaled units): mean += W mu_s; unless `mean` mode,
+  // cov += W Sigma_s W^T + W C + C^T W^T and cross += Sigma_s W^T, C the GP's cross.
+  Matrix W_bar_cov;  // W^T cov-bar W + cross-bar W, Sigma_s's share
+  if (linear_mean_ && mode != PropagationMode::mean) {
+    const Matrix& W = *linear_mean_;
+    const Matrix S = scaled.covariance + scaled.covariance.transpose();
+    W_bar_cov = W.transpose() * scaled.covariance * W + scaled.input_output_covariance * W;
+    scaled.input_output_covariance += W.transpose() * S;
+  }
   auto g = predict_gaussian_vjp(gps_, mu_s, Sigma_s, mode, scaled, kept);
+  if (linear_mean_) {
+    g.mu += linear_mean_->transpose() * scaled.mean;
+    if (W_bar_cov.size() != 0) g.Sigma += 0.5 * (W_bar_cov + W_bar_cov.transpose());
+  }
   g.mu = g.mu.cwiseProduct(inv_sx);
   g.Sigma = inv_sx.asDiagonal() * g.Sigma * inv_sx.asDiagonal();
   return g;

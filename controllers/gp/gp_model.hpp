@@ -40,9 +40,13 @@ class GpModel {
   /// hyperparameters (scaled units).
   /// With `inducing_inputs` (M x inputs, physical units) every target is a sparse VFE
   /// GP on them (sparse.hpp), conditioned on the same X and Y.
+  /// With `linear_mean` (targets x inputs, scaled units) target a's scaled value is
+  /// w_a^T x_s + f_a(x_s): the GP f_a models what the linear mean leaves, and its prior
+  /// reverts to that plane, not to a constant (TrainingOptions::linear_mean).
   GpModel(std::vector<std::string> input_names, std::vector<std::string> target_names, Scaling scaling,
           AffineScaling input_scaling, AffineScaling target_scaling, Matrix X, Matrix Y,
-          std::vector<Hyperparameters> hyperparameters, std::optional<Matrix> inducing_inputs = std::nullopt);
+          std::vector<Hyperparameters> hyperparameters, std::optional<Matrix> inducing_inputs = std::nullopt,
+          std::optional<Matrix> linear_mean = std::nullopt);
 
   /// Fits the scaling, trains every target's hyperparameters by evidence
   /// maximisation (sharing the pairwise input differences) and conditions the model.
@@ -60,6 +64,9 @@ class GpModel {
   [[nodiscard]] const std::vector<GaussianProcess>& gps() const noexcept { return gps_; }  ///< scaled
   /// A sparse model's inducing inputs (physical units); nullopt for the full GP.
   [[nodiscard]] const std::optional<Matrix>& inducing_inputs() const noexcept { return inducing_; }
+  /// The linear prior mean's coefficients W (targets x inputs, scaled units: the scaled
+  /// target's mean is W x_s); nullopt for the zero prior mean.
+  [[nodiscard]] const std::optional<Matrix>& linear_mean() const noexcept { return linear_mean_; }
 
   /// The sample period [s] the targets are differences over, when known: a controller
   /// of another period must not use the model.
@@ -109,6 +116,7 @@ class GpModel {
   Matrix Y_;
   std::vector<GaussianProcess> gps_;
   std::optional<Matrix> inducing_;
+  std::optional<Matrix> linear_mean_;
   std::optional<double> sample_period_;
   std::vector<TrainingReport> training_reports_;
 };

@@ -125,6 +125,10 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
     set(n, "log_signal_std", format_real(h.log_signal_std));
     set(n, "log_noise_std", format_real(h.log_noise_std));
     xmlNewTextChild(n, nullptr, X("log_lengthscale"), X(join(h.log_lengthscale).c_str()));
+    if (const auto& W = model.linear_mean()) {
+      const Vector w = W->row(static_cast<Eigen::Index>(a)).transpose();
+      xmlNewTextChild(n, nullptr, X("linear_mean"), X(join(w).c_str()));
+    }
     if (!model.training_reports().empty()) {
       const auto& report = model.training_reports()[a];
       xmlNode* t = xmlNewChild(n, nullptr, X("training"), nullptr);
@@ -187,6 +191,7 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
   std::vector<Hyperparameters> hyper;
   std::vector<GpModel::TrainingReport> reports;
   std::size_t reported = 0;  // targets with a <training> report
+  std::vector<std::pair<xmlNode*, std::vector<double>>> linear_rows;  // per target, or none
   std::vector<double> X_values, Y_values, Z_values;
   long X_rows = -1, Y_rows = -1, Z_rows = -1;
   xmlNode* Z_node = nullptr;
@@ -222,6 +227,11 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
         if (named(c, "log_lengthscale")) {
           const auto v = r.numbers(c);
           h.log_lengthscale = Eigen::Map<const Vector>(v.data(), static_cast<Eigen::Index>(v.size()));
+        } else if (named(c, "linear_mean")) {
+          if (linear_rows.size() != hyper.size()) {
+            r.fail(c, "<linear_mean> in target '" + targets.back() + "': either every <target> has one <linear_mean> or none has");
+          }
+          linear_rows.emplace_back(c, r.numbers(c));
         } else if (named(c, "training")) {
           if (reports.size() > hyper.size()) r.fail(c, "a <target> has one <training> report at most");
           reports.resize(hyper.size());  // placeholders for targets without one: refused below
@@ -259,6 +269,21 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
     r.fail(root, "<training_targets> must hold " + std::to_string(X_rows) + " x " + std::to_string(E) + " values");
   }
   if (reported != 0 && reported != hyper.size()) r.fail(root, "either every <target> or none has a <training> report");
+  if (!linear_rows.empty() && linear_rows.size() != hyper.size()) {
+    r.fail(root, "either every <target> has one <linear_mean> or none has");
+  }
+  std::optional<Matrix> linear_mean;
+  if (!linear_rows.empty()) {
+    linear_mean.emplace(E, D);
+    for (long a = 0; a < E; ++a) {
+      const auto& [node, w] = linear_rows[static_cast<std::size_t>(a)];
+      if (static_cast<long>(w.size()) != D) {
+        r.fail(node, "<linear_mean> of target '" + targets[static_cast<std::size_t>(a)] + "' holds " +
+                         std::to_string(w.size()) + " coefficients; expected one per input (" + std::to_string(D) + ")");
+      }
+      linear_mean->row(a) = Eigen::Map<const Vector>(w.data(), D).transpose();
+    }
+  }
   if (sparse && Z_node == nullptr) r.fail(root, "a sparse model needs its <inducing_inputs>");
   if (sparse && static_cast<long>(Z_values.size()) != Z_rows * D) {
     r.fail(Z_node, "<inducing_inputs rows=\"" + std::to_string(Z_rows) + "\"> must hold " + std::to_string(Z_rows) + " x " +
@@ -275,7 +300,7 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
   if (sparse) Zm = Matrix(Eigen::Map<const RowMajor>(Z_values.data(), Z_rows, D));
   GpModel model = assemble_model({std::move(inputs), std::move(targets), scaling, std::move(in_off), std::move(in_scale),
                                   std::move(out_off), std::move(out_scale), std::move(Xm), std::move(Ym), std::move(hyper),
-                                  period, std::move(Zm)},
+                                  period, std::move(Zm), std::move(linear_mean)},
                                  file);
   model.set_training_reports(std::move(reports));
   return model;

@@ -124,6 +124,17 @@ std::string model_text(const GpModel& model) {
     }
     out += '\n';
   }
+  if (const auto& W = model.linear_mean()) {
+    for (Eigen::Index a = 0; a < W->rows(); ++a) {
+      out += "linear_mean ";
+      append_name(out, model.target_names()[static_cast<std::size_t>(a)], "target");
+      for (Eigen::Index d = 0; d < W->cols(); ++d) {
+        out += ' ';
+        append_real(out, (*W)(a, d));
+      }
+      out += '\n';
+    }
+  }
   const auto& X = model.training_inputs();
   const auto& Y = model.training_targets();
   out += "rows " + std::to_string(X.rows()) + "\n";
@@ -202,6 +213,18 @@ GpModel parse_model_text(std::string_view text, const std::string& source) {
   }
   if (targets.empty()) p.fail("expected at least one 'target' line");
   const auto E = static_cast<Eigen::Index>(targets.size());
+  std::optional<Matrix> linear_mean;
+  if (!f.empty() && f[0] == "linear_mean") {
+    linear_mean.emplace(E, D);
+    for (Eigen::Index a = 0; a < E; ++a, f = p.next()) {
+      const auto& name = targets[static_cast<std::size_t>(a)];
+      if (f.empty() || f[0] != "linear_mean" || f.size() != 2 + static_cast<std::size_t>(D) || f[1] != name) {
+        p.fail("expected 'linear_mean " + name + "' and " + std::to_string(D) +
+               " coefficients (one line per target, in the targets' order)");
+      }
+      for (Eigen::Index d = 0; d < D; ++d) (*linear_mean)(a, d) = p.real(f[2 + d], "linear_mean " + name);
+    }
+  }
   if (f.size() != 2 || f[0] != "rows") p.fail("expected 'rows N'");
   const long n = p.count(f[1], "rows");
   Matrix X(n, D), Y(n, E);
@@ -234,7 +257,7 @@ GpModel parse_model_text(std::string_view text, const std::string& source) {
   if (!f.empty()) p.fail("unexpected content after the " + std::to_string(n) + " training rows");
   return assemble_model({std::move(inputs), std::move(targets), scaling, std::move(in_off), std::move(in_scale),
                          std::move(out_off), std::move(out_scale), std::move(X), std::move(Y), std::move(hyper), period,
-                         std::move(inducing)},
+                         std::move(inducing), std::move(linear_mean)},
                         source);
 }
 
@@ -245,7 +268,8 @@ GpModel assemble_model(ModelParts parts, const std::string& source) {
   try {
     GpModel model(std::move(parts.inputs), std::move(parts.targets), parts.scaling,
                   {vec(parts.input_offset), vec(parts.input_scale)}, {vec(parts.target_offset), vec(parts.target_scale)},
-                  std::move(parts.X), std::move(parts.Y), std::move(parts.hyper), std::move(parts.inducing));
+                  std::move(parts.X), std::move(parts.Y), std::move(parts.hyper), std::move(parts.inducing),
+                  std::move(parts.linear_mean));
     model.set_sample_period(parts.period);
     return model;
   } catch (const Error& e) {

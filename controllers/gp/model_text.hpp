@@ -51,6 +51,7 @@ struct ModelParts {
   std::vector<Hyperparameters> hyper;
   std::optional<double> period;
   std::optional<Matrix> inducing;  ///< a sparse model's inducing inputs (physical)
+  std::optional<Matrix> linear_mean;  ///< targets x inputs, scaled units (GpModel)
 };
 GpModel assemble_model(ModelParts parts, const std::string& source);
 /// Reads the text form from a file; throws Error(bad_model_file) naming the file.

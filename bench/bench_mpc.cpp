@@ -40,7 +40,8 @@ gp::GpModel resized(const gp::GpModel& m, Eigen::Index n) {
   }
   std::vector<gp::Hyperparameters> h;
   for (const auto& g : m.gps()) h.push_back(g.hyperparameters());
-  return gp::GpModel(m.input_names(), m.target_names(), m.scaling(), m.input_scaling(), m.target_scaling(), X, Y, h);
+  return gp::GpModel(m.input_names(), m.target_names(), m.scaling(), m.input_scaling(), m.target_scaling(), X, Y, h,
+                     std::nullopt, m.linear_mean());
 }
 
 const Vector& translation_state() {

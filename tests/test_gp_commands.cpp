@@ -370,6 +370,34 @@ TEST(GpCommands, TrainWithALinearMeanWritesThePlaneAndRefusesOtherMeans) {
   EXPECT_EQ(bad.code, 1);
   EXPECT_NE(bad.err.find("--mean quadratic: expected zero or linear"), std::string::npos) << bad.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "q.xml"));
+  // --mean-targets picks the targets that get the plane; the others keep the zero mean.
+  std::string two = "a,b,f,g\n";
+  for (int i = 0; i < 30; ++i) {
+    const double a = -1.0 + 0.07 * i, b = std::cos(0.9 * i);
+    two += format_real(a) + "," + format_real(b) + "," + format_real(4.0 * a - 2.0 * b) + "," +
+           format_real(std::sin(3 * a)) + "\n";
+  }
+  test::write_text(dir / "two.csv", two);
+  const std::vector<std::string> base = {"train", (dir / "two.csv").string(), "--inputs", "a,b", "--targets", "f,g",
+                                         "--period", "0.01"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = base;
+    args.insert(args.end(), extra.begin(), extra.end());
+    return cli(args);
+  };
+  const auto picked = with({"--mean", "linear", "--mean-targets", "f", "-o", (dir / "f.xml").string()});
+  ASSERT_EQ(picked.code, 0) << picked.err;
+  EXPECT_NE(picked.out.find("linear prior mean on f)"), std::string::npos) << picked.out;
+  const auto W = gp::read_model(dir / "f.xml").linear_mean();
+  ASSERT_TRUE(W.has_value());
+  EXPECT_GT(W->row(0).norm(), 0.1);
+  EXPECT_EQ(W->row(1).norm(), 0.0);
+  const auto unknown = with({"--mean", "linear", "--mean-targets", "h", "-o", (dir / "h.xml").string()});
+  EXPECT_EQ(unknown.code, 1);
+  EXPECT_NE(unknown.err.find("--mean-targets: 'h' is not one of the --targets (f,g)"), std::string::npos) << unknown.err;
+  const auto alone = with({"--mean-targets", "f", "-o", (dir / "z.xml").string()});
+  EXPECT_EQ(alone.code, 1);
+  EXPECT_NE(alone.err.find("--mean-targets f: only with --mean linear"), std::string::npos) << alone.err;
 }
 
 // Issue 12 §2 on the collected data: centred targets alone let d_x_dot and d_z_dot fall

@@ -89,7 +89,7 @@ TEST(LinearMean, ThePointPredictionIsThePlanePlusAGpOnWhatItLeaves) {
 TEST(LinearMean, FarFromTheDataTheModelFollowsThePlaneNotAConstant) {
   const auto d = plane_data(80, 5);
   TrainingOptions options;
-  options.linear_mean = true;
+  options.linear_mean = {true, true};
   const auto model = GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, options);
   ASSERT_TRUE(model.linear_mean().has_value());
   TrainingOptions zero;  // the default: a constant prior mean
@@ -215,7 +215,7 @@ TEST(LinearMean, ReverseModeMatchesCentralDifferencesInEveryMode) {
 TEST(LinearMean, BothModelFilesKeepThePlaneAndRefuseOneThatDoesNotFit) {
   const auto d = plane_data(40, 7);
   TrainingOptions options;
-  options.linear_mean = true;
+  options.linear_mean = {true, true};
   const auto model = GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, options);
   const auto dir = test::scratch_dir("linear_mean");
   write_model(model, dir / "m.xml");

@@ -57,6 +57,7 @@ struct TrainArgs {
   std::optional<std::size_t> sparse;  ///< inducing points of a sparse (VFE) model
   std::string inducing = "kmeans";
   std::string mean = "zero";  ///< the GPs' prior mean: zero (a constant) or linear
+  std::string mean_targets;   ///< with linear: the targets that get it (empty: all)
 };
 
 /// The sample period of the training data: --period, else the constant `period` column
@@ -165,7 +166,17 @@ int train(const TrainArgs& a, std::ostream& out) {
   options.inducing = *inducing;
   require(a.mean == "zero" || a.mean == "linear", ErrorCode::bad_argument,
           "--mean " + a.mean + ": expected zero or linear");
-  options.linear_mean = a.mean == "linear";
+  require(a.mean_targets.empty() || a.mean == "linear", ErrorCode::bad_argument,
+          "--mean-targets " + a.mean_targets + ": only with --mean linear");
+  if (a.mean == "linear") {
+    options.linear_mean.assign(targets.size(), a.mean_targets.empty());
+    for (const auto& name : split_names(a.mean_targets)) {
+      const auto it = std::find(targets.begin(), targets.end(), name);
+      require(it != targets.end(), ErrorCode::bad_argument,
+              "--mean-targets: '" + name + "' is not one of the --targets (" + a.targets + ")");
+      options.linear_mean[static_cast<std::size_t>(it - targets.begin())] = true;
+    }
+  }
   std::vector<TrainingResult> results;
   const auto start = std::chrono::steady_clock::now();
   GpModel model = [&] {
@@ -181,7 +192,12 @@ int train(const TrainArgs& a, std::ostream& out) {
   out << "trained " << targets.size() << (a.sparse ? " sparse" : "") << " GPs on " << n << " of " << total << " rows of "
       << a.data << " (" << inputs.size() << " inputs, scaling " << a.scale;
   if (a.sparse) out << ", " << *a.sparse << " inducing points by " << a.inducing << ", VFE bound";
-  if (options.linear_mean) out << ", linear prior mean";
+  if (!options.linear_mean.empty()) {
+    out << ", linear prior mean on";
+    for (std::size_t t = 0; t < targets.size(); ++t) {
+      if (options.linear_mean[t]) out << ' ' << targets[t];
+    }
+  }
   out << ") in " << std::fixed << std::setprecision(3) << seconds << " s\n";
   const Matrix Xh = columns(table, inputs, held_out);
   const Matrix Yh = columns(table, targets, held_out);
@@ -461,6 +477,9 @@ std::vector<CommandExtension> gp_commands() {
                                      "the GPs' prior mean: zero (a constant, the targets' offset) or linear "
                                      "(least squares in the inputs, for targets that are mostly linear in them)")
                             ->capture_default_str();
+                        c.add_option("--mean-targets", args->mean_targets,
+                                     "with --mean linear: the comma-separated targets that get the linear "
+                                     "mean (default: all); the others keep the zero mean");
                         c.add_option("--inducing", args->inducing, "how the inducing points are chosen: kmeans, greedy, or optimise (k-means, then moved with the hyperparameters)")
                             ->capture_default_str();
                         c.add_option("-o,--output", args->output, "model file to write")->required();

@@ -156,18 +156,25 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
   // The linear mean: least squares of Y on [1, Xs] (physical targets, scaled inputs);
   // the targets' scaling is then fitted to the residual R = Y - Xs B^T, so that the
   // GP sees the residual scaled as any target would be, and W = B / scale.
+  const bool linear = std::find(options.linear_mean.begin(), options.linear_mean.end(), true) != options.linear_mean.end();
+  require(options.linear_mean.empty() || options.linear_mean.size() == target_names.size(), ErrorCode::bad_argument,
+          "linear_mean: " + std::to_string(options.linear_mean.size()) + " flags for " +
+              std::to_string(target_names.size()) + " targets");
   Matrix B;
-  if (options.linear_mean) {
+  if (linear) {
     Matrix A(Xs.rows(), Xs.cols() + 1);
     A << Matrix::Ones(Xs.rows(), 1), Xs;
     B = A.colPivHouseholderQr().solve(Y).bottomRows(Xs.cols()).transpose();
+    for (Eigen::Index a = 0; a < B.rows(); ++a) {
+      if (!options.linear_mean[static_cast<std::size_t>(a)]) B.row(a).setZero();
+    }
   }
-  const Matrix R = options.linear_mean ? Matrix(Y - Xs * B.transpose()) : Y;
+  const Matrix R = linear ? Matrix(Y - Xs * B.transpose()) : Y;
   auto target_scaling = options.centre_targets ? AffineScaling::fit_targets(R, scaling, target_names)
                                                : AffineScaling::fit(R, scaling, target_names);
   const Matrix Ys = target_scaling.to_scaled(R);
   std::optional<Matrix> linear_mean;
-  if (options.linear_mean) linear_mean = Matrix(target_scaling.scale.cwiseInverse().asDiagonal() * B);
+  if (linear) linear_mean = Matrix(target_scaling.scale.cwiseInverse().asDiagonal() * B);
   // Shared by every target, read only: the pairwise input differences of the full GP
   // (N^2 per input), or a sparse model's inducing inputs.
   const bool sparse = options.sparse_points > 0;

@@ -81,13 +81,14 @@ struct TrainingOptions {
   /// model predicts that mean. false: the targets are scaled as the inputs are (under
   /// minmax the prior mean then sits 0.1 of the way up from the targets' minimum).
   bool centre_targets = true;
-  /// true: a linear prior mean, fitted to the training rows by least squares in the
-  /// scaled inputs before the GP, which then models the residual (GpModel's
-  /// linear_mean). For targets that are mostly linear in the inputs, as a position
-  /// change is in the velocity: a squared-exponential GP with a constant mean follows
-  /// a plane only approximately, and at a high signal-to-noise ratio its misfit lands
-  /// in the noise estimate.
-  bool linear_mean = false;
+  /// Per target (empty: none): true gives the target a linear prior mean, fitted to
+  /// the training rows by least squares in the scaled inputs before the GP, which then
+  /// models the residual (GpModel's linear_mean; the others get a zero row). For
+  /// targets that are mostly linear in the inputs, as a position change is in the
+  /// velocity: a squared-exponential GP with a constant mean follows a plane only
+  /// approximately, and at a high signal-to-noise ratio its misfit lands in the noise
+  /// estimate.
+  std::vector<bool> linear_mean;
   /// 0: the full GP. M > 0: a sparse (VFE) GP on M inducing inputs chosen by
   /// `inducing` from the training inputs, shared by every target; the hyperparameters
   /// then maximise the VFE bound (sparse.hpp).

@@ -74,6 +74,22 @@ Problem problem(Eigen::Index n, Eigen::Index m, int which = 0) {
   return p;
 }
 
+/// The kernel arguments of the bound of problem p at theta, with `jitter_relative`.
+kernels::SparseEvidenceArgs evidence_args(const Problem& p, const Vector& theta, double* gradient,
+                                          double jitter_relative) {
+  kernels::SparseEvidenceArgs args;
+  args.n = p.X.rows();
+  args.m = p.Z.rows();
+  args.d = p.X.cols();
+  args.X = p.X.data();
+  args.Z = p.Z.data();
+  args.y = p.y.data();
+  args.theta = theta.data();
+  args.gradient = gradient;
+  args.jitter_relative = jitter_relative;
+  return args;
+}
+
 TEST(SparseGp, BoundMatchesAPlainDenseImplementation) {
   for (const Eigen::Index m : {1, 5, 12}) {
     const auto p = problem(40, m);
@@ -92,16 +108,7 @@ TEST(SparseGp, EveryInstructionSetVariantGivesTheSameBoundAndGradient) {
   for (std::size_t v = 0; v < kernels::available_count(); ++v) {
     const auto& table = kernels::available(v);
     Vector g(theta.size());
-    kernels::SparseEvidenceArgs args;
-    args.n = p.X.rows();
-    args.m = p.Z.rows();
-    args.d = p.X.cols();
-    args.X = p.X.data();
-    args.Z = p.Z.data();
-    args.y = p.y.data();
-    args.theta = theta.data();
-    args.gradient = g.data();
-    args.jitter_relative = kSparseJitter;
+    auto args = evidence_args(p, theta, g.data(), kSparseJitter);
     const auto r = table.sparse_evidence(args);
     ASSERT_TRUE(r.factorised) << table.name;
     // Tolerance: the variants round differently (FMA, vector widths) in sums of ~1e4 terms.
@@ -158,17 +165,7 @@ TEST(SparseGp, TheBoundsSignalGradientCarriesTheJitterThatScalesWithIt) {
   const auto p = problem(50, 10);
   const Vector theta = p.h.pack();
   const auto value = [&](const Vector& t, double* gradient) {
-    kernels::SparseEvidenceArgs args;
-    args.n = p.X.rows();
-    args.m = p.Z.rows();
-    args.d = p.X.cols();
-    args.X = p.X.data();
-    args.Z = p.Z.data();
-    args.y = p.y.data();
-    args.theta = t.data();
-    args.gradient = gradient;
-    args.jitter_relative = 1e-2;
-    const auto r = kernels::active().sparse_evidence(args);
+    const auto r = kernels::active().sparse_evidence(evidence_args(p, t, gradient, 1e-2));
     EXPECT_TRUE(r.factorised);
     return r.value;
   };

@@ -58,15 +58,18 @@ TEST(LinearMean, ThePointPredictionIsThePlanePlusAGpOnWhatItLeaves) {
   const Matrix Ys = model.target_scaling().to_scaled(d.Y) - Xs * W.transpose();
   const Matrix tests = random_inputs(6, 3, 9, -3, 3);  // inside and beyond the data's box
   for (Eigen::Index a = 0; a < 2; ++a) {
-    const GaussianProcess gp(Xs, Ys.col(a), model.gps()[static_cast<std::size_t>(a)].hyperparameters());
+    const GaussianProcess gp(Xs, Ys.col(a),
+                             model.gps()[static_cast<std::size_t>(a)].hyperparameters());
     const double sy = model.target_scaling().scale(a), oy = model.target_scaling().offset(a);
     for (Eigen::Index t = 0; t < tests.rows(); ++t) {
       const Vector x = tests.row(t).transpose();
-      const Vector xs = (x - model.input_scaling().offset).cwiseQuotient(model.input_scaling().scale);
+      const Vector xs =
+          (x - model.input_scaling().offset).cwiseQuotient(model.input_scaling().scale);
       const auto p = model.predict(x, true);
       // 1e-12: the same formulas through the same factorisation; only the order of the
       // plane's sum differs.
-      EXPECT_NEAR(p.mean(a), oy + sy * (gp.mean(xs) + W.row(a).dot(xs)), 1e-12 * (1 + std::abs(p.mean(a))));
+      EXPECT_NEAR(p.mean(a), oy + sy * (gp.mean(xs) + W.row(a).dot(xs)),
+                  1e-12 * (1 + std::abs(p.mean(a))));
       EXPECT_NEAR(p.variance(a), sy * sy * gp.variance(xs, true), 1e-12 * p.variance(a));
     }
   }
@@ -79,7 +82,8 @@ TEST(LinearMean, ThePointPredictionIsThePlanePlusAGpOnWhatItLeaves) {
     xp(k) += h;
     xm(k) -= h;
     for (Eigen::Index a = 0; a < 2; ++a) {
-      const double fd = (model.predict(xp, false).mean(a) - model.predict(xm, false).mean(a)) / (2 * h);
+      const double fd =
+          (model.predict(xp, false).mean(a) - model.predict(xm, false).mean(a)) / (2 * h);
       // Tolerance: O(h^2) truncation and 1e-16 / h round-off on values of order 1.
       EXPECT_NEAR(p.mean_jacobian(a, k), fd, 1e-8 * (1 + std::abs(fd))) << a << k;
     }
@@ -90,10 +94,12 @@ TEST(LinearMean, FarFromTheDataTheModelFollowsThePlaneNotAConstant) {
   const auto d = plane_data(80, 5);
   TrainingOptions options;
   options.linear_mean = {true, true};
-  const auto model = GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, options);
+  const auto model =
+      GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, options);
   ASSERT_TRUE(model.linear_mean().has_value());
   TrainingOptions zero;  // the default: a constant prior mean
-  const auto constant = GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, zero);
+  const auto constant =
+      GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, zero);
   EXPECT_FALSE(constant.linear_mean().has_value());
   // 1e3 spreads out, where every kernel entry is 0: the prediction is the prior mean,
   // the training rows' least-squares plane, here by the normal equations in long double.
@@ -104,17 +110,20 @@ TEST(LinearMean, FarFromTheDataTheModelFollowsThePlaneNotAConstant) {
   const MatrixL coef = (A.transpose() * A).ldlt().solve(A.transpose() * d.Y.cast<long double>());
   const auto p = model.predict(far, false);
   for (Eigen::Index a = 0; a < 2; ++a) {
-    const long double plane = coef(0, a) + far(0) * coef(1, a) + far(1) * coef(2, a) + far(2) * coef(3, a);
+    const long double plane =
+        coef(0, a) + far(0) * coef(1, a) + far(1) * coef(2, a) + far(2) * coef(3, a);
     // 1e-9 relative: two least-squares solutions of a well-conditioned 80 x 4 system
     // (~1e-13 apart) extrapolated 500 input spreads.
-    EXPECT_NEAR(p.mean(a), static_cast<double>(plane), 1e-9 * std::abs(static_cast<double>(plane))) << a;
+    EXPECT_NEAR(p.mean(a), static_cast<double>(plane), 1e-9 * std::abs(static_cast<double>(plane)))
+        << a;
   }
   // Not the plane the data were made from: the smooth part has a linear share too.
   EXPECT_GT(std::abs(p.mean(0) - (2.0 + 3.0 * far(0) - 1.5 * far(1))), 1.0);
   // The constant-mean model reverts to the training mean there instead.
   EXPECT_NEAR(constant.predict(far, false).mean(0), d.Y.col(0).mean(), 1e-9);
   // And near the data both fit: the training rows to within their smooth part's size.
-  for (Eigen::Index i = 0; i < 5; ++i) EXPECT_NEAR(model.predict(d.X.row(i).transpose(), false).mean(0), d.Y(i, 0), 0.05);
+  for (Eigen::Index i = 0; i < 5; ++i)
+    EXPECT_NEAR(model.predict(d.X.row(i).transpose(), false).mean(0), d.Y(i, 0), 0.05);
 }
 
 /// <m_bar, mean> + <S_bar, cov> + <C_bar, cross> of the model's prediction.
@@ -196,15 +205,17 @@ TEST(LinearMean, ReverseModeMatchesCentralDifferencesInEveryMode) {
       Vector p = mu, m = mu;
       p(k) += h;
       m(k) -= h;
-      const double fd = (loss(model, p, Sigma, mode, adj) - loss(model, m, Sigma, mode, adj)) / (2 * h);
+      const double fd =
+          (loss(model, p, Sigma, mode, adj) - loss(model, m, Sigma, mode, adj)) / (2 * h);
       EXPECT_NEAR(g.mu(k), fd, 1e-6 * std::abs(fd) + 1e-8) << "mu " << k;
     }
     for (Eigen::Index i = 0; i < 3; ++i) {
       for (Eigen::Index j = 0; j <= i; ++j) {
         Matrix E = Matrix::Zero(3, 3);
         E(i, j) = E(j, i) = 1.0;  // a symmetric perturbation
-        const double fd =
-            (loss(model, mu, Sigma + h * E, mode, adj) - loss(model, mu, Sigma - h * E, mode, adj)) / (2 * h);
+        const double fd = (loss(model, mu, Sigma + h * E, mode, adj) -
+                           loss(model, mu, Sigma - h * E, mode, adj)) /
+                          (2 * h);
         const double analytic = i == j ? g.Sigma(i, i) : 2 * g.Sigma(i, j);
         EXPECT_NEAR(analytic, fd, 1e-6 * std::abs(fd) + 1e-8) << "Sigma " << i << j;
       }
@@ -216,7 +227,8 @@ TEST(LinearMean, BothModelFilesKeepThePlaneAndRefuseOneThatDoesNotFit) {
   const auto d = plane_data(40, 7);
   TrainingOptions options;
   options.linear_mean = {true, true};
-  const auto model = GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, options);
+  const auto model =
+      GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, options);
   const auto dir = test::scratch_dir("linear_mean");
   write_model(model, dir / "m.xml");
   test::write_text(dir / "m.txt", model_text(model));
@@ -249,7 +261,8 @@ TEST(LinearMean, BothModelFilesKeepThePlaneAndRefuseOneThatDoesNotFit) {
   // Two coefficients for three inputs, then a plane on the first target only.
   std::string short_row = xml;
   short_row.replace(first, close - first, "<linear_mean>0.5 0.25");
-  refused(short_row, "<linear_mean> of target 'f' holds 2 coefficients; expected one per input (3)");
+  refused(short_row,
+          "<linear_mean> of target 'f' holds 2 coefficients; expected one per input (3)");
   std::string one = xml;
   const auto second = one.find("<linear_mean>", close);
   one.erase(second, one.find("</linear_mean>", second) + 14 - second);
@@ -263,7 +276,9 @@ TEST(LinearMean, BothModelFilesKeepThePlaneAndRefuseOneThatDoesNotFit) {
     (void)parse_model_text(text, "m.txt");
     ADD_FAILURE() << "accepted a linear_mean line of another target";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("expected 'linear_mean g' and 3 coefficients"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("expected 'linear_mean g' and 3 coefficients"),
+              std::string::npos)
+        << e.what();
   }
 }
 

@@ -7,8 +7,8 @@
   direction. Over the horizon the controller so sees the tilt lag behind its command,
   and leads it. The attitude is flown by the PD loop of the data (30 rad/s); the plant
   has its drag.
-  Measured (seed 1), position RMS x / y / z: 0.19 / 0.21 / 0.04 cm at 2 m/s, 0.32 /
-  0.28 / 0.07 cm at 5 m/s, 0.37 / 0.23 / 0.19 cm at 8 m/s; median solve 21 to 74 ms.
+  Measured (seed 1), position RMS x / y / z: 0.19 / 0.21 / 0.04 cm at 2 m/s, 0.33 /
+  0.28 / 0.07 cm at 5 m/s, 0.39 / 0.26 / 0.20 cm at 8 m/s; median solve 19 to 57 ms.
   nmpc_pd.xml flies the NMPC (no drag) over the same attitude loop: 15.7 / 15.1 / 11.5
   cm at 8 m/s, its best; README's speed study has the whole table.
 -->

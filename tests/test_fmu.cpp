@@ -23,6 +23,8 @@
 #include "components/error.hpp"
 #include "components/fmi/fmu_archive.hpp"
 #include "components/fmi/fmu_import.hpp"
+#include "controllers/gp/gp_model.hpp"
+#include "controllers/gp/model_file.hpp"
 #include "fmu_test_support.hpp"
 
 namespace gpmpc::test {
@@ -289,9 +291,24 @@ TEST(ForeignArchiveBad, SpecialFilesDuplicatesAndLiesAreStillRefused) {
 class MpcRoundTrip : public testing::TestWithParam<std::tuple<std::string, int>> {};
 
 TEST_P(MpcRoundTrip, ControllersAsFmusGiveTheNativeCsv) {
-  const auto& [scenario, version] = GetParam();
-  const auto dir = scratch_dir("mpc_roundtrip_" + scenario + "_" + std::to_string(version));
+  const auto& [param, version] = GetParam();
+  // "_linear_mean": the G-PMPC scenario with a translation model whose positions have a
+  // linear prior mean, retrained here on the shipped model's own rows.
+  const std::string suffix = "_linear_mean";
+  const bool linear = param.size() > suffix.size() && param.ends_with(suffix);
+  const std::string scenario = linear ? param.substr(0, param.size() - suffix.size()) : param;
+  const auto dir = scratch_dir("mpc_roundtrip_" + param + "_" + std::to_string(version));
   std::filesystem::copy(source_dir() / "scenarios" / "models", dir / "models");
+  if (linear) {
+    const auto shipped = gp::read_model(dir / "models" / "translation.xml");
+    gp::TrainingOptions options;
+    options.linear_mean = {true, false, true, false, true, false};
+    auto model = gp::GpModel::train(shipped.input_names(), shipped.target_names(), shipped.training_inputs(),
+                                    shipped.training_targets(), shipped.scaling(), options);
+    model.set_sample_period(shipped.sample_period());
+    ASSERT_TRUE(model.linear_mean().has_value());
+    gp::write_model(model, dir / "models" / "translation.xml");
+  }
   std::string xml = read_text(source_dir() / "scenarios" / (scenario + ".xml"));
   const std::string stop = "stop=\"100\"";
   ASSERT_NE(xml.find(stop), std::string::npos);
@@ -319,7 +336,8 @@ TEST_P(MpcRoundTrip, ControllersAsFmusGiveTheNativeCsv) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Shipped, MpcRoundTrip,
-                         testing::Combine(testing::Values("lorenz_gpmpc", "lorenz_pmpc", "lorenz_nmpc"),
+                         testing::Combine(testing::Values("lorenz_gpmpc", "lorenz_pmpc", "lorenz_nmpc",
+                                                          "lorenz_gpmpc_linear_mean"),
                                           testing::Values(2, 3)),
                          [](const auto& test_info) {
                            return std::get<0>(test_info.param) + "_fmi" + std::to_string(std::get<1>(test_info.param));

@@ -8,7 +8,8 @@
 ///     <target name="d_x" offset="..." scale="..."
 ///             log_signal_std="..." log_noise_std="...">       one per target, in order
 ///       <log_lengthscale>l_1 ... l_D</log_lengthscale>
-///     </target>
+///       <linear_mean>w_1 ... w_D</linear_mean>               optional, in every target or
+///     </target>                                               none: the linear prior mean
 ///     <training_inputs rows="n">row 1 values ...              n rows of D physical values
 ///     </training_inputs>
 ///     <training_targets rows="n"> ... </training_targets>      n rows of E physical values
@@ -18,6 +19,8 @@
 /// physical = offset + scale * scaled; hyperparameters are those of the scaled GPs.
 /// `period` (optional) is the sample period [s] the targets are differences over.
 /// `kind` is "full" (also when absent) or "sparse", a VFE model on the inducing inputs.
+/// `<linear_mean>` holds W_a in scaled units: the scaled target's prior mean is
+/// W_a^T x_s (GpModel's linear_mean; zeros for a target without one).
 /// Files are parsed without network access and with DOCTYPEs rejected.
 
 #include <filesystem>

@@ -11,6 +11,8 @@
 ///   period 0.01                                       (optional)
 ///   input NAME OFFSET SCALE                           one per input, in order
 ///   target NAME OFFSET SCALE LOG_SIGNAL_STD LOG_NOISE_STD L_1 ... L_D
+///   linear_mean NAME W_1 ... W_D                      (optional) one per target, in
+///                                                     order: its linear prior mean
 ///   rows N
 ///   X_1 ... X_D Y_1 ... Y_E                            N lines of physical values
 ///   inducing M                                        a sparse model only:

@@ -134,9 +134,9 @@ TEST(TrainingMultiStart, WithTheLengthscalePriorThePosteriorNeverFallsAsStartsAr
 
 TEST(TrainingMultiStart, TheDefaultReachesTheEvidenceOfFiftyStarts) {
   // 50 starts, all converged, is the reference. On this family the default misses it by
-  // more than 0.1 nats on 6 of 120 data sets (seeds 1-20 x three frequencies x two
-  // amplitudes; README, "Training"; measured before the long start); these are the
-  // first seeds of one frequency, not picked by outcome.
+  // more than 0.1 nats on 3 of 120 data sets (seeds 1-20, fast = 10, 15, 30, amp = 0.3,
+  // 0.5; README, "Training"); these are the first seeds of one frequency, not picked by
+  // outcome.
   for (const auto& [name, d] : {std::pair{"smooth 3", smooth(3)}, std::pair{"smooth 4", smooth(4)},
                                 std::pair{"trap", two_scales(6, 30, 0.3)}, std::pair{"seed 1", two_scales(1, 15, 0.3)},
                                 std::pair{"seed 2", two_scales(2, 15, 0.3)}, std::pair{"seed 3", two_scales(3, 15, 0.3)}}) {

@@ -49,6 +49,13 @@ GpModel model_with_plane(const PlaneData& d) {
   return GpModel(in, out, Scaling::minmax, xs, ys, d.X, d.Y, hyper, std::nullopt, W);
 }
 
+/// The data's model trained with a linear mean on both targets.
+GpModel trained_with_planes(const PlaneData& d) {
+  TrainingOptions options;
+  options.linear_mean = {true, true};
+  return GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, options);
+}
+
 TEST(LinearMean, ThePointPredictionIsThePlanePlusAGpOnWhatItLeaves) {
   const auto d = plane_data(60, 3);
   const GpModel model = model_with_plane(d);
@@ -92,10 +99,7 @@ TEST(LinearMean, ThePointPredictionIsThePlanePlusAGpOnWhatItLeaves) {
 
 TEST(LinearMean, FarFromTheDataTheModelFollowsThePlaneNotAConstant) {
   const auto d = plane_data(80, 5);
-  TrainingOptions options;
-  options.linear_mean = {true, true};
-  const auto model =
-      GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, options);
+  const auto model = trained_with_planes(d);
   ASSERT_TRUE(model.linear_mean().has_value());
   TrainingOptions zero;  // the default: a constant prior mean
   const auto constant =
@@ -225,10 +229,7 @@ TEST(LinearMean, ReverseModeMatchesCentralDifferencesInEveryMode) {
 
 TEST(LinearMean, BothModelFilesKeepThePlaneAndRefuseOneThatDoesNotFit) {
   const auto d = plane_data(40, 7);
-  TrainingOptions options;
-  options.linear_mean = {true, true};
-  const auto model =
-      GpModel::train({"a", "b", "c"}, {"f", "g"}, d.X, d.Y, Scaling::minmax, options);
+  const auto model = trained_with_planes(d);
   const auto dir = test::scratch_dir("linear_mean");
   write_model(model, dir / "m.xml");
   test::write_text(dir / "m.txt", model_text(model));

@@ -22,7 +22,7 @@
 /// d_x (sf^2 / sn^2 = 1e6, M = 100) cond(K_mm) reached 9e13, and the predicted latent
 /// variance was 3 to 9 sn^2 where a long-double evaluation gives 0.003 sn^2: the model
 /// looked unsure of a target it fits to the noise (98.6 % of held-out errors within
-/// +-2 SD). At 1e-7 the two agree to within 10 %, and the bound gives up 0.4 %.
+/// +-2 SD). At 1e-7 the two agree to within 15 %, and the bound gives up 0.4 %.
 ///
 /// Everything here costs O(N M^2) time and O(N M) memory for N training points.
 

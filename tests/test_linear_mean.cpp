@@ -268,6 +268,14 @@ TEST(LinearMean, BothModelFilesKeepThePlaneAndRefuseOneThatDoesNotFit) {
   const auto second = one.find("<linear_mean>", close);
   one.erase(second, one.find("</linear_mean>", second) + 14 - second);
   refused(one, "either every <target> has one <linear_mean> or none has");
+  // A plane on the second target only, and two on the first: caught inside the target
+  // that has the extra one, and named.
+  std::string later = xml;
+  later.erase(first, close + 14 - first);
+  refused(later, "<linear_mean> in target 'g': either every <target> has one <linear_mean> or none has");
+  std::string twice = xml;
+  twice.insert(close + 14, "<linear_mean>1 2 3</linear_mean>");
+  refused(twice, "<linear_mean> in target 'f': either every <target> has one <linear_mean> or none has");
   // The text form names the line.
   std::string text = model_text(model);
   const auto line = text.find("linear_mean g");

@@ -395,6 +395,54 @@ TEST(MomentMatching, FixedInputsGiveTheMomentsOfTheFullComputation) {
   }
 }
 
+// The reverse pass forms each pair's exponent over the inputs Sigma covers only, and,
+// with sigma_inputs = k, its products over those and the leading k: against the pass
+// at a Sigma whose fixed inputs carry a variance of 1e-30 (every input covered, the
+// general path), the same adjoints, and with sigma_inputs the leading block of Sigma's
+// adjoint alone, zero elsewhere. Fixed: the last input (a control), then the first
+// two, one of them inside the leading block. In every mode.
+TEST(MomentMatching, TheReversePassOverFixedInputsAndOnTheLeadingBlockIsTheFullOnes) {
+  const auto gps = two_gps();
+  const Vector mu = (Vector(3) << 0.2, -0.3, 0.5).finished();
+  PredictionAdjoint adj{Vector::Zero(2), Matrix::Zero(2, 2), Matrix::Zero(3, 2)};
+  adj.mean << 0.3, -0.8;
+  adj.covariance << 1.1, -0.4, -0.4, 0.6;
+  adj.input_output_covariance << 0.2, -0.5, 1.3, 0.4, -0.7, 0.9;
+  for (const std::vector<int>& fixed : {std::vector<int>{2}, std::vector<int>{0, 2}}) {
+    SCOPED_TRACE(fixed.size());
+    Matrix Sigma(3, 3);
+    Sigma << 0.2, 0.08, -0.02, 0.08, 0.1, 0.03, -0.02, 0.03, 0.15;
+    Matrix nearly = Sigma;
+    for (const int f : fixed) {
+      Sigma.row(f).setZero();
+      Sigma.col(f).setZero();
+      nearly.row(f).setZero();
+      nearly.col(f).setZero();
+      nearly(f, f) = 1e-30;
+    }
+    for (const auto mode : {PropagationMode::exact, PropagationMode::taylor, PropagationMode::mean}) {
+      SCOPED_TRACE(static_cast<int>(mode));
+      const auto reference = predict_gaussian_vjp(gps, mu, nearly, mode, adj);
+      const auto full = predict_gaussian_vjp(gps, mu, Sigma, mode, adj);
+      const auto leading = predict_gaussian_vjp(gps, mu, Sigma, mode, adj, nullptr, 2);
+      // The same sums over fewer terms, and a 1e-30 variance: 1e-12 of each adjoint's size.
+      const double mu_size = reference.mu.norm(), Sigma_size = reference.Sigma.norm();
+      for (Eigen::Index d = 0; d < 3; ++d) {
+        EXPECT_NEAR(full.mu(d), reference.mu(d), 1e-12 * mu_size) << d;
+        EXPECT_NEAR(leading.mu(d), reference.mu(d), 1e-12 * mu_size) << d;
+        for (Eigen::Index e = 0; e < 3; ++e) {
+          EXPECT_NEAR(full.Sigma(d, e), reference.Sigma(d, e), 1e-12 * Sigma_size) << d << e;
+          if (d < 2 && e < 2) {
+            EXPECT_NEAR(leading.Sigma(d, e), reference.Sigma(d, e), 1e-12 * Sigma_size) << d << e;
+          } else {
+            EXPECT_EQ(leading.Sigma(d, e), 0.0) << d << e;
+          }
+        }
+      }
+    }
+  }
+}
+
 /// Exact moment matching of `gps` at (mu, Sigma) in long double, plain loops, two ways:
 /// the textbook uncentred form Cov = beta_a^T Q beta_b - mean_a mean_b with
 /// Q_ij = k_a,i k_b,j |R|^-1/2 exp(1/2 z_ij^T R^-1 Sigma z_ij), and the centred form

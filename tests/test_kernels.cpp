@@ -47,7 +47,7 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
   for (auto* q : {&qa, &qb}) {
     for (auto& x : *q) x += 0.6;  // q = E[k] > 0
   }
-  std::vector<double> Q(n * n), work(static_cast<std::size_t>(pair_work_size(n, d)));
+  std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_work_size(n, d)));
   PairArgs p{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), -0.3, qa.data(), qb.data(),
              ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
   PairArgs diagonal = p;
@@ -159,7 +159,7 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
     const auto ba = random_vector(n, 28, 3.0), bb = random_vector(n, 29, 3.0);
     const auto Kinv = symmetric_matrix(n, 30, 2.0);
     const double c0 = 0.4 * size;
-    std::vector<double> Q(n * n), work(static_cast<std::size_t>(pair_work_size(n, d)));
+    std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_work_size(n, d)));
     PairArgs general{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),
                      ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
     PairArgs diagonal = general;
@@ -222,6 +222,128 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
   }
 }
 
+// The reverse pass of a pair, in every variant, against plain long-double loops over
+// the whole n x n G: row and column sums, G's sum, and A^T G B and Z over product
+// matrices that are not the exponent's (as moment_match_vjp passes the exponent over
+// the inputs Sigma covers and the products over the ones whose adjoint it wants). A
+// general pair without K_inv and a diagonal one with it (the symmetric path, which
+// keeps G's lower triangle); exponents up to 11.9 (the general expm1) and scaled by
+// 0.002 (the polynomial in registers); n = 29 is not a whole number of blocks.
+TEST(Kernels, PairReversePassOfEveryVariantMatchesPlainLoops) {
+  const std::ptrdiff_t n = 29, d = 4, pd = 5;
+  for (const double size : {1.0, 0.002}) {
+    SCOPED_TRACE(size);
+    const auto A = random_vector(n * d, 41, 1.5), B = random_vector(n * d, 42, 1.5);
+    const auto PA = random_vector(n * pd, 51, 1.0), PB = random_vector(n * pd, 52, 1.0);
+    auto T = random_vector(d * d, 43, 0.8 * size);
+    for (std::ptrdiff_t i = 0; i < d; ++i) {
+      for (std::ptrdiff_t j = 0; j < i; ++j) T[j * d + i] = T[i * d + j];
+    }
+    const auto sa = random_vector(n, 44, 2.0 * size), sb = random_vector(n, 45, 2.0 * size);
+    auto qa = random_vector(n, 46, 0.4), qb = random_vector(n, 47, 0.4);
+    for (auto* q : {&qa, &qb}) {
+      for (auto& x : *q) x += 0.5;
+    }
+    const auto ba = random_vector(n, 48, 3.0), bb = random_vector(n, 49, 3.0);
+    const auto Kinv = symmetric_matrix(n, 50, 2.0);
+    const double c0 = 0.4 * size, s_bar = -0.7;
+    std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_work_size(n, pd)));
+    PairArgs general{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),
+                     ba.data(), bb.data(), nullptr, Q.data(), work.data()};
+    PairArgs diagonal = general;
+    diagonal.B = A.data();
+    diagonal.s_b = sa.data();
+    diagonal.q_b = qa.data();
+    diagonal.beta_b = ba.data();
+    diagonal.K_inv = Kinv.data();
+    for (const PairArgs* args : {&general, &diagonal}) {
+      const bool diag = args == &diagonal;
+      SCOPED_TRACE(diag ? "diagonal" : "general");
+      const auto at = [](const std::vector<double>& M, std::ptrdiff_t row, std::ptrdiff_t col, std::ptrdiff_t rows) {
+        return static_cast<long double>(M[static_cast<std::size_t>(col * rows + row)]);
+      };
+      const auto& Bm = diag ? A : B;
+      const auto& PBm = diag ? PA : PB;
+      const auto& sbm = diag ? sa : sb;
+      const auto& qbm = diag ? qa : qb;
+      const auto& bbm = diag ? ba : bb;
+      std::vector<long double> G(static_cast<std::size_t>(n * n));
+      long double magnitude = 0;
+      for (std::ptrdiff_t i = 0; i < n; ++i) {
+        for (std::ptrdiff_t j = 0; j < n; ++j) {
+          long double delta = c0 - at(sa, i, 0, n) - at(sbm, j, 0, n);
+          for (std::ptrdiff_t r = 0; r < d; ++r) {
+            for (std::ptrdiff_t c = 0; c < d; ++c) {
+              delta += 0.5L * at(A, i, r, n) * at(T, r, c, d) * at(A, i, c, n) +
+                       0.5L * at(Bm, j, r, n) * at(T, r, c, d) * at(Bm, j, c, n) +
+                       at(A, i, r, n) * at(T, r, c, d) * at(Bm, j, c, n);
+            }
+          }
+          const long double q = at(qa, i, 0, n) * at(qbm, j, 0, n) * std::exp(delta);
+          const long double k = diag ? at(Kinv, i, j, n) : 0.0L;
+          const long double g = s_bar * (at(ba, i, 0, n) * at(bbm, j, 0, n) - k) * q;
+          G[static_cast<std::size_t>(j * n + i)] = g;
+          magnitude += std::abs(g);
+        }
+      }
+      std::vector<long double> row(static_cast<std::size_t>(n)), col(static_cast<std::size_t>(n));
+      long double sum = 0;
+      for (std::ptrdiff_t i = 0; i < n; ++i) {
+        for (std::ptrdiff_t j = 0; j < n; ++j) {
+          const long double g = G[static_cast<std::size_t>(j * n + i)];
+          row[static_cast<std::size_t>(i)] += g;
+          col[static_cast<std::size_t>(j)] += g;
+          sum += g;
+        }
+      }
+      std::vector<long double> AGB(static_cast<std::size_t>(pd * pd)), Z(static_cast<std::size_t>(pd * pd));
+      long double product_size = 0;
+      for (std::ptrdiff_t r = 0; r < pd; ++r) {
+        for (std::ptrdiff_t c = 0; c < pd; ++c) {
+          long double v = 0, z = 0;
+          for (std::ptrdiff_t i = 0; i < n; ++i) {
+            z += at(PA, i, r, n) * row[static_cast<std::size_t>(i)] * at(PA, i, c, n) +
+                 at(PBm, i, r, n) * col[static_cast<std::size_t>(i)] * at(PBm, i, c, n);
+            for (std::ptrdiff_t j = 0; j < n; ++j) {
+              const long double g = G[static_cast<std::size_t>(j * n + i)];
+              v += at(PA, i, r, n) * g * at(PBm, j, c, n);
+              product_size += std::abs(at(PA, i, r, n) * g * at(PBm, j, c, n));
+            }
+          }
+          AGB[static_cast<std::size_t>(c * pd + r)] = v;
+          Z[static_cast<std::size_t>(c * pd + r)] = z;
+        }
+      }
+      for (std::ptrdiff_t r = 0; r < pd; ++r) {
+        for (std::ptrdiff_t c = 0; c < pd; ++c) {
+          Z[static_cast<std::size_t>(c * pd + r)] += AGB[static_cast<std::size_t>(c * pd + r)] + AGB[static_cast<std::size_t>(r * pd + c)];
+        }
+      }
+      for (std::size_t k = 0; k < available_count(); ++k) {
+        SCOPED_TRACE(std::string(available(k).name));
+        std::vector<double> rv(static_cast<std::size_t>(n)), cv(static_cast<std::size_t>(n)), agb(static_cast<std::size_t>(pd * pd)),
+            zv(static_cast<std::size_t>(pd * pd));
+        double gs = 0;
+        PairVjpArgs v{*args, s_bar, rv.data(), cv.data(), agb.data(), &gs, zv.data(), PA.data(), PBm.data(), pd};
+        available(k).moment_pair_vjp(v);
+        // Round-off: a few ulp of the summed magnitudes (the sums reorder by vector
+        // width, and exp against expm1 + 1 differ by an ulp of Q); 1e-13 of them.
+        const double tolerance = 1e-13 * static_cast<double>(magnitude);
+        EXPECT_NEAR(gs, static_cast<double>(sum), tolerance);
+        for (std::ptrdiff_t i = 0; i < n; ++i) {
+          EXPECT_NEAR(rv[static_cast<std::size_t>(i)], static_cast<double>(row[static_cast<std::size_t>(i)]), tolerance) << i;
+          EXPECT_NEAR(cv[static_cast<std::size_t>(i)], static_cast<double>(col[static_cast<std::size_t>(i)]), tolerance) << i;
+        }
+        // The products sum n^2 terms of |PA g PB| (product_size over all pd^2 entries).
+        for (std::size_t e = 0; e < agb.size(); ++e) {
+          EXPECT_NEAR(agb[e], static_cast<double>(AGB[e]), 1e-13 * static_cast<double>(product_size)) << e;
+          EXPECT_NEAR(zv[e], static_cast<double>(Z[e]), 3e-13 * static_cast<double>(product_size)) << e;
+        }
+      }
+    }
+  }
+}
+
 // The pair kernel takes expm1 at the lowest polynomial degree that covers a column
 // group's exponents, guessed from the group before and taken again when the guess is
 // too low. Each degree at the top of its range, through that second pass: a pair of 8
@@ -239,7 +361,7 @@ TEST(Kernels, EveryExpm1DegreeIsExactToAFewUlpAtTheTopOfItsRange) {
       SCOPED_TRACE(x);
       std::vector<double> s_b(n, 0.0);
       for (std::ptrdiff_t j = 4; j < n; ++j) s_b[static_cast<std::size_t>(j)] = -x;  // Delta_ij = c0 - s_b,j
-      std::vector<double> Q(n * n), work(static_cast<std::size_t>(pair_work_size(n, d)));
+      std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_work_size(n, d)));
       const PairArgs args{n, d, zeros.data(), zeros.data(), T.data(), zeros.data(), s_b.data(), 0.0, ones.data(),
                           ones.data(), ones.data(), ones.data(), nullptr, Q.data(), work.data()};
       const long double expected = 32.0L * std::expm1(static_cast<long double>(x));

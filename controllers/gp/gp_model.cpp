@@ -303,7 +303,7 @@ GaussianPrediction GpModel::predict(const Vector& mu, const Matrix& Sigma, Propa
 }
 
 InputAdjoint GpModel::predict_vjp(const Vector& mu, const Matrix& Sigma, const PredictionAdjoint& adjoint,
-                                  PropagationMode mode, const Linearisation* kept) const {
+                                  PropagationMode mode, const Linearisation* kept, Eigen::Index sigma_inputs) const {
   // Scaled quantities: mu_s = (mu - o) / s, Sigma_s = S^-1 Sigma S^-1, and on the way
   // out mean = o_y + s_y mean_s, cov = S_y cov_s S_y, cross = S cross_s S_y.
   const Vector inv_sx = input_scaling_.scale.cwiseInverse();
@@ -324,10 +324,17 @@ InputAdjoint GpModel::predict_vjp(const Vector& mu, const Matrix& Sigma, const P
     W_bar_cov = W.transpose() * scaled.covariance * W + scaled.input_output_covariance * W;
     scaled.input_output_covariance += W.transpose() * S;
   }
-  auto g = predict_gaussian_vjp(gps_, mu_s, Sigma_s, mode, scaled, kept);
+  auto g = predict_gaussian_vjp(gps_, mu_s, Sigma_s, mode, scaled, kept, sigma_inputs);
   if (linear_mean_) {
     g.mu += linear_mean_->transpose() * scaled.mean;
-    if (W_bar_cov.size() != 0) g.Sigma += 0.5 * (W_bar_cov + W_bar_cov.transpose());
+    if (W_bar_cov.size() != 0) {
+      Matrix share = 0.5 * (W_bar_cov + W_bar_cov.transpose());
+      if (sigma_inputs >= 0 && sigma_inputs < share.rows()) {
+        share.bottomRows(share.rows() - sigma_inputs).setZero();
+        share.rightCols(share.cols() - sigma_inputs).setZero();
+      }
+      g.Sigma += share;
+    }
   }
   g.mu = g.mu.cwiseProduct(inv_sx);
   g.Sigma = inv_sx.asDiagonal() * g.Sigma * inv_sx.asDiagonal();
@@ -397,7 +404,8 @@ StepAdjoint propagate_vjp(const GpModel& model, const StateDistribution& state, 
   // mu' = mu + mu_delta; Sigma' = Sigma + Sigma_delta + C + C^T with C the top rows of Cov[x, delta].
   PredictionAdjoint delta{next_mean_adjoint, cov_bar, Matrix::Zero(D, E)};
   delta.input_output_covariance.topRows(E) = 2 * cov_bar;
-  const auto g = model.predict_vjp(mu, Sigma, delta, mode, kept);
+  // Only the states' block of Sigma's adjoint is read: the control is deterministic.
+  const auto g = model.predict_vjp(mu, Sigma, delta, mode, kept, E);
   StepAdjoint out;
   out.mean = next_mean_adjoint + g.mu.head(E);
   out.control = g.mu.tail(D - E);

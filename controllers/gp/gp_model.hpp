@@ -101,10 +101,12 @@ class GpModel {
                                            bool with_noise, Linearisation* keep = nullptr) const;
 
   /// Reverse mode through predict(mu, Sigma, mode, ...), physical units (see
-  /// predict_gaussian_vjp); `kept` from predict at this mu.
+  /// predict_gaussian_vjp); `kept` from predict at this mu. `sigma_inputs` >= 0: the
+  /// adjoint of Sigma on its leading sigma_inputs rows and columns only, zero elsewhere
+  /// (moment_match_vjp).
   [[nodiscard]] InputAdjoint predict_vjp(const Vector& mu, const Matrix& Sigma, const PredictionAdjoint& adjoint,
                                          PropagationMode mode = PropagationMode::exact,
-                                         const Linearisation* kept = nullptr) const;
+                                         const Linearisation* kept = nullptr, Eigen::Index sigma_inputs = -1) const;
 
  private:
   std::vector<std::string> input_names_;

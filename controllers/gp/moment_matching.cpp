@@ -1,5 +1,6 @@
 #include "controllers/gp/moment_matching.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 #include <vector>
@@ -265,6 +266,13 @@ void pair_terms(const TargetTerms& ta, const TargetTerms& tb, const Matrix& Sigm
   p.c0 = 0.5 * (ta.log_det_self + tb.log_det_self - log_det_C);
 }
 
+/// Zero outside the leading `size` rows and columns (size < 0: all kept).
+void keep_leading_block(Matrix& M, Eigen::Index size) {
+  if (size < 0 || size >= M.rows()) return;
+  M.bottomRows(M.rows() - size).setZero();
+  M.rightCols(M.cols() - size).setZero();
+}
+
 kernels::PairArgs pair_args(const TargetTerms& ta, const TargetTerms& tb, const PairTerms& p,
                             const GaussianProcess& gpa, const GaussianProcess& gpb, bool diagonal) {
   kernels::PairArgs args;
@@ -348,7 +356,7 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
 }
 
 InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
-                              const PredictionAdjoint& adjoint) {
+                              const PredictionAdjoint& adjoint, Eigen::Index sigma_inputs) {
   const auto E = static_cast<Eigen::Index>(gps.size());
   const Matrix& X = gps[0].inputs();
   const Eigen::Index n = X.rows(), D = X.cols();
@@ -396,11 +404,43 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   // the n x n part (Q, the adjoint G of its exponent, and G's row, column and A^T G B
   // products) in the dispatched kernel, the D x D algebra here. The buffers are kept
   // between calls (per thread): no allocation per pair.
+  //
+  // The kernel forms the exponent over the inputs Sigma covers only (moment_match's
+  // stochastic subspace): T's rows and columns of a deterministic input are exactly zero
+  // (Sigma's are), so their terms of the exponent vanish. The products A^T G B and Z
+  // run over the inputs whose Sigma adjoint is wanted and those Sigma couples them to:
+  // R = Sigma Delta + I is the identity on a deterministic input, so the adjoint's
+  // block on the leading sigma_inputs reads Z only on those and the covered ones.
+  std::vector<Eigen::Index> covered, product;
+  for (Eigen::Index d = 0; d < D; ++d) {
+    const bool zero = (Sigma.row(d).array() == 0).all() && (Sigma.col(d).array() == 0).all();
+    if (!zero) covered.push_back(d);
+    if (!zero || sigma_inputs < 0 || d < sigma_inputs) product.push_back(d);
+  }
+  if (covered.empty()) covered = product;  // Sigma = 0: the exponents are all 0 anyway
+  const auto r = static_cast<Eigen::Index>(covered.size()), pd = static_cast<Eigen::Index>(product.size());
+  const bool exponent_all = r == D, product_all = pd == D;
+  thread_local std::vector<Matrix> exponent_inputs, product_inputs;  // per target, n x r and n x pd
+  if (exponent_inputs.size() < static_cast<std::size_t>(E)) {
+    exponent_inputs.resize(static_cast<std::size_t>(E));
+    product_inputs.resize(static_cast<std::size_t>(E));
+  }
+  for (Eigen::Index a = 0; a < E; ++a) {
+    const auto& t = targets[static_cast<std::size_t>(a)];
+    if (!exponent_all) exponent_inputs[static_cast<std::size_t>(a)] = t.scaled(Eigen::all, covered);
+    if (!product_all) product_inputs[static_cast<std::size_t>(a)] = t.scaled(Eigen::all, product);
+  }
+  auto exponent_of = [&](Eigen::Index a) -> const Matrix& {
+    return exponent_all ? targets[static_cast<std::size_t>(a)].scaled : exponent_inputs[static_cast<std::size_t>(a)];
+  };
+  auto product_of = [&](Eigen::Index a) -> const Matrix& {
+    return product_all ? targets[static_cast<std::size_t>(a)].scaled : product_inputs[static_cast<std::size_t>(a)];
+  };
   thread_local Matrix Q, work;
-  Q.resize(n, n);
-  work.resize(kernels::pair_work_size(n, D), 1);
+  Q.resize(kernels::pair_q_size(n), 1);
+  work.resize(kernels::pair_work_size(n, std::max(r, pd)), 1);
   Vector row(n), col(n);
-  Matrix AGB(D, D);
+  Matrix AGB(pd, pd), Zp(pd, pd), Z = Matrix::Zero(D, D), T_covered(r, r);
   const auto& kernel = kernels::active();
   thread_local PairTerms p;
   for (Eigen::Index a = 0; a < E; ++a) {
@@ -410,10 +450,18 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       const auto& ta = targets[static_cast<std::size_t>(a)];
       const auto& tb = targets[static_cast<std::size_t>(b)];
       pair_terms(ta, tb, Sigma, p);
-      const Matrix& A = ta.scaled;
-      const Matrix& B = tb.scaled;
       kernels::PairVjpArgs v;
       v.pair = pair_args(ta, tb, p, gps[static_cast<std::size_t>(a)], gps[static_cast<std::size_t>(b)], a == b);
+      if (!exponent_all) {
+        T_covered = p.T(covered, covered);
+        v.pair.d = r;
+        v.pair.A = exponent_of(a).data();
+        v.pair.B = a == b ? v.pair.A : exponent_of(b).data();
+        v.pair.T = T_covered.data();
+      }
+      v.product_A = product_of(a).data();
+      v.product_B = a == b ? v.product_A : product_of(b).data();
+      v.product_d = pd;
       v.pair.Q = Q.data();
       v.pair.work = work.data();
       v.s_bar = s_bar;
@@ -422,14 +470,21 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       v.AGB = AGB.data();
       double G_sum = 0;
       v.G_sum = &G_sum;
+      v.Z = Zp.data();
       kernel.moment_pair_vjp(v);
       // With M_ij = log Q_ij = log k_a,i + log k_b,j - 1/2 log|R| + 1/2 z_ij^T T z_ij:
-      // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j (R^-T through the pair's C^-1).
-      out.mu += p.solve_transposed(A.transpose() * row + B.transpose() * col);
+      // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j (R^-T through the pair's C^-1):
+      // summed with G, R^-T (A^T row + B^T col).
+      out.mu += p.solve_transposed(ta.scaled.transpose() * row + tb.scaled.transpose() * col);
       // d M_ij / d Sigma = 1/2 R^-T z z^T R^-1 - 1/2 R^-T Delta (dT = R^-1 dSigma R^-T);
-      // with Z symmetric, R^-T Z R^-1 = R^-T (R^-T Z)^T.
-      const Matrix Z = A.transpose() * row.asDiagonal() * A + B.transpose() * col.asDiagonal() * B + AGB +
-                       AGB.transpose();
+      // summed with G, z z^T gives the kernel's
+      // Z = A^T diag(row) A + B^T diag(col) B + A^T G B + (A^T G B)^T, symmetric (on the
+      // product inputs; zero elsewhere), and R^-T Z R^-1 = R^-T (R^-T Z)^T.
+      if (product_all) {
+        Z = Zp;
+      } else {
+        Z(product, product) = Zp;
+      }
       const Matrix RtZ = p.solve_transposed(Z);
       // R^-T Delta = Delta^1/2 C^-1 Delta^1/2
       out.Sigma += 0.5 * p.solve_transposed(RtZ.transpose()) -
@@ -437,6 +492,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
     }
   }
   out.Sigma = 0.5 * (out.Sigma + out.Sigma.transpose()).eval();
+  keep_leading_block(out.Sigma, sigma_inputs);
   return out;
 }
 
@@ -568,13 +624,15 @@ GaussianPrediction predict_gaussian(std::span<const GaussianProcess> gps, const 
 
 InputAdjoint predict_gaussian_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
                                   PropagationMode mode, const PredictionAdjoint& adjoint,
-                                  const Linearisation* kept) {
+                                  const Linearisation* kept, Eigen::Index sigma_inputs) {
+  InputAdjoint out;
   switch (mode) {
-    case PropagationMode::exact: return moment_match_vjp(gps, mu, Sigma, adjoint);
-    case PropagationMode::taylor: return linearised_vjp(gps, mu, Sigma, true, adjoint, kept);
-    case PropagationMode::mean: return linearised_vjp(gps, mu, Sigma, false, adjoint, kept);
+    case PropagationMode::exact: return moment_match_vjp(gps, mu, Sigma, adjoint, sigma_inputs);
+    case PropagationMode::taylor: out = linearised_vjp(gps, mu, Sigma, true, adjoint, kept); break;
+    case PropagationMode::mean: out = linearised_vjp(gps, mu, Sigma, false, adjoint, kept); break;
   }
-  return {};
+  keep_leading_block(out.Sigma, sigma_inputs);
+  return out;
 }
 
 std::optional<PropagationMode> parse_propagation_mode(std::string_view text) noexcept {

@@ -66,17 +66,23 @@ struct InputAdjoint {
 /// Reverse mode (vector-Jacobian product) through one exact moment-matching step:
 /// given the adjoints of (mean, covariance, input-output covariance), the adjoints of
 /// (mu, Sigma). Costs about one more forward step.
+/// `sigma_inputs` >= 0: the adjoint of Sigma is wanted on its leading sigma_inputs rows
+/// and columns only (a propagation step's states, its controls being deterministic), and
+/// is zero elsewhere; the pass then skips the n x n x D products of the other inputs.
+/// -1: all of it.
 InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
-                              const PredictionAdjoint& adjoint);
+                              const PredictionAdjoint& adjoint, Eigen::Index sigma_inputs = -1);
 
 /// Reverse mode through predict_gaussian in any mode. For `taylor` (cov = J Sigma J^T +
 /// diag var, cross = Sigma J^T, J the mean's input Jacobian at mu) the pass needs the
 /// mean's Hessian, applied as Hessian-vector products; for `mean` (cov = diag var,
 /// cross = 0) only the mean and variance gradients. `exact` is moment_match_vjp.
 /// `kept`: a Linearisation of the forward pass, used when made at this same mu.
+/// `sigma_inputs` as for moment_match_vjp (the other modes compute all of Sigma's
+/// adjoint, which costs them little, and then zero it outside that block alike).
 InputAdjoint predict_gaussian_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
                                   PropagationMode mode, const PredictionAdjoint& adjoint,
-                                  const Linearisation* kept = nullptr);
+                                  const Linearisation* kept = nullptr, Eigen::Index sigma_inputs = -1);
 
 /// The full Jacobians of exact moment matching (PILCO style; for tests and clarity),
 /// with vec() taken column-major: d mean / d mu (E x D), d mean / d vec(Sigma)

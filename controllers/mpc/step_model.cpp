@@ -208,7 +208,8 @@ StepAdjoint GpStepModel::partial_step_vjp(const StateDistribution& state, const 
       for (Eigen::Index b = 0; b < k; ++b) Sigma_bar(at(a), at(b)) += Sss_bar(a, b);
     }
   }
-  const auto g = model_.predict_vjp(mu, S, adjoint, mode_);
+  // Only the read states' block of Sigma's adjoint is used: the control is deterministic.
+  const auto g = model_.predict_vjp(mu, S, adjoint, mode_, nullptr, k);
   StepAdjoint out;
   out.mean = next_mean_adjoint;
   for (Eigen::Index a = 0; a < k; ++a) {

@@ -45,7 +45,7 @@ struct PairArgs {
   const double* beta_a = nullptr;
   const double* beta_b = nullptr;
   const double* K_inv = nullptr;  ///< n x n, or null
-  double* Q = nullptr;            ///< n x n workspace of the reverse pass (unused forward)
+  double* Q = nullptr;            ///< pair_q_size(n) workspace of the reverse pass (unused forward)
   double* work = nullptr;         ///< pair_work_size(n, d) workspace
 };
 /// The workspace doubles PairArgs::work needs.
@@ -54,6 +54,8 @@ constexpr std::ptrdiff_t pair_work_size(std::ptrdiff_t n, std::ptrdiff_t d) {
   const std::ptrdiff_t np = panel_padded(n);
   return 3 * np * d + 10 * np;
 }
+/// The doubles PairArgs::Q needs: G, n columns of n rows padded to whole blocks.
+constexpr std::ptrdiff_t pair_q_size(std::ptrdiff_t n) { return panel_padded(n) * n; }
 struct PairResult {
   double quadratic = 0;  ///< beta_a^T (Q - q_a q_b^T) beta_b
   double trace = 0;      ///< sum K_inv o (Q - q_a q_b^T) (0 without K_inv)
@@ -61,8 +63,13 @@ struct PairResult {
 
 /// The reverse pass of one pair: with the uncentred Q of moment_pair and
 ///   G = s_bar (beta_a beta_b^T - K_inv) o Q   (K_inv term only when not null),
-/// writes row = G 1, col = G^T 1 (n each), AGB = A^T G B (d x d) and G_sum = 1^T G 1.
-/// pair.Q and pair.work are workspaces as for moment_pair.
+/// writes row = G 1, col = G^T 1 (n each) and G_sum = 1^T G 1, and, over the n x p
+/// matrices product_A, product_B (null: pair.A, pair.B, p = pair.d), AGB =
+/// product_A^T G product_B and, where not null, Z = product_A^T diag(row) product_A +
+/// product_B^T diag(col) product_B + AGB + AGB^T (p x p each). The exponent reads pair.A,
+/// B and T only, so a caller may pass there the inputs that Sigma covers, and the
+/// products over other columns. pair.Q and pair.work are workspaces (pair_q_size,
+/// pair_work_size(n, max(pair.d, p))).
 struct PairVjpArgs {
   PairArgs pair;
   double s_bar = 0;
@@ -70,6 +77,10 @@ struct PairVjpArgs {
   double* col = nullptr;
   double* AGB = nullptr;
   double* G_sum = nullptr;
+  double* Z = nullptr;
+  const double* product_A = nullptr;
+  const double* product_B = nullptr;
+  std::ptrdiff_t product_d = 0;
 };
 
 /// out = M T and c_i = m_i^T T m_i (m_i the rows of M): M n x d, T d x d, out n x d

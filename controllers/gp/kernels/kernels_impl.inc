@@ -541,42 +541,185 @@ PairResult moment_pair(const PairArgs& a) {
   return r;
 }
 
+namespace {
+/// A symmetric pair's mask on the first block of column j in the reverse pass (row
+/// first + r, column first + c): 1 on and below the diagonal, 0 above. The pass keeps
+/// G's lower triangle.
+struct LowerMask {
+  double w[kBlock][kBlock];
+  constexpr LowerMask() : w{} {
+    for (std::ptrdiff_t c = 0; c < kBlock; ++c) {
+      for (std::ptrdiff_t r = 0; r < kBlock; ++r) w[c][r] = r < c ? 0.0 : 1.0;
+    }
+  }
+};
+constexpr LowerMask kLower{};
+
+inline double lane_sum(Lane v) {
+  double total = 0;
+  for (std::ptrdiff_t l = 0; l < kLane; ++l) total += v[l];
+  return total;
+}
+
+/// Column j of the reverse pass's G on one vector of rows i, from that vector of E's
+/// column (see moment_pair_vjp); kq: K_inv's column j times q_a (unread without K_inv).
+template <bool Masked>
+inline Lane gradient_entries(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j,
+                             std::ptrdiff_t first, std::ptrdiff_t i, Lane e, const double* kq) {
+  Lane g = a.beta_b[j] * load(p.wa + i);
+  if (a.K_inv != nullptr) g -= load(kq + i);
+  g = ((s_bar * a.q_b[j]) * g) * (1.0 + e);
+  if constexpr (Masked) g *= load(&kLower.w[j - first][i - first]);
+  return g;
+}
+
+/// Columns [j, j + C) of G into G (leading dimension np, rows [first, np)), with E
+/// formed and exponentiated at degree M in registers, as fused_columns does for the
+/// forward sums; true when degree M covers the columns' largest |Delta| (`largest`),
+/// and otherwise G's columns are not to be used. K_inv's columns times q_a go to
+/// p.columns.
+template <int C, int M>
+bool gradient_columns(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j, std::ptrdiff_t first,
+                      double* G, double& largest) {
+  const std::ptrdiff_t np = p.np, n = p.n;
+  double* const kcols = p.columns;
+  if (a.K_inv != nullptr) {
+    for (int c = 0; c < C; ++c) {
+      const double* const column = a.K_inv + (j + c) * n;
+      double* const out = kcols + c * np;
+      for (std::ptrdiff_t i = first; i < n; ++i) out[i] = column[i] * a.q_a[i];
+      std::fill(out + n, out + np, 0.0);
+    }
+  }
+  const GroupExponents<C> group(a, p, j);
+  Lane most{};
+  auto rows = [&]<bool Masked>(std::ptrdiff_t i) {
+    Lane delta[C];
+    group.form(i, delta, most);
+    Lane e[C];
+    expm1_taylor<M>(delta, e);
+    for (int c = 0; c < C; ++c) {
+      store(G + (j + c) * np + i, gradient_entries<Masked>(a, p, s_bar, j + c, first, i, e[c], kcols + c * np));
+    }
+  };
+  std::ptrdiff_t i = first;
+  if (p.symmetric) {
+    for (; i < first + kBlock; i += kLane) rows.template operator()<true>(i);
+  }
+  for (; i < np; i += kLane) rows.template operator()<false>(i);
+  largest = largest_lane(most);
+  constexpr int index = [] {
+    int k = 0;
+    while (kDegrees[k].power != M) ++k;
+    return k;
+  }();
+  return largest < kDegrees[index].range;
+}
+
+bool gradient_group(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j, std::ptrdiff_t count,
+                    std::ptrdiff_t first, int degree, double* G, double& largest) {
+  return with_degree(degree, [&]<int M>() {
+    switch (count) {
+      case 4: return gradient_columns<4, M>(a, p, s_bar, j, first, G, largest);
+      case 3: return gradient_columns<3, M>(a, p, s_bar, j, first, G, largest);
+      case 2: return gradient_columns<2, M>(a, p, s_bar, j, first, G, largest);
+      default: return gradient_columns<1, M>(a, p, s_bar, j, first, G, largest);
+    }
+  });
+}
+}  // namespace
+
 void moment_pair_vjp(const PairVjpArgs& v) {
   const FlushSubnormals flush;
   const PairArgs& a = v.pair;
   const std::ptrdiff_t n = a.n, d = a.d;
   const PairPrep p = prepare_pair(a);
-  // E into a.Q (full, mirrored for a symmetric pair), then overwritten by
-  // G = s (beta_a beta_b^T - K_inv) o Q, with Q = q_a q_b^T o (1 + E) = exp(M), the
-  // pair's uncentred second-moment matrix.
-  MapM G(a.Q, n, n);
+  const std::ptrdiff_t np = p.np;
+  // G = s (beta_a beta_b^T - K_inv) o Q, with Q = q_a q_b^T o (1 + E) = exp(M) the
+  // pair's uncentred second-moment matrix, kColumns columns of np rows (zero past n) at
+  // a time into a.Q:
+  //   G_ij = s q_b,j (beta_b,j w_a,i - K_inv,ij q_a,i) (1 + E_ij),  w_a = beta_a o q_a,
+  // only the lower triangle of a symmetric pair (its G is symmetric). E is exponentiated
+  // in registers at a degree guessed as moment_pair guesses it, or, past the
+  // polynomial's range, formed by exponential_group. Each group's columns, still in L1,
+  // are then summed by row (into `rows`, row_terms' tail, free after prepare_pair) and
+  // by column, so that G is written once and read once more, by the product G B.
+  double* const rows = a.work + 2 * np * d;
+  std::fill(rows, rows + np, 0.0);
+  int degree = kDegreeCount - 1;
   for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kColumns) {
     const std::ptrdiff_t count = std::min(kColumns, n - j0);
-    const std::ptrdiff_t first = p.symmetric ? j0 / kBlock * kBlock : 0, length = p.np - first;
-    exponential_group(a, p, j0, count, first);
-    for (std::ptrdiff_t c = 0; c < count; ++c) {
-      const std::ptrdiff_t j = j0 + c, from = p.symmetric ? j : 0;
-      const double* const e = p.columns + c * length - first;
-      std::copy(e + from, e + n, a.Q + j * n + from);
+    const std::ptrdiff_t first = p.symmetric ? j0 / kBlock * kBlock : 0, length = np - first;
+    double largest = 0;
+    bool covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, a.Q, largest);
+    if (!covered && largest < kPolynomialRange) {
+      degree = degree_index(largest);  // the guess was too low: the degree the group needs
+      covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, a.Q, largest);
     }
-  }
-  if (p.symmetric) G.triangularView<Eigen::StrictlyUpper>() = G.transpose();
-  const CMapV ba(a.beta_a, n), bb(a.beta_b, n), qa(a.q_a, n), qb(a.q_b, n);
-  for (std::ptrdiff_t j = 0; j < n; ++j) {
-    auto g = G.col(j).array();
-    if (a.K_inv != nullptr) {
-      g = (v.s_bar * qb(j)) * (bb(j) * ba.array() - CMapM(a.K_inv, n, n).col(j).array()) * qa.array() * (1.0 + g);
+    if (covered) {
+      degree = std::min(degree_index(kGuessMargin * largest), kDegreeCount - 1);
     } else {
-      g = (v.s_bar * qb(j) * bb(j)) * ba.array() * qa.array() * (1.0 + g);
+      exponential_group(a, p, j0, count, first);
+      for (std::ptrdiff_t c = 0; c < count; ++c) {
+        const std::ptrdiff_t j = j0 + c;
+        const double* const e = p.columns + c * length - first;  // e[i], i in [first, np)
+        if (a.K_inv != nullptr) {
+          for (std::ptrdiff_t i = first; i < n; ++i) p.k_column[i] = a.K_inv[j * n + i] * a.q_a[i];
+        }
+        std::ptrdiff_t i = first;
+        if (p.symmetric) {
+          for (; i < first + kBlock; i += kLane)
+            store(a.Q + j * np + i, gradient_entries<true>(a, p, v.s_bar, j, first, i, load(e + i), p.k_column));
+        }
+        for (; i < np; i += kLane)
+          store(a.Q + j * np + i, gradient_entries<false>(a, p, v.s_bar, j, first, i, load(e + i), p.k_column));
+      }
+    }
+    for (std::ptrdiff_t c = 0; c < count; ++c) {
+      const double* const g = a.Q + (j0 + c) * np;
+      Lane sum{};
+      for (std::ptrdiff_t i = first; i < np; i += kLane) {
+        const Lane gi = load(g + i);
+        store(rows + i, load(rows + i) + gi);
+        sum += gi;
+      }
+      v.col[j0 + c] = lane_sum(sum);
     }
   }
   Eigen::Map<Eigen::VectorXd> row(v.row, n), col(v.col, n);
-  row = G.rowwise().sum();
-  col = G.colwise().sum().transpose();
-  MapM GB(a.work, n, d);  // the prepared terms are free now
-  GB.noalias() = G * CMapM(a.B, n, d);
-  MapM(v.AGB, d, d).noalias() = CMapM(a.A, n, d).transpose() * GB;
+  if (p.symmetric) {
+    // The stored triangle L (with the diagonal) of G = L + L^T - diag: a row of G sums
+    // its row of L and, past the diagonal, its column of L.
+    for (std::ptrdiff_t i = 0; i < n; ++i) row[i] = rows[i] + col[i] - a.Q[i * np + i];
+    col = row;
+  } else {
+    row = Eigen::Map<const Eigen::VectorXd>(rows, n);
+  }
   *v.G_sum = row.sum();
+  const Eigen::Map<const Mat, 0, Eigen::OuterStride<>> G(a.Q, n, n, Eigen::OuterStride<>(np));
+  const bool own = v.product_A == nullptr;
+  const std::ptrdiff_t pd = own ? d : v.product_d;
+  const CMapM A(own ? a.A : v.product_A, n, pd), B(own ? a.B : v.product_B, n, pd);
+  MapM GB(a.work, n, pd);  // the prepared terms are free now
+  if (p.symmetric) {
+    GB.noalias() = G.selfadjointView<Eigen::Lower>() * B;
+  } else {
+    GB.noalias() = G * B;
+  }
+  MapM AGB(v.AGB, pd, pd);
+  AGB.noalias() = A.transpose() * GB;
+  if (v.Z != nullptr) {
+    MapM Z(v.Z, pd, pd), scaled(a.work + np * pd, n, pd);
+    scaled.noalias() = row.asDiagonal() * A;
+    Z.noalias() = A.transpose() * scaled;
+    if (p.symmetric && A.data() == B.data()) {
+      Z *= 2.0;  // B = A and col = row
+    } else {
+      scaled.noalias() = col.asDiagonal() * B;
+      Z.noalias() += B.transpose() * scaled;
+    }
+    Z += AGB + AGB.transpose();
+  }
 }
 
 void quadratic_forms(const QuadraticFormArgs& q) {

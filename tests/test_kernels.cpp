@@ -47,7 +47,7 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
   for (auto* q : {&qa, &qb}) {
     for (auto& x : *q) x += 0.6;  // q = E[k] > 0
   }
-  std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_work_size(n, d)));
+  std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_vjp_work_size(n, d, d)));
   PairArgs p{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), -0.3, qa.data(), qb.data(),
              ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
   PairArgs diagonal = p;
@@ -247,7 +247,7 @@ TEST(Kernels, PairReversePassOfEveryVariantMatchesPlainLoops) {
     const auto ba = random_vector(n, 48, 3.0), bb = random_vector(n, 49, 3.0);
     const auto Kinv = symmetric_matrix(n, 50, 2.0);
     const double c0 = 0.4 * size, s_bar = -0.7;
-    std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_work_size(n, pd)));
+    std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_vjp_work_size(n, d, pd)));
     PairArgs general{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),
                      ba.data(), bb.data(), nullptr, Q.data(), work.data()};
     PairArgs diagonal = general;

@@ -438,7 +438,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   };
   thread_local Matrix Q, work;
   Q.resize(kernels::pair_q_size(n), 1);
-  work.resize(kernels::pair_work_size(n, std::max(r, pd)), 1);
+  work.resize(kernels::pair_vjp_work_size(n, r, pd), 1);
   Vector row(n), col(n);
   Matrix AGB(pd, pd), Zp(pd, pd), Z = Matrix::Zero(D, D), T_covered(r, r);
   const auto& kernel = kernels::active();

@@ -54,6 +54,13 @@ constexpr std::ptrdiff_t pair_work_size(std::ptrdiff_t n, std::ptrdiff_t d) {
   const std::ptrdiff_t np = panel_padded(n);
   return 3 * np * d + 10 * np;
 }
+/// The doubles PairArgs::work needs in the reverse pass, whose products run over pd
+/// inputs: moment_pair's, then G B (np x pd), a group of G's columns (or n x pd), G's
+/// diagonal and a padded copy of B (np x pd).
+constexpr std::ptrdiff_t pair_vjp_work_size(std::ptrdiff_t n, std::ptrdiff_t d, std::ptrdiff_t pd) {
+  const std::ptrdiff_t np = panel_padded(n);
+  return pair_work_size(n, d) + np * pd + np * (pd > 8 ? pd : 8) + np + np * pd;
+}
 /// The doubles PairArgs::Q needs: G, n columns of n rows padded to whole blocks.
 constexpr std::ptrdiff_t pair_q_size(std::ptrdiff_t n) { return panel_padded(n) * n; }
 struct PairResult {
@@ -69,7 +76,7 @@ struct PairResult {
 /// product_B^T diag(col) product_B + AGB + AGB^T (p x p each). The exponent reads pair.A,
 /// B and T only, so a caller may pass there the inputs that Sigma covers, and the
 /// products over other columns. pair.Q and pair.work are workspaces (pair_q_size,
-/// pair_work_size(n, max(pair.d, p))).
+/// pair_vjp_work_size(n, pair.d, p)).
 struct PairVjpArgs {
   PairArgs pair;
   double s_bar = 0;

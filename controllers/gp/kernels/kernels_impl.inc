@@ -563,32 +563,35 @@ inline double lane_sum(Lane v) {
 
 /// Column j of the reverse pass's G on one vector of rows i, from that vector of E's
 /// column (see moment_pair_vjp); kq: K_inv's column j times q_a (unread without K_inv).
+/// As t + t e with t = s q_b,j (beta_b,j w_a,i - K_inv,ij q_a,i), the column's two
+/// weights folded into scalars: two or three operations a vector.
 template <bool Masked>
 inline Lane gradient_entries(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j,
                              std::ptrdiff_t first, std::ptrdiff_t i, Lane e, const double* kq) {
-  Lane g = a.beta_b[j] * load(p.wa + i);
-  if (a.K_inv != nullptr) g -= load(kq + i);
-  g = ((s_bar * a.q_b[j]) * g) * (1.0 + e);
+  const double scale = s_bar * a.q_b[j];
+  Lane t = (scale * a.beta_b[j]) * load(p.wa + i);
+  if (a.K_inv != nullptr) t = load(kq + i) * (-scale) + t;
+  Lane g = t * e + t;
   if constexpr (Masked) g *= load(&kLower.w[j - first][i - first]);
   return g;
 }
 
-/// Columns [j, j + C) of G into G (leading dimension np, rows [first, np)), with E
-/// formed and exponentiated at degree M in registers, as fused_columns does for the
+/// Columns [j, j + C) of G into `out` (column c at out + c np, rows [first, np)), with
+/// E formed and exponentiated at degree M in registers, as fused_columns does for the
 /// forward sums; true when degree M covers the columns' largest |Delta| (`largest`),
-/// and otherwise G's columns are not to be used. K_inv's columns times q_a go to
+/// and otherwise the columns are not to be used. K_inv's columns times q_a go to
 /// p.columns.
 template <int C, int M>
 bool gradient_columns(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j, std::ptrdiff_t first,
-                      double* G, double& largest) {
+                      double* out, double& largest) {
   const std::ptrdiff_t np = p.np, n = p.n;
   double* const kcols = p.columns;
   if (a.K_inv != nullptr) {
     for (int c = 0; c < C; ++c) {
       const double* const column = a.K_inv + (j + c) * n;
-      double* const out = kcols + c * np;
-      for (std::ptrdiff_t i = first; i < n; ++i) out[i] = column[i] * a.q_a[i];
-      std::fill(out + n, out + np, 0.0);
+      double* const kq = kcols + c * np;
+      for (std::ptrdiff_t i = first; i < n; ++i) kq[i] = column[i] * a.q_a[i];
+      std::fill(kq + n, kq + np, 0.0);
     }
   }
   const GroupExponents<C> group(a, p, j);
@@ -599,7 +602,7 @@ bool gradient_columns(const PairArgs& a, const PairPrep& p, double s_bar, std::p
     Lane e[C];
     expm1_taylor<M>(delta, e);
     for (int c = 0; c < C; ++c) {
-      store(G + (j + c) * np + i, gradient_entries<Masked>(a, p, s_bar, j + c, first, i, e[c], kcols + c * np));
+      store(out + c * np + i, gradient_entries<Masked>(a, p, s_bar, j + c, first, i, e[c], kcols + c * np));
     }
   };
   std::ptrdiff_t i = first;
@@ -617,15 +620,116 @@ bool gradient_columns(const PairArgs& a, const PairPrep& p, double s_bar, std::p
 }
 
 bool gradient_group(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j, std::ptrdiff_t count,
-                    std::ptrdiff_t first, int degree, double* G, double& largest) {
+                    std::ptrdiff_t first, int degree, double* out, double& largest) {
   return with_degree(degree, [&]<int M>() {
     switch (count) {
-      case 4: return gradient_columns<4, M>(a, p, s_bar, j, first, G, largest);
-      case 3: return gradient_columns<3, M>(a, p, s_bar, j, first, G, largest);
-      case 2: return gradient_columns<2, M>(a, p, s_bar, j, first, G, largest);
-      default: return gradient_columns<1, M>(a, p, s_bar, j, first, G, largest);
+      case 4: return gradient_columns<4, M>(a, p, s_bar, j, first, out, largest);
+      case 3: return gradient_columns<3, M>(a, p, s_bar, j, first, out, largest);
+      case 2: return gradient_columns<2, M>(a, p, s_bar, j, first, out, largest);
+      default: return gradient_columns<1, M>(a, p, s_bar, j, first, out, largest);
     }
   });
+}
+
+/// A general pair's group of C columns of G (at g, column c at g + c np, all np rows),
+/// added where they go: rows += their sum across, col[j + c] = their sums down, and
+/// GB += G_(:, j..j+C) B_(j..j+C, :), a rank-C update of the np x pd GB (leading
+/// dimension np; B n x pd column-major). The columns and GB stay in L1.
+template <int C>
+void gradient_update(std::ptrdiff_t n, std::ptrdiff_t np, std::ptrdiff_t pd, std::ptrdiff_t j, const double* g,
+                     const double* B, double* rows, double* col, double* GB) {
+  Lane sum[C]{};
+  for (std::ptrdiff_t i = 0; i < np; i += kLane) {
+    Lane gi[C];
+    for (int c = 0; c < C; ++c) gi[c] = load(g + c * np + i);
+    Lane across = gi[0];
+    for (int c = 1; c < C; ++c) across += gi[c];
+    store(rows + i, load(rows + i) + across);
+    for (int c = 0; c < C; ++c) sum[c] += gi[c];
+    for (std::ptrdiff_t k = 0; k < pd; ++k) {
+      Lane acc = load(GB + k * np + i);
+      for (int c = 0; c < C; ++c) acc = gi[c] * B[k * n + j + c] + acc;
+      store(GB + k * np + i, acc);
+    }
+  }
+  for (int c = 0; c < C; ++c) col[j + c] = lane_sum(sum[c]);
+}
+
+/// A symmetric pair's group of C columns of its lower triangle L (at g, column c at
+/// g + c np, rows [first, np) with zeros above the diagonal), added where they go, for
+/// G = L + L^T - diag(L): rows += their sum across (L's row sums), col[j + c] = their
+/// sums down, diag[j + c] = L_jj, and GB += L_(:, j..j+C) B_(j..j+C, :) plus the
+/// mirrored part, GB_(j, :) += sum_(i > j) L_ij B_(i, :), taken as L's columns against
+/// B's over the rows from `first` (three of B's columns at a time, in registers) less
+/// the diagonal's term.
+template <int C>
+void symmetric_update(std::ptrdiff_t n, std::ptrdiff_t np, std::ptrdiff_t pd, std::ptrdiff_t j, std::ptrdiff_t first,
+                      const double* g, const double* B, const double* B_padded, double* rows, double* col,
+                      double* diag, double* GB) {
+  Lane sum[C]{};
+  for (std::ptrdiff_t i = first; i < np; i += kLane) {
+    Lane gi[C];
+    for (int c = 0; c < C; ++c) gi[c] = load(g + c * np + i);
+    Lane across = gi[0];
+    for (int c = 1; c < C; ++c) across += gi[c];
+    store(rows + i, load(rows + i) + across);
+    for (int c = 0; c < C; ++c) sum[c] += gi[c];
+    for (std::ptrdiff_t k = 0; k < pd; ++k) {
+      Lane acc = load(GB + k * np + i);
+      for (int c = 0; c < C; ++c) acc = gi[c] * B[k * n + j + c] + acc;
+      store(GB + k * np + i, acc);
+    }
+  }
+  for (int c = 0; c < C; ++c) {
+    col[j + c] = lane_sum(sum[c]);
+    diag[j + c] = g[c * np + j + c];
+  }
+  // Up to 4 of L's columns against 2 of B's at a time: 8 accumulators, 4 + 1 loads, in
+  // the registers of either vector width.
+  constexpr int kHalf = C < 4 ? C : 4;
+  constexpr std::ptrdiff_t kChunk = 2;
+  for (int c0 = 0; c0 < C; c0 += kHalf) {
+    for (std::ptrdiff_t k0 = 0; k0 < pd; k0 += kChunk) {
+      const std::ptrdiff_t width = std::min(kChunk, pd - k0);
+      Lane dot[kHalf][kChunk]{};
+      for (std::ptrdiff_t i = first; i < np; i += kLane) {
+        Lane gi[kHalf];
+        for (int c = 0; c < kHalf; ++c) gi[c] = c0 + c < C ? load(g + (c0 + c) * np + i) : Lane{};
+        for (std::ptrdiff_t k = 0; k < width; ++k) {
+          const Lane b = load(B_padded + (k0 + k) * np + i);
+          for (int c = 0; c < kHalf; ++c) dot[c][k] = gi[c] * b + dot[c][k];
+        }
+      }
+      for (int c = 0; c < kHalf && c0 + c < C; ++c) {
+        const std::ptrdiff_t jc = j + c0 + c;
+        for (std::ptrdiff_t k = 0; k < width; ++k) {
+          const std::ptrdiff_t column = k0 + k;
+          GB[column * np + jc] += lane_sum(dot[c][k]) - diag[jc] * B[column * n + jc];
+        }
+      }
+    }
+  }
+}
+
+/// The pass's updates take this many columns of G at a time (two column groups), so
+/// that GB is loaded and stored once per kUpdateColumns rank-one terms.
+constexpr std::ptrdiff_t kUpdateColumns = 2 * kColumns;
+static_assert(kUpdateColumns == 8 && kUpdateColumns <= kBlock, "with_update_count's cases; a symmetric pair's "
+              "update shares one first block");
+
+/// f.template operator()<count>() for count in 1..kUpdateColumns.
+template <typename F>
+void with_update_count(std::ptrdiff_t count, F&& f) {
+  switch (count) {
+    case 8: f.template operator()<8>(); break;
+    case 7: f.template operator()<7>(); break;
+    case 6: f.template operator()<6>(); break;
+    case 5: f.template operator()<5>(); break;
+    case 4: f.template operator()<4>(); break;
+    case 3: f.template operator()<3>(); break;
+    case 2: f.template operator()<2>(); break;
+    default: f.template operator()<1>(); break;
+  }
 }
 }  // namespace
 
@@ -635,30 +739,49 @@ void moment_pair_vjp(const PairVjpArgs& v) {
   const std::ptrdiff_t n = a.n, d = a.d;
   const PairPrep p = prepare_pair(a);
   const std::ptrdiff_t np = p.np;
+  const bool own = v.product_A == nullptr;
+  const std::ptrdiff_t pd = own ? d : v.product_d;
+  const CMapM A(own ? a.A : v.product_A, n, pd), B(own ? a.B : v.product_B, n, pd);
   // G = s (beta_a beta_b^T - K_inv) o Q, with Q = q_a q_b^T o (1 + E) = exp(M) the
   // pair's uncentred second-moment matrix, kColumns columns of np rows (zero past n) at
-  // a time into a.Q:
-  //   G_ij = s q_b,j (beta_b,j w_a,i - K_inv,ij q_a,i) (1 + E_ij),  w_a = beta_a o q_a,
-  // only the lower triangle of a symmetric pair (its G is symmetric). E is exponentiated
-  // in registers at a degree guessed as moment_pair guesses it, or, past the
-  // polynomial's range, formed by exponential_group. Each group's columns, still in L1,
-  // are then summed by row (into `rows`, row_terms' tail, free after prepare_pair) and
-  // by column, so that G is written once and read once more, by the product G B.
+  // a time:
+  //   G_ij = s q_b,j (beta_b,j w_a,i - K_inv,ij q_a,i) (1 + E_ij),  w_a = beta_a o q_a.
+  // E is exponentiated in registers at a degree guessed as moment_pair guesses it, or,
+  // past the polynomial's range, formed by exponential_group. A general pair's group
+  // goes to a buffer of kColumns columns, from which, still in L1, it is summed by row
+  // (into `rows`, row_terms' tail, free after prepare_pair) and by column and added to
+  // GB = G B as a rank-kColumns update: G is never stored whole, and B's product needs
+  // no packing of it. A symmetric pair keeps the lower triangle of G in a.Q (its G is
+  // symmetric), summed group by group, and GB is then one symmetric product.
   double* const rows = a.work + 2 * np * d;
+  double* const GB_store = a.work + pair_work_size(n, d);  // np x pd
+  double* const group = GB_store + np * pd;                // kUpdateColumns x np, then n x pd
+  double* const diag = group + np * std::max<std::ptrdiff_t>(pd, kUpdateColumns);  // np: L's diagonal
+  double* const B_padded = diag + np;                                        // np x pd: B, zero past n
   std::fill(rows, rows + np, 0.0);
-  int degree = kDegreeCount - 1;
-  for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kColumns) {
-    const std::ptrdiff_t count = std::min(kColumns, n - j0);
-    const std::ptrdiff_t first = p.symmetric ? j0 / kBlock * kBlock : 0, length = np - first;
-    double largest = 0;
-    bool covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, a.Q, largest);
-    if (!covered && largest < kPolynomialRange) {
-      degree = degree_index(largest);  // the guess was too low: the degree the group needs
-      covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, a.Q, largest);
+  std::fill(GB_store, GB_store + np * pd, 0.0);
+  if (p.symmetric) {
+    for (std::ptrdiff_t k = 0; k < pd; ++k) {
+      std::copy(B.data() + k * n, B.data() + (k + 1) * n, B_padded + k * np);
+      std::fill(B_padded + k * np + n, B_padded + (k + 1) * np, 0.0);
     }
-    if (covered) {
-      degree = std::min(degree_index(kGuessMargin * largest), kDegreeCount - 1);
-    } else {
+  }
+  int degree = kDegreeCount - 1;
+  for (std::ptrdiff_t u0 = 0; u0 < n; u0 += kUpdateColumns) {
+    const std::ptrdiff_t first = p.symmetric ? u0 : 0, length = np - first;  // u0 is a whole block
+    for (std::ptrdiff_t j0 = u0; j0 < std::min(u0 + kUpdateColumns, n); j0 += kColumns) {
+      const std::ptrdiff_t count = std::min(kColumns, n - j0);
+      double* const out = group + (j0 - u0) * np;
+      double largest = 0;
+      bool covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, out, largest);
+      if (!covered && largest < kPolynomialRange) {
+        degree = degree_index(largest);  // the guess was too low: the degree the group needs
+        covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, out, largest);
+      }
+      if (covered) {
+        degree = std::min(degree_index(kGuessMargin * largest), kDegreeCount - 1);
+        continue;
+      }
       exponential_group(a, p, j0, count, first);
       for (std::ptrdiff_t c = 0; c < count; ++c) {
         const std::ptrdiff_t j = j0 + c;
@@ -669,54 +792,44 @@ void moment_pair_vjp(const PairVjpArgs& v) {
         std::ptrdiff_t i = first;
         if (p.symmetric) {
           for (; i < first + kBlock; i += kLane)
-            store(a.Q + j * np + i, gradient_entries<true>(a, p, v.s_bar, j, first, i, load(e + i), p.k_column));
+            store(out + c * np + i, gradient_entries<true>(a, p, v.s_bar, j, first, i, load(e + i), p.k_column));
         }
         for (; i < np; i += kLane)
-          store(a.Q + j * np + i, gradient_entries<false>(a, p, v.s_bar, j, first, i, load(e + i), p.k_column));
+          store(out + c * np + i, gradient_entries<false>(a, p, v.s_bar, j, first, i, load(e + i), p.k_column));
       }
     }
-    for (std::ptrdiff_t c = 0; c < count; ++c) {
-      const double* const g = a.Q + (j0 + c) * np;
-      Lane sum{};
-      for (std::ptrdiff_t i = first; i < np; i += kLane) {
-        const Lane gi = load(g + i);
-        store(rows + i, load(rows + i) + gi);
-        sum += gi;
+    with_update_count(std::min(kUpdateColumns, n - u0), [&]<int C>() {
+      if (p.symmetric) {
+        symmetric_update<C>(n, np, pd, u0, first, group, B.data(), B_padded, rows, v.col, diag, GB_store);
+      } else {
+        gradient_update<C>(n, np, pd, u0, group, B.data(), rows, v.col, GB_store);
       }
-      v.col[j0 + c] = lane_sum(sum);
-    }
+    });
   }
   Eigen::Map<Eigen::VectorXd> row(v.row, n), col(v.col, n);
+  const Eigen::Map<const Mat, 0, Eigen::OuterStride<>> GB(GB_store, n, pd, Eigen::OuterStride<>(np));
   if (p.symmetric) {
-    // The stored triangle L (with the diagonal) of G = L + L^T - diag: a row of G sums
-    // its row of L and, past the diagonal, its column of L.
-    for (std::ptrdiff_t i = 0; i < n; ++i) row[i] = rows[i] + col[i] - a.Q[i * np + i];
+    // G = L + L^T - diag(L): a row of G sums its row of L and, past the diagonal, its
+    // column of L.
+    for (std::ptrdiff_t i = 0; i < n; ++i) row[i] = rows[i] + col[i] - diag[i];
     col = row;
   } else {
     row = Eigen::Map<const Eigen::VectorXd>(rows, n);
   }
   *v.G_sum = row.sum();
-  const Eigen::Map<const Mat, 0, Eigen::OuterStride<>> G(a.Q, n, n, Eigen::OuterStride<>(np));
-  const bool own = v.product_A == nullptr;
-  const std::ptrdiff_t pd = own ? d : v.product_d;
-  const CMapM A(own ? a.A : v.product_A, n, pd), B(own ? a.B : v.product_B, n, pd);
-  MapM GB(a.work, n, pd);  // the prepared terms are free now
-  if (p.symmetric) {
-    GB.noalias() = G.selfadjointView<Eigen::Lower>() * B;
-  } else {
-    GB.noalias() = G * B;
-  }
+  // The pd x n x pd products, as coefficient loops: at these sizes a blocked product's
+  // packing of A^T costs more than its arithmetic.
   MapM AGB(v.AGB, pd, pd);
-  AGB.noalias() = A.transpose() * GB;
+  AGB.noalias() = A.transpose().lazyProduct(GB);
   if (v.Z != nullptr) {
-    MapM Z(v.Z, pd, pd), scaled(a.work + np * pd, n, pd);
+    MapM Z(v.Z, pd, pd), scaled(group, n, pd);
     scaled.noalias() = row.asDiagonal() * A;
-    Z.noalias() = A.transpose() * scaled;
+    Z.noalias() = A.transpose().lazyProduct(scaled);
     if (p.symmetric && A.data() == B.data()) {
       Z *= 2.0;  // B = A and col = row
     } else {
       scaled.noalias() = col.asDiagonal() * B;
-      Z.noalias() += B.transpose() * scaled;
+      Z.noalias() += B.transpose().lazyProduct(scaled);
     }
     Z += AGB + AGB.transpose();
   }

@@ -47,9 +47,9 @@ TEST(Kernels, EveryVariantMatchesTheBaseline) {
   for (auto* q : {&qa, &qb}) {
     for (auto& x : *q) x += 0.6;  // q = E[k] > 0
   }
-  std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_vjp_work_size(n, d, d)));
+  std::vector<double> work(static_cast<std::size_t>(pair_vjp_work_size(n, d, d)));
   PairArgs p{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), -0.3, qa.data(), qb.data(),
-             ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
+             ba.data(), bb.data(), Kinv.data(), work.data()};
   PairArgs diagonal = p;
   diagonal.B = p.A;
   diagonal.s_b = p.s_a;
@@ -159,9 +159,9 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
     const auto ba = random_vector(n, 28, 3.0), bb = random_vector(n, 29, 3.0);
     const auto Kinv = symmetric_matrix(n, 30, 2.0);
     const double c0 = 0.4 * size;
-    std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_work_size(n, d)));
+    std::vector<double> work(static_cast<std::size_t>(pair_work_size(n, d)));
     PairArgs general{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),
-                     ba.data(), bb.data(), Kinv.data(), Q.data(), work.data()};
+                     ba.data(), bb.data(), Kinv.data(), work.data()};
     PairArgs diagonal = general;
     diagonal.B = A.data();
     diagonal.s_b = sa.data();
@@ -247,9 +247,9 @@ TEST(Kernels, PairReversePassOfEveryVariantMatchesPlainLoops) {
     const auto ba = random_vector(n, 48, 3.0), bb = random_vector(n, 49, 3.0);
     const auto Kinv = symmetric_matrix(n, 50, 2.0);
     const double c0 = 0.4 * size, s_bar = -0.7;
-    std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_vjp_work_size(n, d, pd)));
+    std::vector<double> work(static_cast<std::size_t>(pair_vjp_work_size(n, d, pd)));
     PairArgs general{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),
-                     ba.data(), bb.data(), nullptr, Q.data(), work.data()};
+                     ba.data(), bb.data(), nullptr, work.data()};
     PairArgs diagonal = general;
     diagonal.B = A.data();
     diagonal.s_b = sa.data();
@@ -361,9 +361,9 @@ TEST(Kernels, EveryExpm1DegreeIsExactToAFewUlpAtTheTopOfItsRange) {
       SCOPED_TRACE(x);
       std::vector<double> s_b(n, 0.0);
       for (std::ptrdiff_t j = 4; j < n; ++j) s_b[static_cast<std::size_t>(j)] = -x;  // Delta_ij = c0 - s_b,j
-      std::vector<double> Q(static_cast<std::size_t>(pair_q_size(n))), work(static_cast<std::size_t>(pair_work_size(n, d)));
+      std::vector<double> work(static_cast<std::size_t>(pair_work_size(n, d)));
       const PairArgs args{n, d, zeros.data(), zeros.data(), T.data(), zeros.data(), s_b.data(), 0.0, ones.data(),
-                          ones.data(), ones.data(), ones.data(), nullptr, Q.data(), work.data()};
+                          ones.data(), ones.data(), ones.data(), nullptr, work.data()};
       const long double expected = 32.0L * std::expm1(static_cast<long double>(x));
       for (std::size_t v = 0; v < available_count(); ++v) {
         SCOPED_TRACE(std::string(available(v).name));

@@ -436,8 +436,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   auto product_of = [&](Eigen::Index a) -> const Matrix& {
     return product_all ? targets[static_cast<std::size_t>(a)].scaled : product_inputs[static_cast<std::size_t>(a)];
   };
-  thread_local Matrix Q, work;
-  Q.resize(kernels::pair_q_size(n), 1);
+  thread_local Matrix work;
   work.resize(kernels::pair_vjp_work_size(n, r, pd), 1);
   Vector row(n), col(n);
   Matrix AGB(pd, pd), Zp(pd, pd), Z = Matrix::Zero(D, D), T_covered(r, r);
@@ -462,7 +461,6 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       v.product_A = product_of(a).data();
       v.product_B = a == b ? v.product_A : product_of(b).data();
       v.product_d = pd;
-      v.pair.Q = Q.data();
       v.pair.work = work.data();
       v.s_bar = s_bar;
       v.row = row.data();

@@ -45,7 +45,6 @@ struct PairArgs {
   const double* beta_a = nullptr;
   const double* beta_b = nullptr;
   const double* K_inv = nullptr;  ///< n x n, or null
-  double* Q = nullptr;            ///< pair_q_size(n) workspace of the reverse pass (unused forward)
   double* work = nullptr;         ///< pair_work_size(n, d) workspace
 };
 /// The workspace doubles PairArgs::work needs.
@@ -61,8 +60,6 @@ constexpr std::ptrdiff_t pair_vjp_work_size(std::ptrdiff_t n, std::ptrdiff_t d, 
   const std::ptrdiff_t np = panel_padded(n);
   return pair_work_size(n, d) + np * pd + np * (pd > 8 ? pd : 8) + np + np * pd;
 }
-/// The doubles PairArgs::Q needs: G, n columns of n rows padded to whole blocks.
-constexpr std::ptrdiff_t pair_q_size(std::ptrdiff_t n) { return panel_padded(n) * n; }
 struct PairResult {
   double quadratic = 0;  ///< beta_a^T (Q - q_a q_b^T) beta_b
   double trace = 0;      ///< sum K_inv o (Q - q_a q_b^T) (0 without K_inv)
@@ -75,8 +72,8 @@ struct PairResult {
 /// product_A^T G product_B and, where not null, Z = product_A^T diag(row) product_A +
 /// product_B^T diag(col) product_B + AGB + AGB^T (p x p each). The exponent reads pair.A,
 /// B and T only, so a caller may pass there the inputs that Sigma covers, and the
-/// products over other columns. pair.Q and pair.work are workspaces (pair_q_size,
-/// pair_vjp_work_size(n, pair.d, p)).
+/// products over other columns. pair.work is the workspace,
+/// pair_vjp_work_size(n, pair.d, p) doubles: no n x n matrix is formed.
 struct PairVjpArgs {
   PairArgs pair;
   double s_bar = 0;

@@ -747,12 +747,12 @@ void moment_pair_vjp(const PairVjpArgs& v) {
   // a time:
   //   G_ij = s q_b,j (beta_b,j w_a,i - K_inv,ij q_a,i) (1 + E_ij),  w_a = beta_a o q_a.
   // E is exponentiated in registers at a degree guessed as moment_pair guesses it, or,
-  // past the polynomial's range, formed by exponential_group. A general pair's group
-  // goes to a buffer of kColumns columns, from which, still in L1, it is summed by row
-  // (into `rows`, row_terms' tail, free after prepare_pair) and by column and added to
-  // GB = G B as a rank-kColumns update: G is never stored whole, and B's product needs
-  // no packing of it. A symmetric pair keeps the lower triangle of G in a.Q (its G is
-  // symmetric), summed group by group, and GB is then one symmetric product.
+  // past the polynomial's range, formed by exponential_group. kUpdateColumns columns at
+  // a time go to a buffer, from which, still in L1, they are summed by row (into `rows`,
+  // row_terms' tail, free after prepare_pair) and by column, and added to GB = G B as a
+  // rank-kUpdateColumns update (gradient_update): G is never stored whole, and B's
+  // product needs no packing of it. A symmetric pair forms the lower triangle of its
+  // (symmetric) G only, and symmetric_update adds the mirrored part.
   double* const rows = a.work + 2 * np * d;
   double* const GB_store = a.work + pair_work_size(n, d);  // np x pd
   double* const group = GB_store + np * pd;                // kUpdateColumns x np, then n x pd

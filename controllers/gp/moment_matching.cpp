@@ -397,7 +397,11 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
     // w-bar, then w_i = beta_i q_i with d log q_i = V_i dmu + 1/2 tr((V_i^T V_i - P^-1) dSigma).
     const Vector ww = (Vector::Constant(n, mean_bar(a)) + nu * g_bar).cwiseProduct(t.w);
     out.mu += t.V.transpose() * ww;
-    out.Sigma += 0.5 * (t.V.transpose() * ww.asDiagonal() * t.V - ww.sum() * Pi);
+    out.Sigma -= (0.5 * ww.sum()) * Pi;
+    // V^T diag(ww) V, on the leading block alone when only that is wanted.
+    const Eigen::Index k = sigma_inputs >= 0 && sigma_inputs < D ? sigma_inputs : D;
+    const auto Vk = t.V.leftCols(k);
+    out.Sigma.topLeftCorner(k, k).noalias() += 0.5 * (Vk.transpose() * ww.asDiagonal()).lazyProduct(Vk);
   }
 
   // Backward through E_ab = beta_a^T Q beta_b (- tr(K^-1 Q) when a = b), pair by pair:

@@ -33,6 +33,52 @@ std::vector<double> symmetric_matrix(std::ptrdiff_t n, std::uint64_t seed, doubl
   return M;
 }
 
+// A pair's random terms for the long-double tests, from seeds seed .. seed + 9: rows
+// A, B (n x d), a symmetric T scaled by `size`, s scaled by `size`, q > 0, beta and a
+// symmetric K_inv. general() and diagonal() point PairArgs at them; diagonal() passes
+// A's terms twice, the symmetric shortcut.
+struct PairData {
+  std::ptrdiff_t n, d;
+  std::vector<double> A, B, T, sa, sb, qa, qb, ba, bb, Kinv;
+  PairData(std::ptrdiff_t rows, std::ptrdiff_t inputs, std::uint64_t seed, double size)
+      : n(rows), d(inputs), A(random_vector(n * d, seed, 1.5)), B(random_vector(n * d, seed + 1, 1.5)),
+        T(random_vector(d * d, seed + 2, 0.8 * size)), sa(random_vector(n, seed + 3, 2.0 * size)),
+        sb(random_vector(n, seed + 4, 2.0 * size)), qa(random_vector(n, seed + 5, 0.4)),
+        qb(random_vector(n, seed + 6, 0.4)), ba(random_vector(n, seed + 7, 3.0)), bb(random_vector(n, seed + 8, 3.0)),
+        Kinv(symmetric_matrix(n, seed + 9, 2.0)) {
+    for (std::ptrdiff_t i = 0; i < d; ++i) {
+      for (std::ptrdiff_t j = 0; j < i; ++j) T[static_cast<std::size_t>(j * d + i)] = T[static_cast<std::size_t>(i * d + j)];
+    }
+    for (auto* q : {&qa, &qb}) {
+      for (auto& x : *q) x += 0.5;
+    }
+  }
+  PairArgs general(double c0, bool with_k, double* work) const {
+    return {n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),
+            ba.data(), bb.data(), with_k ? Kinv.data() : nullptr, work};
+  }
+  PairArgs diagonal(double c0, bool with_k, double* work) const {
+    return {n, d, A.data(), A.data(), T.data(), sa.data(), sa.data(), c0, qa.data(), qa.data(),
+            ba.data(), ba.data(), with_k ? Kinv.data() : nullptr, work};
+  }
+  /// Entry (row, col) of the column-major M of `rows` rows, in long double.
+  static long double at(const std::vector<double>& M, std::ptrdiff_t row, std::ptrdiff_t col, std::ptrdiff_t rows) {
+    return static_cast<long double>(M[static_cast<std::size_t>(col * rows + row)]);
+  }
+  /// Delta_ij of kernels.hpp in plain long-double loops; `diag`: the diagonal pair's.
+  long double exponent(double c0, bool diag, std::ptrdiff_t i, std::ptrdiff_t j) const {
+    const auto& Bm = diag ? A : B;
+    long double delta = c0 - at(sa, i, 0, n) - at(diag ? sa : sb, j, 0, n);
+    for (std::ptrdiff_t r = 0; r < d; ++r) {
+      for (std::ptrdiff_t c = 0; c < d; ++c) {
+        delta += 0.5L * at(A, i, r, n) * at(T, r, c, d) * at(A, i, c, n) +
+                 0.5L * at(Bm, j, r, n) * at(T, r, c, d) * at(Bm, j, c, n) + at(A, i, r, n) * at(T, r, c, d) * at(Bm, j, c, n);
+      }
+    }
+    return delta;
+  }
+};
+
 TEST(Kernels, EveryVariantMatchesTheBaseline) {
   const std::ptrdiff_t n = 37, d = 5;
   const auto A = random_vector(n * d, 1, 1.0), B = random_vector(n * d, 2, 1.0);
@@ -146,52 +192,24 @@ TEST(Kernels, PairSumsOfEveryVariantMatchLongDoubleExpm1) {
   const std::ptrdiff_t n = 29, d = 4;
   for (const double size : {1.0, 0.02, 0.002, 2e-4, 1e-9}) {
     SCOPED_TRACE(size);
-    const auto A = random_vector(n * d, 21, 1.5), B = random_vector(n * d, 22, 1.5);
-    auto T = random_vector(d * d, 23, 0.8 * size);
-    for (std::ptrdiff_t i = 0; i < d; ++i) {
-      for (std::ptrdiff_t j = 0; j < i; ++j) T[j * d + i] = T[i * d + j];
-    }
-    const auto sa = random_vector(n, 24, 2.0 * size), sb = random_vector(n, 25, 2.0 * size);
-    auto qa = random_vector(n, 26, 0.4), qb = random_vector(n, 27, 0.4);
-    for (auto* q : {&qa, &qb}) {
-      for (auto& x : *q) x += 0.5;
-    }
-    const auto ba = random_vector(n, 28, 3.0), bb = random_vector(n, 29, 3.0);
-    const auto Kinv = symmetric_matrix(n, 30, 2.0);
+    const PairData data(n, d, 21, size);
     const double c0 = 0.4 * size;
     std::vector<double> work(static_cast<std::size_t>(pair_work_size(n, d)));
-    PairArgs general{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),
-                     ba.data(), bb.data(), Kinv.data(), work.data()};
-    PairArgs diagonal = general;
-    diagonal.B = A.data();
-    diagonal.s_b = sa.data();
-    diagonal.q_b = qa.data();
-    diagonal.beta_b = ba.data();
+    const PairArgs general = data.general(c0, true, work.data()), diagonal = data.diagonal(c0, true, work.data());
     for (const PairArgs* args : {&general, &diagonal}) {
       const bool diag = args == &diagonal;
       SCOPED_TRACE(diag ? "diagonal" : "general");
-      const auto at = [&](const std::vector<double>& M, std::ptrdiff_t row, std::ptrdiff_t col, std::ptrdiff_t rows) {
-        return static_cast<long double>(M[static_cast<std::size_t>(col * rows + row)]);
-      };
-      const auto& Bm = diag ? A : B;
-      const auto& sbm = diag ? sa : sb;
-      const auto& qbm = diag ? qa : qb;
-      const auto& bbm = diag ? ba : bb;
+      const auto at = PairData::at;
+      const auto& qbm = diag ? data.qa : data.qb;
+      const auto& bbm = diag ? data.ba : data.bb;
       long double quadratic = 0, trace = 0, quadratic_size = 0, trace_size = 0, largest = 0;
       for (std::ptrdiff_t i = 0; i < n; ++i) {
         for (std::ptrdiff_t j = 0; j < n; ++j) {
-          long double delta = c0 - at(sa, i, 0, n) - at(sbm, j, 0, n);
-          for (std::ptrdiff_t r = 0; r < d; ++r) {
-            for (std::ptrdiff_t c = 0; c < d; ++c) {
-              delta += 0.5L * at(A, i, r, n) * at(T, r, c, d) * at(A, i, c, n) +
-                       0.5L * at(Bm, j, r, n) * at(T, r, c, d) * at(Bm, j, c, n) +
-                       at(A, i, r, n) * at(T, r, c, d) * at(Bm, j, c, n);
-            }
-          }
+          const long double delta = data.exponent(c0, diag, i, j);
           largest = std::max(largest, std::abs(delta));
           const long double e = std::expm1(delta);
-          const long double w = at(ba, i, 0, n) * at(qa, i, 0, n) * at(bbm, j, 0, n) * at(qbm, j, 0, n);
-          const long double k = at(Kinv, i, j, n) * at(qa, i, 0, n) * at(qbm, j, 0, n);
+          const long double w = at(data.ba, i, 0, n) * at(data.qa, i, 0, n) * at(bbm, j, 0, n) * at(qbm, j, 0, n);
+          const long double k = at(data.Kinv, i, j, n) * at(data.qa, i, 0, n) * at(qbm, j, 0, n);
           quadratic += w * e;
           trace += k * e;
           quadratic_size += std::abs(w * e);
@@ -233,55 +251,25 @@ TEST(Kernels, PairReversePassOfEveryVariantMatchesPlainLoops) {
   const std::ptrdiff_t n = 29, d = 4, pd = 5;
   for (const double size : {1.0, 0.002}) {
     SCOPED_TRACE(size);
-    const auto A = random_vector(n * d, 41, 1.5), B = random_vector(n * d, 42, 1.5);
+    const PairData data(n, d, 41, size);
     const auto PA = random_vector(n * pd, 51, 1.0), PB = random_vector(n * pd, 52, 1.0);
-    auto T = random_vector(d * d, 43, 0.8 * size);
-    for (std::ptrdiff_t i = 0; i < d; ++i) {
-      for (std::ptrdiff_t j = 0; j < i; ++j) T[j * d + i] = T[i * d + j];
-    }
-    const auto sa = random_vector(n, 44, 2.0 * size), sb = random_vector(n, 45, 2.0 * size);
-    auto qa = random_vector(n, 46, 0.4), qb = random_vector(n, 47, 0.4);
-    for (auto* q : {&qa, &qb}) {
-      for (auto& x : *q) x += 0.5;
-    }
-    const auto ba = random_vector(n, 48, 3.0), bb = random_vector(n, 49, 3.0);
-    const auto Kinv = symmetric_matrix(n, 50, 2.0);
     const double c0 = 0.4 * size, s_bar = -0.7;
     std::vector<double> work(static_cast<std::size_t>(pair_vjp_work_size(n, d, pd)));
-    PairArgs general{n, d, A.data(), B.data(), T.data(), sa.data(), sb.data(), c0, qa.data(), qb.data(),
-                     ba.data(), bb.data(), nullptr, work.data()};
-    PairArgs diagonal = general;
-    diagonal.B = A.data();
-    diagonal.s_b = sa.data();
-    diagonal.q_b = qa.data();
-    diagonal.beta_b = ba.data();
-    diagonal.K_inv = Kinv.data();
+    const PairArgs general = data.general(c0, false, work.data()), diagonal = data.diagonal(c0, true, work.data());
     for (const PairArgs* args : {&general, &diagonal}) {
       const bool diag = args == &diagonal;
       SCOPED_TRACE(diag ? "diagonal" : "general");
-      const auto at = [](const std::vector<double>& M, std::ptrdiff_t row, std::ptrdiff_t col, std::ptrdiff_t rows) {
-        return static_cast<long double>(M[static_cast<std::size_t>(col * rows + row)]);
-      };
-      const auto& Bm = diag ? A : B;
+      const auto at = PairData::at;
       const auto& PBm = diag ? PA : PB;
-      const auto& sbm = diag ? sa : sb;
-      const auto& qbm = diag ? qa : qb;
-      const auto& bbm = diag ? ba : bb;
+      const auto& qbm = diag ? data.qa : data.qb;
+      const auto& bbm = diag ? data.ba : data.bb;
       std::vector<long double> G(static_cast<std::size_t>(n * n));
       long double magnitude = 0;
       for (std::ptrdiff_t i = 0; i < n; ++i) {
         for (std::ptrdiff_t j = 0; j < n; ++j) {
-          long double delta = c0 - at(sa, i, 0, n) - at(sbm, j, 0, n);
-          for (std::ptrdiff_t r = 0; r < d; ++r) {
-            for (std::ptrdiff_t c = 0; c < d; ++c) {
-              delta += 0.5L * at(A, i, r, n) * at(T, r, c, d) * at(A, i, c, n) +
-                       0.5L * at(Bm, j, r, n) * at(T, r, c, d) * at(Bm, j, c, n) +
-                       at(A, i, r, n) * at(T, r, c, d) * at(Bm, j, c, n);
-            }
-          }
-          const long double q = at(qa, i, 0, n) * at(qbm, j, 0, n) * std::exp(delta);
-          const long double k = diag ? at(Kinv, i, j, n) : 0.0L;
-          const long double g = s_bar * (at(ba, i, 0, n) * at(bbm, j, 0, n) - k) * q;
+          const long double q = at(data.qa, i, 0, n) * at(qbm, j, 0, n) * std::exp(data.exponent(c0, diag, i, j));
+          const long double k = diag ? at(data.Kinv, i, j, n) : 0.0L;
+          const long double g = s_bar * (at(data.ba, i, 0, n) * at(bbm, j, 0, n) - k) * q;
           G[static_cast<std::size_t>(j * n + i)] = g;
           magnitude += std::abs(g);
         }

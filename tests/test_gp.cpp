@@ -441,6 +441,17 @@ TEST(MomentMatching, TheReversePassOverFixedInputsAndOnTheLeadingBlockIsTheFullO
       }
     }
   }
+  // Sigma = 0, every input fixed: the mean's adjoint of the nearly deterministic input,
+  // with all of Sigma's adjoint or none of it (no product inputs at all).
+  const Matrix nearly = 1e-30 * Matrix::Identity(3, 3);
+  const auto reference = moment_match_vjp(gps, mu, nearly, adj);
+  for (const Eigen::Index wanted : {Eigen::Index{-1}, Eigen::Index{0}}) {
+    const auto g = moment_match_vjp(gps, mu, Matrix::Zero(3, 3), adj, wanted);
+    for (Eigen::Index d = 0; d < 3; ++d) EXPECT_NEAR(g.mu(d), reference.mu(d), 1e-12 * reference.mu.norm()) << d;
+    if (wanted == 0) {
+      EXPECT_TRUE((g.Sigma.array() == 0).all());
+    }
+  }
 }
 
 /// Exact moment matching of `gps` at (mu, Sigma) in long double, plain loops, two ways:

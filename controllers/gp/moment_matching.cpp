@@ -405,9 +405,9 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   }
 
   // Backward through E_ab = beta_a^T Q beta_b (- tr(K^-1 Q) when a = b), pair by pair:
-  // the n x n part (Q, the adjoint G of its exponent, and G's row, column and A^T G B
-  // products) in the dispatched kernel, the D x D algebra here. The buffers are kept
-  // between calls (per thread): no allocation per pair.
+  // the n x n part (the adjoint G of the exponent, a few columns at a time, its row and
+  // column sums and A^T G B) in the dispatched kernel, the D x D algebra here. The
+  // buffers are kept between calls (per thread): no allocation per pair.
   //
   // The kernel forms the exponent over the inputs Sigma covers only (moment_match's
   // stochastic subspace): T's rows and columns of a deterministic input are exactly zero
@@ -421,7 +421,9 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
     if (!zero) covered.push_back(d);
     if (!zero || sigma_inputs < 0 || d < sigma_inputs) product.push_back(d);
   }
-  if (covered.empty()) covered = product;  // Sigma = 0: the exponents are all 0 anyway
+  if (covered.empty()) {  // Sigma = 0: the exponents are all 0; over every input, as moment_match
+    for (Eigen::Index d = 0; d < D; ++d) covered.push_back(d);
+  }
   const auto r = static_cast<Eigen::Index>(covered.size()), pd = static_cast<Eigen::Index>(product.size());
   const bool exponent_all = r == D, product_all = pd == D;
   thread_local std::vector<Matrix> exponent_inputs, product_inputs;  // per target, n x r and n x pd

@@ -68,7 +68,7 @@ struct PairResult {
 /// The reverse pass of one pair: with the uncentred Q of moment_pair and
 ///   G = s_bar (beta_a beta_b^T - K_inv) o Q   (K_inv term only when not null),
 /// writes row = G 1, col = G^T 1 (n each) and G_sum = 1^T G 1, and, over the n x p
-/// matrices product_A, product_B (null: pair.A, pair.B, p = pair.d), AGB =
+/// matrices product_A, product_B (product_d < 0: pair.A, pair.B, p = pair.d), AGB =
 /// product_A^T G product_B and, where not null, Z = product_A^T diag(row) product_A +
 /// product_B^T diag(col) product_B + AGB + AGB^T (p x p each). The exponent reads pair.A,
 /// B and T only, so a caller may pass there the inputs that Sigma covers, and the
@@ -84,7 +84,7 @@ struct PairVjpArgs {
   double* Z = nullptr;
   const double* product_A = nullptr;
   const double* product_B = nullptr;
-  std::ptrdiff_t product_d = 0;
+  std::ptrdiff_t product_d = -1;  ///< p, which may be 0; < 0: the pair's own A, B and d
 };
 
 /// out = M T and c_i = m_i^T T m_i (m_i the rows of M): M n x d, T d x d, out n x d

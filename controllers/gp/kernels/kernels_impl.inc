@@ -739,7 +739,7 @@ void moment_pair_vjp(const PairVjpArgs& v) {
   const std::ptrdiff_t n = a.n, d = a.d;
   const PairPrep p = prepare_pair(a);
   const std::ptrdiff_t np = p.np;
-  const bool own = v.product_A == nullptr;
+  const bool own = v.product_d < 0;
   const std::ptrdiff_t pd = own ? d : v.product_d;
   const CMapM A(own ? a.A : v.product_A, n, pd), B(own ? a.B : v.product_B, n, pd);
   // G = s (beta_a beta_b^T - K_inv) o Q, with Q = q_a q_b^T o (1 + E) = exp(M) the

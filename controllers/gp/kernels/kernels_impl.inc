@@ -631,15 +631,16 @@ bool gradient_group(const PairArgs& a, const PairPrep& p, double s_bar, std::ptr
   });
 }
 
-/// A general pair's group of C columns of G (at g, column c at g + c np, all np rows),
-/// added where they go: rows += their sum across, col[j + c] = their sums down, and
+/// A group of C columns of G (at g, column c at g + c np, rows [first, np)), added
+/// where they go: rows += their sum across, col[j + c] = their sums down, and
 /// GB += G_(:, j..j+C) B_(j..j+C, :), a rank-C update of the np x pd GB (leading
-/// dimension np; B n x pd column-major). The columns and GB stay in L1.
+/// dimension np; B n x pd column-major). The columns and GB stay in L1. A general
+/// pair's columns are whole (first = 0).
 template <int C>
-void gradient_update(std::ptrdiff_t n, std::ptrdiff_t np, std::ptrdiff_t pd, std::ptrdiff_t j, const double* g,
-                     const double* B, double* rows, double* col, double* GB) {
+void gradient_update(std::ptrdiff_t n, std::ptrdiff_t np, std::ptrdiff_t pd, std::ptrdiff_t j, std::ptrdiff_t first,
+                     const double* g, const double* B, double* rows, double* col, double* GB) {
   Lane sum[C]{};
-  for (std::ptrdiff_t i = 0; i < np; i += kLane) {
+  for (std::ptrdiff_t i = first; i < np; i += kLane) {
     Lane gi[C];
     for (int c = 0; c < C; ++c) gi[c] = load(g + c * np + i);
     Lane across = gi[0];
@@ -657,33 +658,15 @@ void gradient_update(std::ptrdiff_t n, std::ptrdiff_t np, std::ptrdiff_t pd, std
 
 /// A symmetric pair's group of C columns of its lower triangle L (at g, column c at
 /// g + c np, rows [first, np) with zeros above the diagonal), added where they go, for
-/// G = L + L^T - diag(L): rows += their sum across (L's row sums), col[j + c] = their
-/// sums down, diag[j + c] = L_jj, and GB += L_(:, j..j+C) B_(j..j+C, :) plus the
-/// mirrored part, GB_(j, :) += sum_(i > j) L_ij B_(i, :), taken as L's columns against
-/// B's over the rows from `first` (three of B's columns at a time, in registers) less
-/// the diagonal's term.
+/// G = L + L^T - diag(L): gradient_update's sums and rank-C update of L's columns,
+/// diag[j + c] = L_jj, and the mirrored part, GB_(j, :) += sum_(i > j) L_ij B_(i, :),
+/// taken as L's columns against B's over the rows from `first` less the diagonal's term.
 template <int C>
 void symmetric_update(std::ptrdiff_t n, std::ptrdiff_t np, std::ptrdiff_t pd, std::ptrdiff_t j, std::ptrdiff_t first,
                       const double* g, const double* B, const double* B_padded, double* rows, double* col,
                       double* diag, double* GB) {
-  Lane sum[C]{};
-  for (std::ptrdiff_t i = first; i < np; i += kLane) {
-    Lane gi[C];
-    for (int c = 0; c < C; ++c) gi[c] = load(g + c * np + i);
-    Lane across = gi[0];
-    for (int c = 1; c < C; ++c) across += gi[c];
-    store(rows + i, load(rows + i) + across);
-    for (int c = 0; c < C; ++c) sum[c] += gi[c];
-    for (std::ptrdiff_t k = 0; k < pd; ++k) {
-      Lane acc = load(GB + k * np + i);
-      for (int c = 0; c < C; ++c) acc = gi[c] * B[k * n + j + c] + acc;
-      store(GB + k * np + i, acc);
-    }
-  }
-  for (int c = 0; c < C; ++c) {
-    col[j + c] = lane_sum(sum[c]);
-    diag[j + c] = g[c * np + j + c];
-  }
+  gradient_update<C>(n, np, pd, j, first, g, B, rows, col, GB);
+  for (int c = 0; c < C; ++c) diag[j + c] = g[c * np + j + c];
   // Up to 4 of L's columns against 2 of B's at a time: 8 accumulators, 4 + 1 loads, in
   // the registers of either vector width.
   constexpr int kHalf = C < 4 ? C : 4;
@@ -802,7 +785,7 @@ void moment_pair_vjp(const PairVjpArgs& v) {
       if (p.symmetric) {
         symmetric_update<C>(n, np, pd, u0, first, group, B.data(), B_padded, rows, v.col, diag, GB_store);
       } else {
-        gradient_update<C>(n, np, pd, u0, group, B.data(), rows, v.col, GB_store);
+        gradient_update<C>(n, np, pd, u0, 0, group, B.data(), rows, v.col, GB_store);
       }
     });
   }

@@ -402,6 +402,31 @@ struct TriangleWeights {
 };
 constexpr TriangleWeights kTriangle{};
 
+/// kcols = C columns of np: K_inv's columns [j, j + C) times q_a on rows [first, n),
+/// zero past n (the fused paths' weights; nothing without K_inv).
+template <int C>
+void k_columns(const PairArgs& a, std::ptrdiff_t np, std::ptrdiff_t j, std::ptrdiff_t first, double* kcols) {
+  if (a.K_inv == nullptr) return;
+  const std::ptrdiff_t n = a.n;
+  for (int c = 0; c < C; ++c) {
+    const double* const column = a.K_inv + (j + c) * n;
+    double* const out = kcols + c * np;
+    for (std::ptrdiff_t i = first; i < n; ++i) out[i] = column[i] * a.q_a[i];
+    std::fill(out + n, out + np, 0.0);
+  }
+}
+
+/// Whether degree M of kDegrees covers exponents up to `largest`.
+template <int M>
+constexpr bool degree_covers(double largest) {
+  constexpr int index = [] {
+    int k = 0;
+    while (kDegrees[k].power != M) ++k;
+    return k;
+  }();
+  return largest < kDegrees[index].range;
+}
+
 /// The sums of moment_pair over columns [j, j + C), with E formed, exponentiated (at
 /// degree M) and summed in registers, with no store of E: sums[c] = w_a^T e_c and
 /// ksums[c] = (K_inv q_a)^T e_c, e_c column j + c of E (rows [first, np), weighted on
@@ -414,16 +439,9 @@ constexpr TriangleWeights kTriangle{};
 template <int C, int M>
 bool fused_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::ptrdiff_t first, double* kcols,
                    Lane* sums, Lane* ksums, double& largest) {
-  const std::ptrdiff_t np = p.np, n = p.n;
+  const std::ptrdiff_t np = p.np;
   const bool with_k = a.K_inv != nullptr;
-  if (with_k) {
-    for (int c = 0; c < C; ++c) {
-      const double* const column = a.K_inv + (j + c) * n;
-      double* const out = kcols + c * np;
-      for (std::ptrdiff_t i = first; i < n; ++i) out[i] = column[i] * a.q_a[i];
-      std::fill(out + n, out + np, 0.0);
-    }
-  }
+  k_columns<C>(a, np, j, first, kcols);
   const GroupExponents<C> group(a, p, j);
   Lane most{}, q_sum[C]{}, k_sum[C]{};
   // One vector of rows; Triangle on a symmetric pair's first block.
@@ -451,12 +469,7 @@ bool fused_columns(const PairArgs& a, const PairPrep& p, std::ptrdiff_t j, std::
     sums[c] = q_sum[c];
     ksums[c] = k_sum[c];
   }
-  constexpr int index = [] {
-    int k = 0;
-    while (kDegrees[k].power != M) ++k;
-    return k;
-  }();
-  return largest < kDegrees[index].range;
+  return degree_covers<M>(largest);
 }
 
 /// fused_columns over count <= kColumns columns at degree kDegrees[degree], kcols in
@@ -584,16 +597,9 @@ inline Lane gradient_entries(const PairArgs& a, const PairPrep& p, double s_bar,
 template <int C, int M>
 bool gradient_columns(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j, std::ptrdiff_t first,
                       double* out, double& largest) {
-  const std::ptrdiff_t np = p.np, n = p.n;
+  const std::ptrdiff_t np = p.np;
   double* const kcols = p.columns;
-  if (a.K_inv != nullptr) {
-    for (int c = 0; c < C; ++c) {
-      const double* const column = a.K_inv + (j + c) * n;
-      double* const kq = kcols + c * np;
-      for (std::ptrdiff_t i = first; i < n; ++i) kq[i] = column[i] * a.q_a[i];
-      std::fill(kq + n, kq + np, 0.0);
-    }
-  }
+  k_columns<C>(a, np, j, first, kcols);
   const GroupExponents<C> group(a, p, j);
   Lane most{};
   auto rows = [&]<bool Masked>(std::ptrdiff_t i) {
@@ -611,12 +617,7 @@ bool gradient_columns(const PairArgs& a, const PairPrep& p, double s_bar, std::p
   }
   for (; i < np; i += kLane) rows.template operator()<false>(i);
   largest = largest_lane(most);
-  constexpr int index = [] {
-    int k = 0;
-    while (kDegrees[k].power != M) ++k;
-    return k;
-  }();
-  return largest < kDegrees[index].range;
+  return degree_covers<M>(largest);
 }
 
 bool gradient_group(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j, std::ptrdiff_t count,

@@ -454,6 +454,72 @@ TEST(MomentMatching, TheReversePassOverFixedInputsAndOnTheLeadingBlockIsTheFullO
   }
 }
 
+// The forward step's kept pair terms (Linearisation, exact mode): moment_match with
+// `keep` gives the same bits as without, and moment_match_vjp from them the adjoints of
+// the pass that forms its pairs itself. Over every input covered, a fixed control, two
+// fixed inputs (one inside the leading block), with all of Sigma's adjoint and with the
+// leading block, and Sigma = 0; with every pair kept, and the diagonal ones only (for a
+// diagonal covariance adjoint; this one is not, so the pass forms the others itself).
+// Kept terms made at another Sigma or for another block are not used: the pass is then
+// the one without them, bit for bit.
+TEST(MomentMatching, TheForwardStepsKeptPairTermsGiveTheSameStepAndReversePass) {
+  const auto gps = two_gps();
+  const Vector mu = (Vector(3) << 0.2, -0.3, 0.5).finished();
+  PredictionAdjoint adj{Vector::Zero(2), Matrix::Zero(2, 2), Matrix::Zero(3, 2)};
+  adj.mean << 0.3, -0.8;
+  adj.covariance << 1.1, -0.4, -0.4, 0.6;
+  adj.input_output_covariance << 0.2, -0.5, 1.3, 0.4, -0.7, 0.9;
+  Matrix full(3, 3);
+  full << 0.2, 0.08, -0.02, 0.08, 0.1, 0.03, -0.02, 0.03, 0.15;
+  for (const std::vector<int>& fixed : {std::vector<int>{}, std::vector<int>{2},
+                                        std::vector<int>{0, 2}, std::vector<int>{0, 1, 2}}) {
+    Matrix Sigma = full;
+    for (const int f : fixed) {
+      Sigma.row(f).setZero();
+      Sigma.col(f).setZero();
+    }
+    for (const Eigen::Index wanted : {Eigen::Index{-1}, Eigen::Index{2}, Eigen::Index{0}}) {
+      for (const bool diagonal_only : {false, true}) {
+        SCOPED_TRACE(testing::Message() << fixed.size() << " fixed, sigma_inputs " << wanted
+                                        << ", diagonal pairs only " << diagonal_only);
+        Linearisation keep;
+        keep.sigma_inputs = wanted;
+        keep.diagonal_pairs_only = diagonal_only;  // the reverse pass then forms the others
+        const auto kept_step = moment_match(gps, mu, Sigma, true, &keep);
+        const auto step = moment_match(gps, mu, Sigma, true);
+        EXPECT_TRUE(kept_step.mean == step.mean);
+        EXPECT_TRUE(kept_step.covariance == step.covariance);
+        EXPECT_TRUE(kept_step.input_output_covariance == step.input_output_covariance);
+        const auto reference = moment_match_vjp(gps, mu, Sigma, adj, wanted);
+        const auto g = moment_match_vjp(gps, mu, Sigma, adj, wanted, &keep);
+        // The same sums, the kept ones formed over the covered inputs and scaled after the
+        // kernel: round-off, 1e-12 of each adjoint's size.
+        const double mu_size = reference.mu.norm(), Sigma_size = reference.Sigma.norm();
+        for (Eigen::Index d = 0; d < 3; ++d) {
+          EXPECT_NEAR(g.mu(d), reference.mu(d), 1e-12 * mu_size) << d;
+          for (Eigen::Index e = 0; e < 3; ++e)
+            EXPECT_NEAR(g.Sigma(d, e), reference.Sigma(d, e), 1e-12 * Sigma_size) << d << e;
+        }
+        if (wanted >= 0) {
+          EXPECT_TRUE((g.Sigma.bottomRows(3 - wanted).array() == 0).all());
+          EXPECT_TRUE((g.Sigma.rightCols(3 - wanted).array() == 0).all());
+        }
+        // Kept for another block, or at another Sigma: not used.
+        const auto other_block = moment_match_vjp(gps, mu, Sigma, adj, wanted == 2 ? -1 : 2, &keep);
+        const auto other_block_reference =
+            moment_match_vjp(gps, mu, Sigma, adj, wanted == 2 ? -1 : 2);
+        EXPECT_TRUE(other_block.mu == other_block_reference.mu);
+        EXPECT_TRUE(other_block.Sigma == other_block_reference.Sigma);
+        const Matrix moved = Sigma + 1e-3 * Matrix::Identity(3, 3);
+        const auto other_Sigma = moment_match_vjp(gps, mu, moved, adj, wanted, &keep);
+        const auto other_Sigma_reference = moment_match_vjp(gps, mu, moved, adj, wanted);
+        EXPECT_TRUE(other_Sigma.mu == other_Sigma_reference.mu);
+        EXPECT_TRUE(other_Sigma.Sigma == other_Sigma_reference.Sigma);
+      }
+    }
+  }
+}
+
 /// Exact moment matching of `gps` at (mu, Sigma) in long double, plain loops, two ways:
 /// the textbook uncentred form Cov = beta_a^T Q beta_b - mean_a mean_b with
 /// Q_ij = k_a,i k_b,j |R|^-1/2 exp(1/2 z_ij^T R^-1 Sigma z_ij), and the centred form
@@ -462,8 +528,8 @@ TEST(MomentMatching, TheReversePassOverFixedInputsAndOnTheLeadingBlockIsTheFullO
 struct LongDoubleMoments {
   Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic> centred, uncentred;
 };
-LongDoubleMoments long_double_moment_match(const std::vector<GaussianProcess>& gps, const Vector& mu,
-                                           const Matrix& Sigma) {
+LongDoubleMoments long_double_moment_match(const std::vector<GaussianProcess>& gps,
+                                           const Vector& mu, const Matrix& Sigma) {
   using LD = long double;
   using ML = Eigen::Matrix<LD, Eigen::Dynamic, Eigen::Dynamic>;
   using VL = Eigen::Matrix<LD, Eigen::Dynamic, 1>;

@@ -314,6 +314,24 @@ TEST(Kernels, PairReversePassOfEveryVariantMatchesPlainLoops) {
         double gs = 0;
         PairVjpArgs v{*args, s_bar, rv.data(), cv.data(), agb.data(), &gs, zv.data(), PA.data(), PBm.data(), pd};
         available(k).moment_pair_vjp(v);
+        // With the forward sums asked for too: moment_pair's bits, and the same reverse
+        // terms bit for bit (the same exponentials, whichever expm1 path).
+        {
+          std::vector<double> rf(rv.size()), cf(cv.size()), agbf(agb.size()), zf(zv.size());
+          double gsf = 0;
+          PairResult forward{-1, -1};
+          PairVjpArgs vf{*args, s_bar, rf.data(), cf.data(), agbf.data(), &gsf, zf.data(), PA.data(), PBm.data(), pd,
+                         &forward};
+          available(k).moment_pair_vjp(vf);
+          const PairResult expected = available(k).moment_pair(*args);
+          EXPECT_EQ(forward.quadratic, expected.quadratic);
+          EXPECT_EQ(forward.trace, expected.trace);
+          EXPECT_EQ(gsf, gs);
+          EXPECT_EQ(rf, rv);
+          EXPECT_EQ(cf, cv);
+          EXPECT_EQ(agbf, agb);
+          EXPECT_EQ(zf, zv);
+        }
         // Round-off: a few ulp of the summed magnitudes (the sums reorder by vector
         // width, and exp against expm1 + 1 differ by an ulp of Q); 1e-13 of them.
         const double tolerance = 1e-13 * static_cast<double>(magnitude);

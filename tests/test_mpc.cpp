@@ -366,7 +366,7 @@ TEST(ReverseMode, KeptLinearisationGivesTheRecomputedAdjointsExactly) {
     SCOPED_TRACE(name(mode));
     const GpStepModel step(nonlinear_model(), mode, true);
     const auto plain = gp::propagate_vjp(nonlinear_model(), x, u, m_bar, S_bar, mode);
-    const auto next = step.step(x, u, true);
+    const auto next = step.step(x, u, Reverse::any);
     EXPECT_EQ(next.mean, gp::propagate(nonlinear_model(), x, u, mode, true).mean);
     const auto kept = step.step_vjp(x, u, m_bar, S_bar);
     EXPECT_EQ(kept.mean, plain.mean);
@@ -546,13 +546,13 @@ TEST(GaussNewton, MeanJacobiansMatchTheReverseProductsAndCentralDifferences) {
   const StateDistribution x{(Vector(2) << 0.2, -0.4).finished(), Matrix::Zero(2, 2)};
   const Vector u = (Vector(1) << 0.3).finished();
   Matrix A, B, A_generic, B_generic;
-  (void)step.step(x, u, true);  // from the kept prediction
+  (void)step.step(x, u, Reverse::any);  // from the kept prediction
   step.mean_jacobians(x, u, A, B);
   step.StepModel::mean_jacobians(x, u, A_generic, B_generic);
   EXPECT_LT((A - A_generic).cwiseAbs().maxCoeff(), 1e-13);  // the same Jacobian, two routes
   EXPECT_LT((B - B_generic).cwiseAbs().maxCoeff(), 1e-13);
   Matrix A_fresh, B_fresh;  // without a kept prediction (another point was stepped last)
-  (void)step.step({x.mean * 0.5, x.covariance}, u, true);
+  (void)step.step({x.mean * 0.5, x.covariance}, u, Reverse::any);
   step.mean_jacobians(x, u, A_fresh, B_fresh);
   EXPECT_EQ(A_fresh, A);
   EXPECT_EQ(B_fresh, B);
@@ -604,7 +604,7 @@ class SineModel final : public StepModel {
  public:
   [[nodiscard]] Eigen::Index state_size() const override { return 1; }
   [[nodiscard]] Eigen::Index control_size() const override { return 1; }
-  [[nodiscard]] StateDistribution step(const StateDistribution& s, const Vector& u, bool) const override {
+  [[nodiscard]] StateDistribution step(const StateDistribution& s, const Vector& u, Reverse) const override {
     return {s.mean + u.array().sin().matrix(), s.covariance};
   }
   [[nodiscard]] StepAdjoint step_vjp(const StateDistribution&, const Vector& u, const Vector& mb,
@@ -657,7 +657,7 @@ class NanModel final : public StepModel {
  public:
   [[nodiscard]] Eigen::Index state_size() const override { return 1; }
   [[nodiscard]] Eigen::Index control_size() const override { return 1; }
-  [[nodiscard]] StateDistribution step(const StateDistribution& s, const Vector& u, bool) const override {
+  [[nodiscard]] StateDistribution step(const StateDistribution& s, const Vector& u, Reverse) const override {
     StateDistribution n{s.mean + u, s.covariance};
     if (u(0) > 0.05) n.mean(0) = std::numeric_limits<double>::quiet_NaN();
     return n;

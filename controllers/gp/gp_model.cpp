@@ -381,6 +381,7 @@ StateDistribution propagate(const GpModel& model, const StateDistribution& state
   const auto D = mu.size();
   Matrix Sigma = Matrix::Zero(D, D);
   Sigma.topLeftCorner(E, E) = state.covariance;  // the control is deterministic
+  if (keep != nullptr) keep->sigma_inputs = E;   // as propagate_vjp asks
   const auto delta = model.predict(mu, Sigma, mode, with_noise, keep);
   const Matrix C = delta.input_output_covariance.topRows(E);  // Cov[x_k, delta]
   StateDistribution next;

@@ -136,7 +136,7 @@ struct StateDistribution {
   Vector mean;
   Matrix covariance;
 };
-/// `keep`: in the taylor and mean modes, what propagate_vjp at this same point reuses.
+/// `keep`: what propagate_vjp at this same point reuses (any mode; see Linearisation).
 StateDistribution propagate(const GpModel& model, const StateDistribution& state, const Vector& control,
                             PropagationMode mode, bool with_noise, Linearisation* keep = nullptr);
 

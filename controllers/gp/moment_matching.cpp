@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <utility>
 #include <vector>
 
@@ -292,10 +293,95 @@ kernels::PairArgs pair_args(const TargetTerms& ta, const TargetTerms& tb, const 
   return args;
 }
 
+/// The pair loop's share of moment_match_vjp, made in moment_match's forward step
+/// (Linearisation's exact-mode terms): each pair's reverse kernel runs there with a unit
+/// adjoint and returns the forward sums too, from the same exponentials, bit for bit
+/// moment_match's. The exponent is over the r inputs Sigma covers (the forward step's
+/// subspace), the products over those and the fixed inputs whose Sigma adjoint is
+/// wanted (moment_match_vjp's `product`); with R = Sigma Delta + I the identity on a
+/// fixed input, R^-T is that block's solve and the identity elsewhere.
+class PairKeeper {
+ public:
+  PairKeeper(std::span<const GaussianProcess> gps, const Subspace& space, const Matrix& nu, const Matrix& Sigma,
+             Linearisation& keep)
+      : space_(space), keep_(keep), n_(nu.rows()), D_(nu.cols()), r_(space.Sigma.rows()) {
+    const auto E = gps.size();
+    keep_.mu.resize(0);  // made below; mu is set by the caller's check
+    keep_.Sigma = Sigma;
+    keep_.pair_mu.assign(E * (E + 1) / 2, Vector());
+    keep_.pair_Sigma.assign(E * (E + 1) / 2, Matrix());
+    product_ = space.kept;
+    for (const auto f : space.fixed) {
+      if (keep_.sigma_inputs < 0 || f < keep_.sigma_inputs) product_.push_back(f);
+    }
+    inv_lambda_.resize(E);
+    scaled_.resize(E);
+    product_inputs_.resize(E);
+    for (std::size_t a = 0; a < E; ++a) {
+      inv_lambda_[a] = (-2.0 * gps[a].hyperparameters().log_lengthscale.array()).exp();
+      scaled_[a] = nu.array().rowwise() * inv_lambda_[a].transpose();
+      product_inputs_[a] = scaled_[a](Eigen::all, product_);
+    }
+  }
+
+  [[nodiscard]] Eigen::Index work_size() const {
+    return kernels::pair_vjp_work_size(n_, r_, static_cast<Eigen::Index>(product_.size()));
+  }
+
+  /// The pair's forward sums, its unit reverse terms kept; `p`: its terms over the subspace.
+  kernels::PairResult pair(Eigen::Index a, Eigen::Index b, const kernels::PairArgs& args, const PairTerms& p) {
+    const auto ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b);
+    const auto pd = static_cast<Eigen::Index>(product_.size());
+    row_.resize(n_);
+    col_.resize(n_);
+    AGB_.resize(pd, pd);
+    Zp_.resize(pd, pd);
+    kernels::PairVjpArgs v;
+    v.pair = args;
+    v.product_A = product_inputs_[ua].data();
+    v.product_B = a == b ? v.product_A : product_inputs_[ub].data();
+    v.product_d = pd;
+    v.s_bar = 1;
+    v.row = row_.data();
+    v.col = col_.data();
+    v.AGB = AGB_.data();
+    double G_sum = 0;
+    v.G_sum = &G_sum;
+    v.Z = Zp_.data();
+    kernels::PairResult forward;
+    v.forward = &forward;
+    kernels::active().moment_pair_vjp(v);
+    // R^-T on the covered block: Delta^1/2 C^-1 Delta^-1/2 (PairTerms::solve_transposed).
+    Rt_.setIdentity(D_, D_);
+    Rt_(space_.kept, space_.kept) = p.root.asDiagonal() * p.C_inv * p.root.cwiseInverse().asDiagonal();
+    // As moment_match_vjp's pair loop: mu-bar += R^-T (A^T row + B^T col) over every
+    // input, Sigma-bar += 1/2 R^-T Z R^-1 - 1/2 G_sum R^-T Delta.
+    const std::size_t index = ua * (ua + 1) / 2 + ub;
+    keep_.pair_mu[index] = Rt_ * (scaled_[ua].transpose() * row_ + scaled_[ub].transpose() * col_);
+    Z_.setZero(D_, D_);
+    Z_(product_, product_) = Zp_;
+    RtDelta_.setZero(D_, D_);
+    RtDelta_(space_.kept, space_.kept) = p.root.asDiagonal() * p.C_inv * p.root.asDiagonal();
+    for (const auto f : space_.fixed) RtDelta_(f, f) = inv_lambda_[ua](f) + inv_lambda_[ub](f);
+    keep_.pair_Sigma[index] = 0.5 * (Rt_ * Z_ * Rt_.transpose()) - (0.5 * G_sum) * RtDelta_;
+    return forward;
+  }
+
+ private:
+  const Subspace& space_;
+  Linearisation& keep_;
+  Eigen::Index n_, D_, r_;
+  std::vector<Eigen::Index> product_;
+  std::vector<Eigen::ArrayXd> inv_lambda_;
+  std::vector<Matrix> scaled_, product_inputs_;  ///< per target: nu Lambda^-1 (n x D), its product columns
+  Vector row_, col_;
+  Matrix AGB_, Zp_, Rt_, Z_, RtDelta_;
+};
+
 }  // namespace
 
 GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vector& mu,
-                                const Matrix& Sigma, bool with_noise) {
+                                const Matrix& Sigma, bool with_noise, Linearisation* keep) {
   const auto E = static_cast<Eigen::Index>(gps.size());
   require(E > 0, ErrorCode::bad_argument, "moment_match: no GP");
   const Matrix& X = gps[0].inputs();
@@ -308,7 +394,8 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
   out.covariance.resize(E, E);
   out.input_output_covariance.resize(D, E);
 
-  const Subspace space = stochastic_space(X.rowwise() - mu.transpose(), Sigma);  // nu_i = x_i - mu
+  const Matrix nu = X.rowwise() - mu.transpose();  // nu_i = x_i - mu
+  const Subspace space = stochastic_space(nu, Sigma);
   const Eigen::Index r = space.Sigma.rows();
   thread_local std::vector<TargetTerms> terms;  // storage kept between calls (per thread)
   if (terms.size() < static_cast<std::size_t>(E)) terms.resize(static_cast<std::size_t>(E));
@@ -327,9 +414,11 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
   // The pair kernel's buffer, kept between calls (per thread). The forward kernel needs
   // no n x n matrix.
   thread_local Matrix work;
-  work.resize(kernels::pair_work_size(n, r), 1);
-  const auto& kernel = kernels::active();
   thread_local PairTerms p;
+  std::optional<PairKeeper> keeper;
+  if (keep != nullptr) keeper.emplace(gps, space, nu, Sigma, *keep);
+  work.resize(keeper ? keeper->work_size() : kernels::pair_work_size(n, r), 1);
+  const auto& kernel = kernels::active();
   for (Eigen::Index a = 0; a < E; ++a) {
     const auto ua = static_cast<std::size_t>(a);
     for (Eigen::Index b = 0; b <= a; ++b) {
@@ -338,7 +427,8 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
       pair_terms(terms[ua], terms[ub], space.Sigma, p);
       auto args = pair_args(terms[ua], terms[ub], p, gpa, gps[ub], a == b);
       args.work = work.data();
-      const auto pair = kernel.moment_pair(args);
+      const bool kept_here = keeper && (a == b || !keep->diagonal_pairs_only);
+      const auto pair = kept_here ? keeper->pair(a, b, args, p) : kernel.moment_pair(args);
       // Cov[f_a, f_b] = beta_a^T (Q - q_a q_b^T) beta_b, without the cancellation of
       // E[f_a f_b] - E[f_a] E[f_b].
       double cov = pair.quadratic;
@@ -352,11 +442,13 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
       out.covariance(b, a) = cov;
     }
   }
+  if (keep != nullptr) keep->mu = mu;  // complete: moment_match_vjp may use it
   return out;
 }
 
 InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
-                              const PredictionAdjoint& adjoint, Eigen::Index sigma_inputs) {
+                              const PredictionAdjoint& adjoint, Eigen::Index sigma_inputs,
+                              const Linearisation* kept) {
   const auto E = static_cast<Eigen::Index>(gps.size());
   const Matrix& X = gps[0].inputs();
   const Eigen::Index n = X.rows(), D = X.cols();
@@ -404,8 +496,40 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
     out.Sigma.topLeftCorner(k, k).noalias() += 0.5 * (Vk.transpose() * ww.asDiagonal()).lazyProduct(Vk);
   }
 
-  // Backward through E_ab = beta_a^T Q beta_b (- tr(K^-1 Q) when a = b), pair by pair:
-  // the n x n part (the adjoint G of the exponent, a few columns at a time, its row and
+  // Backward through E_ab = beta_a^T Q beta_b (- tr(K^-1 Q) when a = b), pair by pair.
+  // From the forward step's kept pair terms, when made at this input for this block:
+  // each is the pair's share at a unit adjoint, and the share is linear in it. A pair
+  // with a non-zero adjoint and no kept terms is formed here.
+  const auto block = [D](Eigen::Index k) { return k < 0 || k >= D ? Eigen::Index{-1} : k; };
+  const auto pairs = static_cast<std::size_t>(E * (E + 1) / 2);
+  const bool reuse = kept != nullptr && kept->mu.size() == D && kept->mu == mu && kept->Sigma.rows() == D &&
+                     kept->Sigma.cols() == D && kept->Sigma == Sigma &&
+                     block(kept->sigma_inputs) == block(sigma_inputs) && kept->pair_mu.size() == pairs &&
+                     kept->pair_Sigma.size() == pairs;
+  auto pair_adjoint = [&](Eigen::Index a, Eigen::Index b) { return a == b ? adjoint.covariance(a, a) : S_bar(a, b); };
+  auto kept_pair = [&](Eigen::Index a, Eigen::Index b) {
+    return reuse && kept->pair_mu[static_cast<std::size_t>(a * (a + 1) / 2 + b)].size() == D;
+  };
+  bool formed_here = false;
+  for (Eigen::Index a = 0; a < E; ++a) {
+    for (Eigen::Index b = 0; b <= a; ++b) {
+      const double s_bar = pair_adjoint(a, b);
+      if (s_bar == 0) continue;
+      if (!kept_pair(a, b)) {
+        formed_here = true;
+        continue;
+      }
+      const auto index = static_cast<std::size_t>(a * (a + 1) / 2 + b);
+      out.mu += s_bar * kept->pair_mu[index];
+      out.Sigma += s_bar * kept->pair_Sigma[index];
+    }
+  }
+  if (!formed_here) {
+    out.Sigma = 0.5 * (out.Sigma + out.Sigma.transpose()).eval();
+    keep_leading_block(out.Sigma, sigma_inputs);
+    return out;
+  }
+  // The others here: the n x n part (the adjoint G of the exponent, a few columns at a time, its row and
   // column sums and A^T G B) in the dispatched kernel, the D x D algebra here. The
   // buffers are kept between calls (per thread): no allocation per pair.
   //
@@ -450,8 +574,8 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   thread_local PairTerms p;
   for (Eigen::Index a = 0; a < E; ++a) {
     for (Eigen::Index b = 0; b <= a; ++b) {
-      const double s_bar = a == b ? adjoint.covariance(a, a) : S_bar(a, b);
-      if (s_bar == 0) continue;
+      const double s_bar = pair_adjoint(a, b);
+      if (s_bar == 0 || kept_pair(a, b)) continue;
       const auto& ta = targets[static_cast<std::size_t>(a)];
       const auto& tb = targets[static_cast<std::size_t>(b)];
       pair_terms(ta, tb, Sigma, p);
@@ -619,7 +743,7 @@ GaussianPrediction predict_gaussian(std::span<const GaussianProcess> gps, const 
                                     const Matrix& Sigma, PropagationMode mode, bool with_noise,
                                     Linearisation* keep) {
   switch (mode) {
-    case PropagationMode::exact: return moment_match(gps, mu, Sigma, with_noise);
+    case PropagationMode::exact: return moment_match(gps, mu, Sigma, with_noise, keep);
     case PropagationMode::taylor: return linearised(gps, mu, Sigma, with_noise, true, keep);
     case PropagationMode::mean: return linearised(gps, mu, Sigma, with_noise, false, keep);
   }
@@ -631,7 +755,7 @@ InputAdjoint predict_gaussian_vjp(std::span<const GaussianProcess> gps, const Ve
                                   const Linearisation* kept, Eigen::Index sigma_inputs) {
   InputAdjoint out;
   switch (mode) {
-    case PropagationMode::exact: return moment_match_vjp(gps, mu, Sigma, adjoint, sigma_inputs);
+    case PropagationMode::exact: return moment_match_vjp(gps, mu, Sigma, adjoint, sigma_inputs, kept);
     case PropagationMode::taylor: out = linearised_vjp(gps, mu, Sigma, true, adjoint, kept); break;
     case PropagationMode::mean: out = linearised_vjp(gps, mu, Sigma, false, adjoint, kept); break;
   }

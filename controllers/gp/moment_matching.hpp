@@ -28,27 +28,41 @@ struct GaussianPrediction {
   Matrix input_output_covariance;  ///< Cov[x, f], inputs x targets
 };
 
-/// What the reverse pass of the `taylor` and `mean` modes needs from their forward pass
-/// at the same mu: per target, the kernel vector and the mean's and variance's input
-/// gradients. Kept by predict_gaussian when asked, and used by predict_gaussian_vjp at
-/// that same mu instead of evaluating them again (the same numbers: the reverse pass
-/// would compute them alike).
+/// What a reverse pass needs from its forward pass at the same input, kept by
+/// predict_gaussian when asked and used by predict_gaussian_vjp at that same input
+/// instead of evaluating it again.
+///  - `taylor` and `mean`: per target, the kernel vector and the mean's and variance's
+///    input gradients (the same numbers: the reverse pass would compute them alike).
+///  - `exact`: per output pair (a, b), b <= a, at index a (a + 1) / 2 + b, the adjoint
+///    of (mu, Sigma) that a unit adjoint of E[f_a f_b] gives through the pair's n x n
+///    part. It is linear in that adjoint, so the reverse pass scales and sums them, and
+///    the pair kernel's exponentials are taken once, in the forward step. The caller
+///    sets `sigma_inputs` before the forward step, as it will pass it to the reverse one.
 struct Linearisation {
   Vector mu;                 ///< where it was made (empty: not made)
   Matrix mean_jacobian;      ///< targets x inputs
   Matrix variance_jacobian;  ///< targets x inputs
   std::vector<Vector> kernels;
+  Matrix Sigma;                       ///< exact: where it was made
+  Eigen::Index sigma_inputs = -1;     ///< exact: moment_match_vjp's sigma_inputs
+  /// exact: keep the pairs a = b only, for a diagonal covariance adjoint (the reverse
+  /// pass forms any other pair whose adjoint is not zero itself).
+  bool diagonal_pairs_only = false;
+  std::vector<Vector> pair_mu;        ///< exact: D each (empty: not kept)
+  std::vector<Matrix> pair_Sigma;     ///< exact: D x D each, not yet symmetrised
 };
 
 /// `gps` must share their training inputs. With `with_noise` each target's noise
-/// variance is added to the diagonal of the covariance. `keep`, in the taylor and mean
-/// modes: filled for predict_gaussian_vjp at this mu.
+/// variance is added to the diagonal of the covariance. `keep`: filled for
+/// predict_gaussian_vjp at this mu (and Sigma); the results are the same bits either way.
 GaussianPrediction predict_gaussian(std::span<const GaussianProcess> gps, const Vector& mu,
                                     const Matrix& Sigma, PropagationMode mode, bool with_noise,
                                     Linearisation* keep = nullptr);
 
+/// `keep`: its pair terms filled for moment_match_vjp (see Linearisation), at about the
+/// cost of that pass's pair loop; the prediction is the same bits as without.
 GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vector& mu,
-                                const Matrix& Sigma, bool with_noise);
+                                const Matrix& Sigma, bool with_noise, Linearisation* keep = nullptr);
 
 /// Adjoints (gradients of a scalar loss) with respect to the outputs of moment_match,
 /// or to its inputs. Covariance adjoints are symmetric: for a symmetric perturbation
@@ -70,8 +84,11 @@ struct InputAdjoint {
 /// and columns only (a propagation step's states, its controls being deterministic), and
 /// is zero elsewhere; the pass then skips the n x n x D products of the other inputs.
 /// -1: all of it.
+/// `kept`: from moment_match at this mu and Sigma with this sigma_inputs, whose pair
+/// terms are then used (ignored otherwise).
 InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector& mu, const Matrix& Sigma,
-                              const PredictionAdjoint& adjoint, Eigen::Index sigma_inputs = -1);
+                              const PredictionAdjoint& adjoint, Eigen::Index sigma_inputs = -1,
+                              const Linearisation* kept = nullptr);
 
 /// Reverse mode through predict_gaussian in any mode. For `taylor` (cov = J Sigma J^T +
 /// diag var, cross = Sigma J^T, J the mean's input Jacobian at mu) the pass needs the

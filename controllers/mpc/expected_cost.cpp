@@ -44,7 +44,9 @@ double ExpectedCost::evaluate(std::span<const double> u, std::span<double> gradi
   double cost = 0;
   for (std::size_t i = 0; i < H; ++i) {
     controls_[i] = Eigen::Map<const Vector>(u.data() + static_cast<Eigen::Index>(i) * m_, m_);
-    trajectory_[i] = model_.step(i == 0 ? initial_ : trajectory_[i - 1], controls_[i], !gradient.empty());
+    // The last state's covariance adjoint is Q alone (diagonal): see the reverse sweep.
+    const Reverse reverse = gradient.empty() ? Reverse::none : i + 1 == H ? Reverse::diagonal : Reverse::any;
+    trajectory_[i] = model_.step(i == 0 ? initial_ : trajectory_[i - 1], controls_[i], reverse);
     const Vector e = trajectory_[i].mean - reference_.row(static_cast<Eigen::Index>(i)).transpose();
     const Vector du = controls_[i] - weights_.control_trim;
     cost += e.dot(q.cwiseProduct(e)) + q.dot(trajectory_[i].covariance.diagonal()) + du.dot(r.cwiseProduct(du));

@@ -118,7 +118,7 @@ void require_measured(const StateDistribution& state) {
 }  // namespace
 
 StateDistribution NominalStepModel::step(const StateDistribution& state, const Vector& control,
-                                         bool /*will_differentiate*/) const {
+                                         Reverse /*reverse*/) const {
   require_measured(state);
   return {sample(state.mean, control, nullptr, nullptr), Matrix::Zero(6, 6)};
 }

@@ -31,7 +31,7 @@ class NominalStepModel final : public StepModel {
   [[nodiscard]] Eigen::Index state_size() const override { return 6; }
   [[nodiscard]] Eigen::Index control_size() const override { return 3; }
   [[nodiscard]] StateDistribution step(const StateDistribution& state, const Vector& control,
-                                       bool will_differentiate = false) const override;
+                                       Reverse reverse = Reverse::none) const override;
   [[nodiscard]] StepAdjoint step_vjp(const StateDistribution& state, const Vector& control,
                                      const Vector& next_mean_adjoint,
                                      const Matrix& next_covariance_adjoint) const override;

@@ -81,15 +81,16 @@ gp::GpModel::PointPrediction GpStepModel::scattered(gp::GpModel::PointPrediction
 }
 
 StateDistribution GpStepModel::step(const StateDistribution& state, const Vector& control,
-                                    bool will_differentiate) const {
+                                    Reverse reverse) const {
+  const bool will_differentiate = reverse != Reverse::none;
   if (state_inputs_.empty() && (!will_differentiate || !gp::is_measured(state))) {
-    if (!will_differentiate || mode_ == gp::PropagationMode::exact) {
-      return gp::propagate(model_, state, control, mode_, with_noise_);
-    }
-    // Keep the linearisation for step_vjp; a horizon holds a few dozen at most, so a
-    // longer list is one whose reverse sweeps never came (a cost without gradient).
+    if (!will_differentiate) return gp::propagate(model_, state, control, mode_, with_noise_);
+    // Keep what step_vjp needs (the linearisation, or exact mode's pair terms); a horizon
+    // holds a few dozen at most, so a longer list is one whose reverse sweeps never came
+    // (a cost without gradient).
     if (kept_linear_.size() >= 256) kept_linear_.clear();
     kept_linear_.push_back({stacked(state.mean, control), {}});
+    kept_linear_.back().linearisation.diagonal_pairs_only = reverse == Reverse::diagonal;
     return gp::propagate(model_, state, control, mode_, with_noise_, &kept_linear_.back().linearisation);
   }
   if (!gp::is_measured(state)) return partial_step(state, control);
@@ -132,7 +133,7 @@ void StepModel::mean_jacobians(const StateDistribution& state, const Vector& con
   B.resize(n, m);
   const Matrix zero = Matrix::Zero(n, n);
   for (Eigen::Index j = 0; j < n; ++j) {
-    (void)step(state, control, true);
+    (void)step(state, control, Reverse::any);
     const auto adjoint = step_vjp(state, control, Vector::Unit(n, j), zero);
     A.row(j) = adjoint.mean.transpose();
     B.row(j) = adjoint.control.transpose();

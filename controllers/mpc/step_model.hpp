@@ -16,15 +16,21 @@ using gp::StateDistribution;
 using gp::StepAdjoint;
 using gp::Vector;
 
+/// What follows a step at the same point: nothing, or step_vjp, with any covariance
+/// adjoint or with a diagonal one (the horizon's last state, whose covariance adjoint is
+/// the cost's diagonal Q alone). A model may keep what that step_vjp needs.
+enum class Reverse : unsigned char { none, any, diagonal };
+
 class StepModel {
  public:
   virtual ~StepModel() = default;
   [[nodiscard]] virtual Eigen::Index state_size() const = 0;
   [[nodiscard]] virtual Eigen::Index control_size() const = 0;
-  /// The state distribution one sample later. `will_differentiate`: step_vjp at this
-  /// same point follows, so a model may keep what it needs (it need not).
+  /// The state distribution one sample later; `reverse`: what follows (a model may keep
+  /// what it needs; it need not, and a step_vjp whose adjoint the hint did not foresee
+  /// is still right).
   [[nodiscard]] virtual StateDistribution step(const StateDistribution& state, const Vector& control,
-                                               bool will_differentiate = false) const = 0;
+                                               Reverse reverse = Reverse::none) const = 0;
   /// From the adjoints of (mu_{k+1}, Sigma_{k+1}) to those of (mu_k, Sigma_k, u_k).
   [[nodiscard]] virtual StepAdjoint step_vjp(const StateDistribution& state, const Vector& control,
                                              const Vector& next_mean_adjoint,
@@ -56,11 +62,12 @@ class GpStepModel final : public StepModel {
               std::vector<Eigen::Index> state_inputs);
   [[nodiscard]] Eigen::Index state_size() const override { return state_size_; }
   [[nodiscard]] Eigen::Index control_size() const override { return control_size_; }
-  /// At Sigma = 0 with `will_differentiate`, the deterministic prediction is made with
+  /// At Sigma = 0 with a `reverse` to come, the deterministic prediction is made with
   /// its input Jacobians and kept for the step_vjp that follows (one per model: use one
-  /// GpStepModel per thread).
+  /// GpStepModel per thread); elsewhere the linearisation or exact mode's pair terms
+  /// (gp::Linearisation; with Reverse::diagonal, the diagonal pairs' only).
   [[nodiscard]] StateDistribution step(const StateDistribution& state, const Vector& control,
-                                       bool will_differentiate = false) const override;
+                                       Reverse reverse = Reverse::none) const override;
   [[nodiscard]] StepAdjoint step_vjp(const StateDistribution& state, const Vector& control,
                                      const Vector& next_mean_adjoint,
                                      const Matrix& next_covariance_adjoint) const override;
@@ -83,7 +90,7 @@ class GpStepModel final : public StepModel {
                                              const Matrix& next_covariance_adjoint) const;
 
   mutable Kept kept_;
-  /// The taylor and mean modes' forward passes of the current horizon (Sigma != 0), in
+  /// The forward passes of the current horizon (Sigma != 0; their linearisation or pair terms), in
   /// step order, each with its [x; u], for the reverse sweep that follows.
   struct KeptLinearisation {
     Vector input;

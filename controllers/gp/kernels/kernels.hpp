@@ -85,6 +85,10 @@ struct PairVjpArgs {
   const double* product_A = nullptr;
   const double* product_B = nullptr;
   std::ptrdiff_t product_d = -1;  ///< p, which may be 0; < 0: the pair's own A, B and d
+  /// Not null: moment_pair's result as well, from the same exponentials, bit for bit
+  /// what moment_pair(pair) returns (the forward step of a pass that keeps its pairs'
+  /// reverse terms: they are linear in s_bar, so s_bar = 1 gives them all).
+  PairResult* forward = nullptr;
 };
 
 /// out = M T and c_i = m_i^T T m_i (m_i the rows of M): M n x d, T d x d, out n x d

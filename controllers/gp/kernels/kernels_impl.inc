@@ -593,15 +593,17 @@ inline Lane gradient_entries(const PairArgs& a, const PairPrep& p, double s_bar,
 /// E formed and exponentiated at degree M in registers, as fused_columns does for the
 /// forward sums; true when degree M covers the columns' largest |Delta| (`largest`),
 /// and otherwise the columns are not to be used. K_inv's columns times q_a go to
-/// p.columns.
-template <int C, int M>
+/// p.columns. Forward: fused_columns' sums as well (into sums, ksums), from the same
+/// exponentials by the same operations, so the same bits.
+template <int C, int M, bool Forward>
 bool gradient_columns(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j, std::ptrdiff_t first,
-                      double* out, double& largest) {
+                      double* out, double& largest, Lane* sums, Lane* ksums) {
   const std::ptrdiff_t np = p.np;
+  const bool with_k = a.K_inv != nullptr;
   double* const kcols = p.columns;
   k_columns<C>(a, np, j, first, kcols);
   const GroupExponents<C> group(a, p, j);
-  Lane most{};
+  Lane most{}, q_sum[C]{}, k_sum[C]{};
   auto rows = [&]<bool Masked>(std::ptrdiff_t i) {
     Lane delta[C];
     group.form(i, delta, most);
@@ -610,6 +612,16 @@ bool gradient_columns(const PairArgs& a, const PairPrep& p, double s_bar, std::p
     for (int c = 0; c < C; ++c) {
       store(out + c * np + i, gradient_entries<Masked>(a, p, s_bar, j + c, first, i, e[c], kcols + c * np));
     }
+    if constexpr (Forward) {
+      if constexpr (Masked) {
+        for (int c = 0; c < C; ++c) e[c] *= load(&kTriangle.w[j + c - first][i - first]);
+      }
+      const Lane wa = load(p.wa + i);
+      for (int c = 0; c < C; ++c) q_sum[c] = wa * e[c] + q_sum[c];
+      if (with_k) {
+        for (int c = 0; c < C; ++c) k_sum[c] = load(kcols + c * np + i) * e[c] + k_sum[c];
+      }
+    }
   };
   std::ptrdiff_t i = first;
   if (p.symmetric) {
@@ -617,18 +629,29 @@ bool gradient_columns(const PairArgs& a, const PairPrep& p, double s_bar, std::p
   }
   for (; i < np; i += kLane) rows.template operator()<false>(i);
   largest = largest_lane(most);
+  if constexpr (Forward) {
+    for (int c = 0; c < C; ++c) {
+      sums[c] = q_sum[c];
+      ksums[c] = k_sum[c];
+    }
+  }
   return degree_covers<M>(largest);
 }
 
+/// gradient_columns over count <= kColumns columns at degree kDegrees[degree], with
+/// the forward sums when `sums` is not null.
 bool gradient_group(const PairArgs& a, const PairPrep& p, double s_bar, std::ptrdiff_t j, std::ptrdiff_t count,
-                    std::ptrdiff_t first, int degree, double* out, double& largest) {
+                    std::ptrdiff_t first, int degree, double* out, double& largest, Lane* sums, Lane* ksums) {
   return with_degree(degree, [&]<int M>() {
-    switch (count) {
-      case 4: return gradient_columns<4, M>(a, p, s_bar, j, first, out, largest);
-      case 3: return gradient_columns<3, M>(a, p, s_bar, j, first, out, largest);
-      case 2: return gradient_columns<2, M>(a, p, s_bar, j, first, out, largest);
-      default: return gradient_columns<1, M>(a, p, s_bar, j, first, out, largest);
-    }
+    auto run = [&]<bool Forward>() {
+      switch (count) {
+        case 4: return gradient_columns<4, M, Forward>(a, p, s_bar, j, first, out, largest, sums, ksums);
+        case 3: return gradient_columns<3, M, Forward>(a, p, s_bar, j, first, out, largest, sums, ksums);
+        case 2: return gradient_columns<2, M, Forward>(a, p, s_bar, j, first, out, largest, sums, ksums);
+        default: return gradient_columns<1, M, Forward>(a, p, s_bar, j, first, out, largest, sums, ksums);
+      }
+    };
+    return sums != nullptr ? run.template operator()<true>() : run.template operator()<false>();
   });
 }
 
@@ -750,6 +773,11 @@ void moment_pair_vjp(const PairVjpArgs& v) {
       std::fill(B_padded + k * np + n, B_padded + (k + 1) * np, 0.0);
     }
   }
+  // With v.forward, moment_pair's sums too, group by group in its order and by its
+  // operations (the same degrees, weights and accumulations), so the same bits.
+  const bool forward = v.forward != nullptr;
+  Lane quadratic{}, trace{};
+  const double column_scale = p.symmetric ? 2.0 : 1.0;
   int degree = kDegreeCount - 1;
   for (std::ptrdiff_t u0 = 0; u0 < n; u0 += kUpdateColumns) {
     const std::ptrdiff_t first = p.symmetric ? u0 : 0, length = np - first;  // u0 is a whole block
@@ -757,13 +785,21 @@ void moment_pair_vjp(const PairVjpArgs& v) {
       const std::ptrdiff_t count = std::min(kColumns, n - j0);
       double* const out = group + (j0 - u0) * np;
       double largest = 0;
-      bool covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, out, largest);
+      Lane q_sums[kColumns], k_sums[kColumns];
+      Lane* const sums = forward ? q_sums : nullptr;
+      bool covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, out, largest, sums, k_sums);
       if (!covered && largest < kPolynomialRange) {
         degree = degree_index(largest);  // the guess was too low: the degree the group needs
-        covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, out, largest);
+        covered = gradient_group(a, p, v.s_bar, j0, count, first, degree, out, largest, sums, k_sums);
       }
       if (covered) {
         degree = std::min(degree_index(kGuessMargin * largest), kDegreeCount - 1);
+        if (forward) {
+          for (std::ptrdiff_t c = 0; c < count; ++c) {
+            quadratic = (column_scale * p.wb[j0 + c]) * q_sums[c] + quadratic;
+            trace = (column_scale * a.q_b[j0 + c]) * k_sums[c] + trace;
+          }
+        }
         continue;
       }
       exponential_group(a, p, j0, count, first);
@@ -780,6 +816,18 @@ void moment_pair_vjp(const PairVjpArgs& v) {
         }
         for (; i < np; i += kLane)
           store(out + c * np + i, gradient_entries<false>(a, p, v.s_bar, j, first, i, load(e + i), p.k_column));
+        if (forward) {
+          // moment_pair's general path: E weighted 0 above the diagonal and 1/2 on it.
+          Lane q_sum{}, k_sum{};
+          for (i = first; i < np; i += kLane) {
+            Lane ei = load(e + i);
+            if (p.symmetric && i < first + kBlock) ei *= load(&kTriangle.w[j - first][i - first]);
+            q_sum = load(p.wa + i) * ei + q_sum;
+            if (a.K_inv != nullptr) k_sum = load(p.k_column + i) * ei + k_sum;
+          }
+          quadratic = (column_scale * p.wb[j]) * q_sum + quadratic;
+          trace = (column_scale * a.q_b[j]) * k_sum + trace;
+        }
       }
     }
     with_update_count(std::min(kUpdateColumns, n - u0), [&]<int C>() {
@@ -800,7 +848,17 @@ void moment_pair_vjp(const PairVjpArgs& v) {
   } else {
     row = Eigen::Map<const Eigen::VectorXd>(rows, n);
   }
-  *v.G_sum = row.sum();
+  // In index order: Eigen's vectorised sum would depend on the caller's buffer alignment.
+  double G_sum = 0;
+  for (std::ptrdiff_t i = 0; i < n; ++i) G_sum += row[i];
+  *v.G_sum = G_sum;
+  if (forward) {
+    *v.forward = {};
+    for (std::ptrdiff_t l = 0; l < kLane; ++l) {
+      v.forward->quadratic += quadratic[l];
+      v.forward->trace += trace[l];
+    }
+  }
   // The pd x n x pd products, as coefficient loops: at these sizes a blocked product's
   // packing of A^T costs more than its arithmetic.
   MapM AGB(v.AGB, pd, pd);

@@ -378,6 +378,56 @@ TEST(ReverseMode, KeptLinearisationGivesTheRecomputedAdjointsExactly) {
   }
 }
 
+// Every mode, on the plain model and on one that reads part of the state: a step taken
+// with a reverse pass to come keeps its forward step (and the partial model its
+// prediction), and step_vjp from it gives the adjoints of the pass without it: bit for
+// bit in the taylor and mean modes (the same numbers), to round-off in exact mode (its
+// pair terms are kept at a unit adjoint and scaled). Reverse::diagonal, kept for a
+// diagonal covariance adjoint, still gives the right adjoints for a dense one. The step
+// itself is the same bits either way.
+TEST(ReverseMode, EveryModeReusesItsKeptForwardStepOnPlainAndPartialStateModels) {
+  const Vector u = (Vector(1) << 0.2).finished();
+  Matrix S_bar2(2, 2), S_bar3(3, 3);
+  S_bar2 << 2.0, 0.3, 0.3, 1.0;
+  S_bar3 << 2.0, 0.3, -0.5, 0.3, 1.0, 0.2, -0.5, 0.2, 1.5;
+  StateDistribution x2{(Vector(2) << 0.1, -0.3).finished(), Matrix(2, 2)};
+  x2.covariance << 0.01, 0.002, 0.002, 0.005;
+  for (auto mode : {PropagationMode::exact, PropagationMode::taylor, PropagationMode::mean}) {
+    for (const bool partial : {false, true}) {
+      for (const Reverse reverse : {Reverse::any, Reverse::diagonal}) {
+        SCOPED_TRACE(testing::Message() << name(mode) << (partial ? " partial" : " plain")
+                                        << (reverse == Reverse::diagonal ? " diagonal" : ""));
+        const GpStepModel step = partial ? GpStepModel(partial_model(), mode, true, {1})
+                                         : GpStepModel(nonlinear_model(), mode, true);
+        const StateDistribution x = partial ? uncertain_partial_state() : x2;
+        const Matrix& S_bar = partial ? S_bar3 : S_bar2;
+        const Vector m_bar = Vector::LinSpaced(x.mean.size(), 0.7, -1.1);
+        const GpStepModel fresh = partial ? GpStepModel(partial_model(), mode, true, {1})
+                                          : GpStepModel(nonlinear_model(), mode, true);
+        const auto plain = fresh.step_vjp(x, u, m_bar, S_bar);  // nothing kept
+        const auto next = step.step(x, u, reverse);
+        const auto unkept = step.step(x, u);
+        EXPECT_TRUE(next.mean == unkept.mean);
+        EXPECT_TRUE(next.covariance == unkept.covariance);
+        const auto kept = step.step_vjp(x, u, m_bar, S_bar);
+        if (mode == PropagationMode::exact) {
+          // The same sums in another order and subspace: the adjoints given are O(1) and
+          // cancel to results as small as 5e-3 (the partial model's control), so the
+          // round-off is absolute: measured up to 1.2e-11; 1e-10.
+          EXPECT_LT((kept.mean - plain.mean).norm(), 1e-10);
+          EXPECT_LT((kept.control - plain.control).norm(), 1e-10);
+          EXPECT_LT((kept.covariance - plain.covariance).norm(), 1e-10);
+          EXPECT_GT(plain.mean.norm(), 0.1);  // not vacuous: the adjoints are not ~0
+        } else {
+          EXPECT_EQ(kept.mean, plain.mean);
+          EXPECT_EQ(kept.control, plain.control);
+          EXPECT_EQ(kept.covariance, plain.covariance);
+        }
+      }
+    }
+  }
+}
+
 /// J(u) for the nonlinear model with weights on both states and the control.
 ExpectedCost make_cost(const StepModel& model, int H) {
   CostWeights w{(Vector(2) << 3.0, 1.5).finished(), (Vector(1) << 0.2).finished(), (Vector(1) << 0.1).finished()};

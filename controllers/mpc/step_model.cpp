@@ -80,20 +80,28 @@ gp::GpModel::PointPrediction GpStepModel::scattered(gp::GpModel::PointPrediction
   return p;
 }
 
+GpStepModel::KeptLinearisation& GpStepModel::keep_entry(const Vector& input, Reverse reverse) const {
+  // A horizon holds a few dozen at most, so a longer list is one whose reverse sweeps
+  // never came (a cost without gradient).
+  if (kept_linear_.size() >= 256) kept_linear_.clear();
+  kept_linear_.push_back({input, {}, {}, std::nullopt});
+  kept_linear_.back().linearisation.diagonal_pairs_only = reverse == Reverse::diagonal;
+  return kept_linear_.back();
+}
+
 StateDistribution GpStepModel::step(const StateDistribution& state, const Vector& control,
                                     Reverse reverse) const {
   const bool will_differentiate = reverse != Reverse::none;
   if (state_inputs_.empty() && (!will_differentiate || !gp::is_measured(state))) {
     if (!will_differentiate) return gp::propagate(model_, state, control, mode_, with_noise_);
-    // Keep what step_vjp needs (the linearisation, or exact mode's pair terms); a horizon
-    // holds a few dozen at most, so a longer list is one whose reverse sweeps never came
-    // (a cost without gradient).
-    if (kept_linear_.size() >= 256) kept_linear_.clear();
-    kept_linear_.push_back({stacked(state.mean, control), {}});
-    kept_linear_.back().linearisation.diagonal_pairs_only = reverse == Reverse::diagonal;
-    return gp::propagate(model_, state, control, mode_, with_noise_, &kept_linear_.back().linearisation);
+    // Keep what step_vjp needs: the linearisation, or exact mode's pair terms.
+    auto& entry = keep_entry(stacked(state.mean, control), reverse);
+    return gp::propagate(model_, state, control, mode_, with_noise_, &entry.linearisation);
   }
-  if (!gp::is_measured(state)) return partial_step(state, control);
+  if (!gp::is_measured(state)) {
+    if (!will_differentiate) return partial_step(state, control);
+    return partial_step(state, control, &keep_entry(stacked(state.mean, control), reverse));
+  }
   if (!will_differentiate) return gp::measured_step(state, model_.predict(model_input(state.mean, control), with_noise_));
   // The deterministic path, with the Jacobians made in the same pass.
   kept_.input = stacked(state.mean, control);
@@ -154,7 +162,8 @@ void GpStepModel::mean_jacobians(const StateDistribution& state, const Vector& c
 //   mu' = mu + E[delta],  Sigma' = Sigma + Cov[delta] + C + C^T,
 //   C = Cov[x, delta] = A Cov[x_s, delta],  A = Sigma_{:,s} W,  W = Sigma_{s,s}^-1.
 
-StateDistribution GpStepModel::partial_step(const StateDistribution& state, const Vector& control) const {
+StateDistribution GpStepModel::partial_step(const StateDistribution& state, const Vector& control,
+                                            KeptLinearisation* keep) const {
   const auto k = static_cast<Eigen::Index>(state_inputs_.size());
   const auto E = state_size_, Dm = k + control_size_;
   const Vector mu = model_input(state.mean, control);
@@ -164,7 +173,16 @@ StateDistribution GpStepModel::partial_step(const StateDistribution& state, cons
       S(a, b) = state.covariance(state_inputs_[static_cast<std::size_t>(a)], state_inputs_[static_cast<std::size_t>(b)]);
     }
   }
-  const auto delta = model_.predict(mu, S, mode_, with_noise_);
+  gp::Linearisation* linearisation = nullptr;
+  if (keep != nullptr) {
+    linearisation = &keep->linearisation;
+    linearisation->sigma_inputs = k;  // as partial_step_vjp asks
+  }
+  const auto delta = model_.predict(mu, S, mode_, with_noise_, linearisation);
+  if (keep != nullptr) {
+    keep->input_covariance = S;
+    keep->prediction = delta;
+  }
   StateDistribution next;
   next.mean = state.mean + delta.mean;
   next.covariance = state.covariance + delta.covariance;
@@ -189,7 +207,17 @@ StepAdjoint GpStepModel::partial_step_vjp(const StateDistribution& state, const 
   for (Eigen::Index a = 0; a < k; ++a) {
     for (Eigen::Index b = 0; b < k; ++b) S(a, b) = state.covariance(at(a), at(b));
   }
-  const auto delta = model_.predict(mu, S, mode_, with_noise_);
+  // The forward step's prediction and terms when it kept them (the sweep meets the steps
+  // last first: look from the back, and drop the entry once used).
+  std::optional<KeptLinearisation> kept;
+  const Vector input = stacked(state.mean, control);
+  for (auto it = kept_linear_.rbegin(); it != kept_linear_.rend(); ++it) {
+    if (it->input != input || !it->prediction || it->input_covariance != S) continue;
+    kept = std::move(*it);
+    kept_linear_.erase(std::next(it).base());
+    break;
+  }
+  const auto delta = kept ? *kept->prediction : model_.predict(mu, S, mode_, with_noise_);
   const Matrix cov_bar = 0.5 * (next_covariance_adjoint + next_covariance_adjoint.transpose());
   Matrix Sigma_bar = cov_bar;  // Sigma' = Sigma + ...
   gp::PredictionAdjoint adjoint{next_mean_adjoint, cov_bar, Matrix::Zero(Dm, E)};
@@ -210,7 +238,7 @@ StepAdjoint GpStepModel::partial_step_vjp(const StateDistribution& state, const 
     }
   }
   // Only the read states' block of Sigma's adjoint is used: the control is deterministic.
-  const auto g = model_.predict_vjp(mu, S, adjoint, mode_, nullptr, k);
+  const auto g = model_.predict_vjp(mu, S, adjoint, mode_, kept ? &kept->linearisation : nullptr, k);
   StepAdjoint out;
   out.mean = next_mean_adjoint;
   for (Eigen::Index a = 0; a < k; ++a) {

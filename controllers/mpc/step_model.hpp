@@ -5,6 +5,7 @@
 /// Sigma_{k+1}), with its reverse-mode product for the gradient of the expected cost.
 /// Plain C++ and Eigen: no component or FMI notions.
 
+#include <optional>
 #include <vector>
 
 #include "controllers/gp/gp_model.hpp"
@@ -84,18 +85,25 @@ class GpStepModel final : public StepModel {
   [[nodiscard]] Vector model_input(const Vector& x, const Vector& u) const;
   /// A prediction's Jacobians, w.r.t. the model's inputs, as w.r.t. [x; u].
   [[nodiscard]] gp::GpModel::PointPrediction scattered(gp::GpModel::PointPrediction p) const;
-  [[nodiscard]] StateDistribution partial_step(const StateDistribution& state, const Vector& control) const;
+  mutable Kept kept_;
+  /// The forward passes of the current horizon (Sigma != 0; their linearisation or pair
+  /// terms), in step order, each with its [x; u], for the reverse sweep that follows.
+  struct KeptLinearisation {
+    Vector input;
+    gp::Linearisation linearisation;
+    /// A model that reads part of the state: its input covariance and prediction.
+    Matrix input_covariance;
+    std::optional<gp::GaussianPrediction> prediction;
+  };
+  /// A new entry of kept_linear_ for a step at [x; u] followed by `reverse`.
+  KeptLinearisation& keep_entry(const Vector& input, Reverse reverse) const;
+  /// `keep`: filled for partial_step_vjp.
+  [[nodiscard]] StateDistribution partial_step(const StateDistribution& state, const Vector& control,
+                                               KeptLinearisation* keep = nullptr) const;
   [[nodiscard]] StepAdjoint partial_step_vjp(const StateDistribution& state, const Vector& control,
                                              const Vector& next_mean_adjoint,
                                              const Matrix& next_covariance_adjoint) const;
 
-  mutable Kept kept_;
-  /// The forward passes of the current horizon (Sigma != 0; their linearisation or pair terms), in
-  /// step order, each with its [x; u], for the reverse sweep that follows.
-  struct KeptLinearisation {
-    Vector input;
-    gp::Linearisation linearisation;
-  };
   mutable std::vector<KeptLinearisation> kept_linear_;
   const gp::GpModel& model_;
   std::vector<Eigen::Index> state_inputs_;  ///< empty: the model reads the whole state

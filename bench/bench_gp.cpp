@@ -86,6 +86,33 @@ void BM_MomentMatchingReverse(benchmark::State& state) {
 BENCHMARK(BM_MomentMatchingReverse)->Arg(170)->Arg(50)->Arg(100)->Arg(200)->Arg(400)->Arg(1000)
     ->Unit(benchmark::kMicrosecond);
 
+// A step and its reverse pass, as a cost and gradient take them inside a horizon: a
+// dense covariance adjoint (every pair's is non-zero), the states' block of Sigma's
+// adjoint. Arg 1: 0, the forward step keeps nothing and the reverse pass forms its
+// pairs; 1, the forward step keeps its pair terms (gp::Linearisation) and the reverse
+// pass scales them.
+void BM_MomentMatchingStepAndReverse(benchmark::State& state) {
+  const auto model = synthetic_model(state.range(0));
+  const bool kept = state.range(1) != 0;
+  const Vector mu = Vector::Constant(kInputs, 0.5);
+  const Matrix S = input_covariance();
+  Matrix cov_bar = Matrix::Constant(kTargets, kTargets, 0.3);
+  cov_bar.diagonal().setOnes();
+  const PredictionAdjoint adjoint{Vector::Ones(kTargets), cov_bar, Matrix::Constant(kInputs, kTargets, 0.1)};
+  constexpr Eigen::Index states = 6;
+  Linearisation keep;
+  for (auto _ : state) {
+    keep.sigma_inputs = states;
+    benchmark::DoNotOptimize(model.predict(mu, S, PropagationMode::exact, false, kept ? &keep : nullptr));
+    benchmark::DoNotOptimize(
+        model.predict_vjp(mu, S, adjoint, PropagationMode::exact, kept ? &keep : nullptr, states));
+  }
+  state.SetLabel(kept ? "step keeping its pair terms + reverse from them" : "step + reverse forming its pairs");
+}
+BENCHMARK(BM_MomentMatchingStepAndReverse)
+    ->ArgsProduct({{50, 100, 170, 200, 400, 1000}, {0, 1}})
+    ->Unit(benchmark::kMicrosecond);
+
 void BM_MomentMatchingFullJacobians(benchmark::State& state) {
   const auto model = synthetic_model(state.range(0));
   const Vector mu = Vector::Constant(kInputs, 0.5);

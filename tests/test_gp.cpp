@@ -518,6 +518,18 @@ TEST(MomentMatching, TheForwardStepsKeptPairTermsGiveTheSameStepAndReversePass) 
       }
     }
   }
+  // One Linearisation reused, as a step model's storage is: every pair kept at one
+  // Sigma, then the diagonal ones only at another. The off-diagonal pairs' terms of the
+  // first step must not be read at the second (they would be off by far more than 1e-12).
+  Linearisation reused;
+  (void)moment_match(gps, mu, full, true, &reused);
+  reused.diagonal_pairs_only = true;
+  const Matrix other = 0.5 * full;
+  (void)moment_match(gps, mu, other, true, &reused);
+  const auto g = moment_match_vjp(gps, mu, other, adj, -1, &reused);
+  const auto reference = moment_match_vjp(gps, mu, other, adj);
+  EXPECT_LT((g.mu - reference.mu).norm(), 1e-12 * reference.mu.norm());
+  EXPECT_LT((g.Sigma - reference.Sigma).norm(), 1e-12 * reference.Sigma.norm());
 }
 
 /// Exact moment matching of `gps` at (mu, Sigma) in long double, plain loops, two ways:

@@ -306,10 +306,12 @@ class PairKeeper {
              Linearisation& keep)
       : space_(space), keep_(keep), n_(nu.rows()), D_(nu.cols()), r_(space.Sigma.rows()) {
     const auto E = gps.size();
-    keep_.mu.resize(0);  // made below; mu is set by the caller's check
+    keep_.mu.resize(0);  // not usable until moment_match completes
     keep_.Sigma = Sigma;
-    keep_.pair_mu.assign(E * (E + 1) / 2, Vector());
-    keep_.pair_Sigma.assign(E * (E + 1) / 2, Matrix());
+    // Each pair's terms are made or marked not kept (pair_mu empty) by the pair loop;
+    // their storage is reused from a step before.
+    keep_.pair_mu.resize(E * (E + 1) / 2);
+    keep_.pair_Sigma.resize(E * (E + 1) / 2);
     product_ = space.kept;
     for (const auto f : space.fixed) {
       if (keep_.sigma_inputs < 0 || f < keep_.sigma_inputs) product_.push_back(f);
@@ -326,6 +328,11 @@ class PairKeeper {
 
   [[nodiscard]] Eigen::Index work_size() const {
     return kernels::pair_vjp_work_size(n_, r_, static_cast<Eigen::Index>(product_.size()));
+  }
+
+  /// A pair whose terms are not kept.
+  void skip(Eigen::Index a, Eigen::Index b) {
+    keep_.pair_mu[static_cast<std::size_t>(a * (a + 1) / 2 + b)].resize(0);
   }
 
   /// The pair's forward sums, its unit reverse terms kept; `p`: its terms over the subspace.
@@ -363,7 +370,11 @@ class PairKeeper {
     RtDelta_.setZero(D_, D_);
     RtDelta_(space_.kept, space_.kept) = p.root.asDiagonal() * p.C_inv * p.root.asDiagonal();
     for (const auto f : space_.fixed) RtDelta_(f, f) = inv_lambda_[ua](f) + inv_lambda_[ub](f);
-    keep_.pair_Sigma[index] = 0.5 * (Rt_ * Z_ * Rt_.transpose()) - (0.5 * G_sum) * RtDelta_;
+    // D x D: coefficient loops (a blocked product's packing costs more at this size).
+    RtZ_.noalias() = Rt_.lazyProduct(Z_);
+    Matrix& out = keep_.pair_Sigma[index];
+    out.noalias() = (0.5 * RtZ_).lazyProduct(Rt_.transpose());
+    out -= (0.5 * G_sum) * RtDelta_;
     return forward;
   }
 
@@ -375,7 +386,7 @@ class PairKeeper {
   std::vector<Eigen::ArrayXd> inv_lambda_;
   std::vector<Matrix> scaled_, product_inputs_;  ///< per target: nu Lambda^-1 (n x D), its product columns
   Vector row_, col_;
-  Matrix AGB_, Zp_, Rt_, Z_, RtDelta_;
+  Matrix AGB_, Zp_, Rt_, Z_, RtZ_, RtDelta_;
 };
 
 }  // namespace
@@ -428,6 +439,7 @@ GaussianPrediction moment_match(std::span<const GaussianProcess> gps, const Vect
       auto args = pair_args(terms[ua], terms[ub], p, gpa, gps[ub], a == b);
       args.work = work.data();
       const bool kept_here = keeper && (a == b || !keep->diagonal_pairs_only);
+      if (keeper && !kept_here) keeper->skip(a, b);
       const auto pair = kept_here ? keeper->pair(a, b, args, p) : kernel.moment_pair(args);
       // Cov[f_a, f_b] = beta_a^T (Q - q_a q_b^T) beta_b, without the cancellation of
       // E[f_a f_b] - E[f_a] E[f_b].

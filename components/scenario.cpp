@@ -58,18 +58,8 @@ void add_messages(Problems& problems, const std::string& file, const std::vector
   }
 }
 
-std::optional<std::string> attribute(xmlNode* node, const char* name) {
-  xmlChar* value = xmlGetProp(node, reinterpret_cast<const xmlChar*>(name));
-  if (value == nullptr) return std::nullopt;
-  std::string result(reinterpret_cast<const char*>(value));
-  xmlFree(value);
-  return result;
-}
-
-bool is_element(xmlNode* node, const char* name) {
-  return node->type == XML_ELEMENT_NODE &&
-         std::strcmp(reinterpret_cast<const char*>(node->name), name) == 0;
-}
+using xml::attribute;
+using xml::is_element;
 
 
 std::string read_file(const std::filesystem::path& path) {

@@ -1,5 +1,7 @@
 #include "components/xml_reader.hpp"
 
+#include <cstring>
+
 #include <libxml/parser.h>
 #include <libxml/parserInternals.h>
 
@@ -151,6 +153,18 @@ std::optional<double> parse_double(std::string_view raw) {
   const auto v = parse_value(ValueType::real, body);
   if (!v) return std::nullopt;
   return std::get<double>(*v);
+}
+
+std::optional<std::string> attribute(const xmlNode* node, const char* name) {
+  xmlChar* value = xmlGetNoNsProp(node, reinterpret_cast<const xmlChar*>(name));
+  if (value == nullptr) return std::nullopt;
+  std::string text(reinterpret_cast<const char*>(value));
+  xmlFree(value);
+  return text;
+}
+
+bool is_element(const xmlNode* node, const char* name) {
+  return node->type == XML_ELEMENT_NODE && std::strcmp(reinterpret_cast<const char*>(node->name), name) == 0;
 }
 
 }  // namespace gpmpc::xml

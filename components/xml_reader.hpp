@@ -61,4 +61,11 @@ std::string in_own_words(std::string message);
 /// std::vector<Message> `user` points to. Schema errors take their node's line.
 void collect_error(void* user, xmlErrorPtr error);
 
+/// The value of `node`'s attribute `name` that has no namespace (as every attribute
+/// gpmpc reads is; a namespaced one of that name is another attribute), or nullopt.
+std::optional<std::string> attribute(const xmlNode* node, const char* name);
+
+/// Whether `node` is an element of that (local) name, in any namespace.
+bool is_element(const xmlNode* node, const char* name);
+
 }  // namespace gpmpc::xml

@@ -12,6 +12,7 @@
 #include "controllers/gp/model_file.hpp"
 #include "components/error.hpp"
 #include "components/variable.hpp"
+#include "components/xml_reader.hpp"
 #include "test_support.hpp"
 
 namespace gpmpc {
@@ -317,6 +318,26 @@ TEST(StrictInput, EveryXmlReaderReportsParserLimitsInOwnWordsAndNothingReachesSt
 }
 
 // Messages past line 65535 gave 65535 (libxml2 caps line numbers unless told otherwise).
+// The readers' one attribute helper (scenarios, FMUs' modelDescription.xml, SSP files):
+// the attribute without a namespace, never a namespaced one of the same name, and
+// element names by their local name.
+TEST(StrictInput, AttributesAreReadWithoutANamespaceAndElementsByLocalName) {
+  const auto read = xml::read_xml(
+      "<o:e xmlns:o=\"urn:other\" o:name=\"namespaced\" name=\"plain\" empty=\"\"><o:f o:name=\"only\"/></o:e>",
+      "attributes.xml");
+  ASSERT_NE(read.doc, nullptr);
+  const xmlNode* root = xmlDocGetRootElement(read.doc.get());
+  EXPECT_EQ(xml::attribute(root, "name"), std::optional<std::string>("plain"));
+  EXPECT_EQ(xml::attribute(root, "empty"), std::optional<std::string>(""));
+  EXPECT_EQ(xml::attribute(root, "missing"), std::nullopt);
+  EXPECT_TRUE(xml::is_element(root, "e"));
+  EXPECT_FALSE(xml::is_element(root, "o:e"));
+  const xmlNode* child = root->children;
+  ASSERT_NE(child, nullptr);
+  EXPECT_TRUE(xml::is_element(child, "f"));
+  EXPECT_EQ(xml::attribute(child, "name"), std::nullopt);
+}
+
 TEST(StrictInput, MessagesPastLine65535ReportTheTrueLine) {
   const auto dir = test::scratch_dir("strict_big_lines");
   std::string text = "<scenario name=\"s\">\n  <experiment stop=\"1\" step=\"0.1\"/>\n";

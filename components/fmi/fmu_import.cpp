@@ -67,17 +67,8 @@ struct ParsedModel {
   std::vector<std::pair<std::string, std::string>> unsupported;
 };
 
-std::optional<std::string> attribute(xmlNode* node, const char* name) {
-  xmlChar* value = xmlGetProp(node, reinterpret_cast<const xmlChar*>(name));
-  if (value == nullptr) return std::nullopt;
-  std::string text = reinterpret_cast<const char*>(value);
-  xmlFree(value);
-  return text;
-}
-
-bool is(xmlNode* node, const char* name) {
-  return node->type == XML_ELEMENT_NODE && std::strcmp(reinterpret_cast<const char*>(node->name), name) == 0;
-}
+using xml::attribute;
+bool is(const xmlNode* node, const char* name) { return xml::is_element(node, name); }
 
 xmlNode* child(xmlNode* node, const char* name) {
   for (xmlNode* c = node->children; c != nullptr; c = c->next) {

@@ -48,13 +48,7 @@ std::vector<xmlNode*> elements(xmlNode* parent) {
   }
   return out;
 }
-std::optional<std::string> attribute(const xmlNode* node, const char* name) {
-  xmlChar* value = xmlGetNoNsProp(node, reinterpret_cast<const xmlChar*>(name));
-  if (value == nullptr) return std::nullopt;
-  std::string text(reinterpret_cast<const char*>(value));
-  xmlFree(value);
-  return text;
-}
+using xml::attribute;
 int line_of(const xmlNode* node) { return static_cast<int>(xml_line(node)); }
 
 /// The prefix a reader sees in messages: ssd:, ssc:, ssv: or the namespace itself.

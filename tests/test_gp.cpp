@@ -395,6 +395,15 @@ TEST(MomentMatching, FixedInputsGiveTheMomentsOfTheFullComputation) {
   }
 }
 
+/// Adjoints of two_gps' outputs at 3 inputs, every one non-zero and the covariance's dense.
+PredictionAdjoint two_gp_adjoint() {
+  PredictionAdjoint adj{Vector::Zero(2), Matrix::Zero(2, 2), Matrix::Zero(3, 2)};
+  adj.mean << 0.3, -0.8;
+  adj.covariance << 1.1, -0.4, -0.4, 0.6;
+  adj.input_output_covariance << 0.2, -0.5, 1.3, 0.4, -0.7, 0.9;
+  return adj;
+}
+
 // The reverse pass forms each pair's exponent over the inputs Sigma covers only, and,
 // with sigma_inputs = k, its products over those and the leading k: against the pass
 // at a Sigma whose fixed inputs carry a variance of 1e-30 (every input covered, the
@@ -404,10 +413,7 @@ TEST(MomentMatching, FixedInputsGiveTheMomentsOfTheFullComputation) {
 TEST(MomentMatching, TheReversePassOverFixedInputsAndOnTheLeadingBlockIsTheFullOnes) {
   const auto gps = two_gps();
   const Vector mu = (Vector(3) << 0.2, -0.3, 0.5).finished();
-  PredictionAdjoint adj{Vector::Zero(2), Matrix::Zero(2, 2), Matrix::Zero(3, 2)};
-  adj.mean << 0.3, -0.8;
-  adj.covariance << 1.1, -0.4, -0.4, 0.6;
-  adj.input_output_covariance << 0.2, -0.5, 1.3, 0.4, -0.7, 0.9;
+  const PredictionAdjoint adj = two_gp_adjoint();
   for (const std::vector<int>& fixed : {std::vector<int>{2}, std::vector<int>{0, 2}}) {
     SCOPED_TRACE(fixed.size());
     Matrix Sigma(3, 3);
@@ -465,10 +471,7 @@ TEST(MomentMatching, TheReversePassOverFixedInputsAndOnTheLeadingBlockIsTheFullO
 TEST(MomentMatching, TheForwardStepsKeptPairTermsGiveTheSameStepAndReversePass) {
   const auto gps = two_gps();
   const Vector mu = (Vector(3) << 0.2, -0.3, 0.5).finished();
-  PredictionAdjoint adj{Vector::Zero(2), Matrix::Zero(2, 2), Matrix::Zero(3, 2)};
-  adj.mean << 0.3, -0.8;
-  adj.covariance << 1.1, -0.4, -0.4, 0.6;
-  adj.input_output_covariance << 0.2, -0.5, 1.3, 0.4, -0.7, 0.9;
+  const PredictionAdjoint adj = two_gp_adjoint();
   Matrix full(3, 3);
   full << 0.2, 0.08, -0.02, 0.08, 0.1, 0.03, -0.02, 0.03, 0.15;
   for (const std::vector<int>& fixed : {std::vector<int>{}, std::vector<int>{2},

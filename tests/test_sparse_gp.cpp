@@ -469,6 +469,14 @@ TEST(SparseGp, ReverseModeMomentMatchingMatchesCentralDifferences) {
       EXPECT_NEAR(i == j ? a.Sigma(i, i) : a.Sigma(i, j) + a.Sigma(j, i), fd, 1e-6) << i << j;
     }
   }
+  // From the forward step's kept pair terms (the sparse S in K^-1's place): the same
+  // step to the bit, and the same adjoints to round-off (1e-12 of their size).
+  Linearisation keep;
+  const auto kept_step = moment_match(gps, mu, Sigma, false, &keep);
+  EXPECT_TRUE(kept_step.covariance == moment_match(gps, mu, Sigma, false).covariance);
+  const auto kept = moment_match_vjp(gps, mu, Sigma, adjoint, -1, &keep);
+  EXPECT_LT((kept.mu - a.mu).norm(), 1e-12 * a.mu.norm());
+  EXPECT_LT((kept.Sigma - a.Sigma).norm(), 1e-12 * a.Sigma.norm());
 }
 
 TEST(SparseGp, InducingInputsAreDeterministicDistinctAndChecked) {

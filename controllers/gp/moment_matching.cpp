@@ -293,6 +293,25 @@ kernels::PairArgs pair_args(const TargetTerms& ta, const TargetTerms& tb, const 
   return args;
 }
 
+/// The reverse kernel's arguments for `pair` at adjoint s_bar, its products over the
+/// columns of PA and PB (n x pd each; the same matrix for a diagonal pair), its outputs
+/// into row, col (n), AGB, Z (pd x pd) and G_sum.
+kernels::PairVjpArgs reverse_args(const kernels::PairArgs& pair, const Matrix& PA, const Matrix& PB, double s_bar,
+                                  Vector& row, Vector& col, Matrix& AGB, Matrix& Z, double& G_sum) {
+  kernels::PairVjpArgs v;
+  v.pair = pair;
+  v.product_A = PA.data();
+  v.product_B = PB.data();
+  v.product_d = PA.cols();
+  v.s_bar = s_bar;
+  v.row = row.data();
+  v.col = col.data();
+  v.AGB = AGB.data();
+  v.G_sum = &G_sum;
+  v.Z = Z.data();
+  return v;
+}
+
 /// The pair loop's share of moment_match_vjp, made in moment_match's forward step
 /// (Linearisation's exact-mode terms): each pair's reverse kernel runs there with a unit
 /// adjoint and returns the forward sums too, from the same exponentials, bit for bit
@@ -343,18 +362,9 @@ class PairKeeper {
     col_.resize(n_);
     AGB_.resize(pd, pd);
     Zp_.resize(pd, pd);
-    kernels::PairVjpArgs v;
-    v.pair = args;
-    v.product_A = product_inputs_[ua].data();
-    v.product_B = a == b ? v.product_A : product_inputs_[ub].data();
-    v.product_d = pd;
-    v.s_bar = 1;
-    v.row = row_.data();
-    v.col = col_.data();
-    v.AGB = AGB_.data();
     double G_sum = 0;
-    v.G_sum = &G_sum;
-    v.Z = Zp_.data();
+    auto v = reverse_args(args, product_inputs_[ua], product_inputs_[a == b ? ua : ub], 1.0, row_, col_, AGB_, Zp_,
+                          G_sum);
     kernels::PairResult forward;
     v.forward = &forward;
     kernels::active().moment_pair_vjp(v);
@@ -591,8 +601,10 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       const auto& ta = targets[static_cast<std::size_t>(a)];
       const auto& tb = targets[static_cast<std::size_t>(b)];
       pair_terms(ta, tb, Sigma, p);
-      kernels::PairVjpArgs v;
-      v.pair = pair_args(ta, tb, p, gps[static_cast<std::size_t>(a)], gps[static_cast<std::size_t>(b)], a == b);
+      double G_sum = 0;
+      auto v = reverse_args(
+          pair_args(ta, tb, p, gps[static_cast<std::size_t>(a)], gps[static_cast<std::size_t>(b)], a == b),
+          product_of(a), product_of(a == b ? a : b), s_bar, row, col, AGB, Zp, G_sum);
       if (!exponent_all) {
         T_covered = p.T(covered, covered);
         v.pair.d = r;
@@ -600,17 +612,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
         v.pair.B = a == b ? v.pair.A : exponent_of(b).data();
         v.pair.T = T_covered.data();
       }
-      v.product_A = product_of(a).data();
-      v.product_B = a == b ? v.product_A : product_of(b).data();
-      v.product_d = pd;
       v.pair.work = work.data();
-      v.s_bar = s_bar;
-      v.row = row.data();
-      v.col = col.data();
-      v.AGB = AGB.data();
-      double G_sum = 0;
-      v.G_sum = &G_sum;
-      v.Z = Zp.data();
       kernel.moment_pair_vjp(v);
       // With M_ij = log Q_ij = log k_a,i + log k_b,j - 1/2 log|R| + 1/2 z_ij^T T z_ij:
       // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j (R^-T through the pair's C^-1):

@@ -73,17 +73,27 @@ void BM_MomentMatchingStep(benchmark::State& state) {
 BENCHMARK(BM_MomentMatchingStep)->Arg(170)->Arg(50)->Arg(100)->Arg(200)->Arg(400)->Arg(1000)
     ->Unit(benchmark::kMicrosecond);
 
-// Reverse mode through one step: all adjoints non-zero, as from an expected cost.
+/// Adjoints of a step's outputs, every one non-zero. `dense` false: a diagonal
+/// covariance adjoint, as the cost's Q gives the horizon's last state (the reverse pass
+/// then forms the E diagonal pairs only); true: a dense one, as every earlier state gets
+/// (all E (E + 1) / 2 pairs).
+PredictionAdjoint step_adjoint(bool dense) {
+  Matrix cov_bar = Matrix::Identity(kTargets, kTargets);
+  if (dense) cov_bar += 0.3 * (Matrix::Ones(kTargets, kTargets) - Matrix::Identity(kTargets, kTargets));
+  return {Vector::Ones(kTargets), cov_bar, Matrix::Constant(kInputs, kTargets, 0.1)};
+}
+
+// Reverse mode through one step, with all of Sigma's adjoint. Arg 1: step_adjoint's `dense`.
 void BM_MomentMatchingReverse(benchmark::State& state) {
   const auto model = synthetic_model(state.range(0));
   const Vector mu = Vector::Constant(kInputs, 0.5);
   const Matrix S = input_covariance();
-  const PredictionAdjoint adjoint{Vector::Ones(kTargets), Matrix::Identity(kTargets, kTargets),
-                                  Matrix::Constant(kInputs, kTargets, 0.1)};
+  const PredictionAdjoint adjoint = step_adjoint(state.range(1) != 0);
   for (auto _ : state) benchmark::DoNotOptimize(model.predict_vjp(mu, S, adjoint));
-  state.SetLabel("vector-Jacobian product, adjoints of (mu, Sigma)");
+  state.SetLabel(state.range(1) != 0 ? "VJP, dense covariance adjoint" : "VJP, diagonal covariance adjoint");
 }
-BENCHMARK(BM_MomentMatchingReverse)->Arg(170)->Arg(50)->Arg(100)->Arg(200)->Arg(400)->Arg(1000)
+BENCHMARK(BM_MomentMatchingReverse)
+    ->ArgsProduct({{170, 50, 100, 200, 400, 1000}, {0, 1}})
     ->Unit(benchmark::kMicrosecond);
 
 // A step and its reverse pass, as a cost and gradient take them inside a horizon: a
@@ -91,14 +101,10 @@ BENCHMARK(BM_MomentMatchingReverse)->Arg(170)->Arg(50)->Arg(100)->Arg(200)->Arg(
 // adjoint. Arg 1: 0, the forward step keeps nothing and the reverse pass forms its
 // pairs; 1, the forward step keeps its pair terms (gp::Linearisation) and the reverse
 // pass scales them.
-void BM_MomentMatchingStepAndReverse(benchmark::State& state) {
-  const auto model = synthetic_model(state.range(0));
-  const bool kept = state.range(1) != 0;
+void step_and_reverse(benchmark::State& state, const GpModel& model, bool kept) {
   const Vector mu = Vector::Constant(kInputs, 0.5);
   const Matrix S = input_covariance();
-  Matrix cov_bar = Matrix::Constant(kTargets, kTargets, 0.3);
-  cov_bar.diagonal().setOnes();
-  const PredictionAdjoint adjoint{Vector::Ones(kTargets), cov_bar, Matrix::Constant(kInputs, kTargets, 0.1)};
+  const PredictionAdjoint adjoint = step_adjoint(true);
   constexpr Eigen::Index states = 6;
   Linearisation keep;
   for (auto _ : state) {
@@ -108,6 +114,10 @@ void BM_MomentMatchingStepAndReverse(benchmark::State& state) {
         model.predict_vjp(mu, S, adjoint, PropagationMode::exact, kept ? &keep : nullptr, states));
   }
   state.SetLabel(kept ? "step keeping its pair terms + reverse from them" : "step + reverse forming its pairs");
+}
+
+void BM_MomentMatchingStepAndReverse(benchmark::State& state) {
+  step_and_reverse(state, synthetic_model(state.range(0)), state.range(1) != 0);
 }
 BENCHMARK(BM_MomentMatchingStepAndReverse)
     ->ArgsProduct({{50, 100, 170, 200, 400, 1000}, {0, 1}})
@@ -289,15 +299,26 @@ void BM_SparseMomentMatchingStep(benchmark::State& state) {
 }
 BENCHMARK(BM_SparseMomentMatchingStep)->Arg(25)->Arg(50)->Arg(100)->Arg(200)->Unit(benchmark::kMicrosecond);
 
+// Arg 1: step_adjoint's `dense`.
 void BM_SparseMomentMatchingReverse(benchmark::State& state) {
   const auto model = synthetic_sparse_model(1000, state.range(0));
   const Vector mu = Vector::Constant(kInputs, 0.5);
   const Matrix S = input_covariance();
-  const PredictionAdjoint adjoint{Vector::Ones(kTargets), Matrix::Identity(kTargets, kTargets),
-                                  Matrix::Constant(kInputs, kTargets, 0.1)};
+  const PredictionAdjoint adjoint = step_adjoint(state.range(1) != 0);
   for (auto _ : state) benchmark::DoNotOptimize(model.predict_vjp(mu, S, adjoint));
-  state.SetLabel("vector-Jacobian product, M inducing points");
+  state.SetLabel(state.range(1) != 0 ? "VJP, dense covariance adjoint, M inducing points"
+                                     : "VJP, diagonal covariance adjoint, M inducing points");
 }
-BENCHMARK(BM_SparseMomentMatchingReverse)->Arg(25)->Arg(50)->Arg(100)->Arg(200)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SparseMomentMatchingReverse)
+    ->ArgsProduct({{25, 50, 100, 200}, {0, 1}})
+    ->Unit(benchmark::kMicrosecond);
+
+// As BM_MomentMatchingStepAndReverse on a sparse model (Arg 1: the step keeps its pair terms).
+void BM_SparseMomentMatchingStepAndReverse(benchmark::State& state) {
+  step_and_reverse(state, synthetic_sparse_model(1000, state.range(0)), state.range(1) != 0);
+}
+BENCHMARK(BM_SparseMomentMatchingStepAndReverse)
+    ->ArgsProduct({{25, 50, 100, 200}, {0, 1}})
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace

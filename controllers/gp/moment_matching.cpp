@@ -551,9 +551,10 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
     keep_leading_block(out.Sigma, sigma_inputs);
     return out;
   }
-  // The others here: the n x n part (the adjoint G of the exponent, a few columns at a time, its row and
-  // column sums and A^T G B) in the dispatched kernel, the D x D algebra here. The
-  // buffers are kept between calls (per thread): no allocation per pair.
+  // The others here: the n x n part (the adjoint G of the exponent, a few columns at a
+  // time, its row and column sums and A^T G B) in the dispatched kernel, the D x D
+  // algebra here (PairKeeper's, in the full space of inputs). The buffers are kept
+  // between calls (per thread): no allocation per pair.
   //
   // The kernel forms the exponent over the inputs Sigma covers only (moment_match's
   // stochastic subspace): T's rows and columns of a deterministic input are exactly zero

@@ -89,6 +89,19 @@ GpStepModel::KeptLinearisation& GpStepModel::keep_entry(const Vector& input, Rev
   return kept_linear_.back();
 }
 
+std::optional<GpStepModel::KeptLinearisation> GpStepModel::take_entry(const Vector& input,
+                                                                      const Matrix* input_covariance) const {
+  std::optional<KeptLinearisation> entry;
+  for (auto it = kept_linear_.rbegin(); it != kept_linear_.rend(); ++it) {
+    if (it->input != input) continue;
+    if (input_covariance != nullptr && (!it->prediction || it->input_covariance != *input_covariance)) continue;
+    entry = std::move(*it);
+    kept_linear_.erase(std::next(it).base());
+    break;
+  }
+  return entry;
+}
+
 StateDistribution GpStepModel::step(const StateDistribution& state, const Vector& control,
                                     Reverse reverse) const {
   const bool will_differentiate = reverse != Reverse::none;
@@ -116,17 +129,9 @@ StepAdjoint GpStepModel::step_vjp(const StateDistribution& state, const Vector& 
     return gp::measured_step_vjp(kept_.prediction, next_mean_adjoint, next_covariance_adjoint);
   }
   if (state_inputs_.empty()) {
-    // The reverse sweep meets the steps last first: look from the back, and drop the
-    // entry once used.
-    const Vector input = stacked(state.mean, control);
-    for (auto it = kept_linear_.rbegin(); it != kept_linear_.rend(); ++it) {
-      if (it->input != input) continue;
-      auto adjoint = gp::propagate_vjp(model_, state, control, next_mean_adjoint, next_covariance_adjoint, mode_,
-                                       &it->linearisation);
-      kept_linear_.erase(std::next(it).base());
-      return adjoint;
-    }
-    return gp::propagate_vjp(model_, state, control, next_mean_adjoint, next_covariance_adjoint, mode_);
+    const auto kept = take_entry(stacked(state.mean, control));
+    return gp::propagate_vjp(model_, state, control, next_mean_adjoint, next_covariance_adjoint, mode_,
+                             kept ? &kept->linearisation : nullptr);
   }
   if (measured) {
     return gp::measured_step_vjp(scattered(model_.predict(model_input(state.mean, control), false, true)),
@@ -207,16 +212,8 @@ StepAdjoint GpStepModel::partial_step_vjp(const StateDistribution& state, const 
   for (Eigen::Index a = 0; a < k; ++a) {
     for (Eigen::Index b = 0; b < k; ++b) S(a, b) = state.covariance(at(a), at(b));
   }
-  // The forward step's prediction and terms when it kept them (the sweep meets the steps
-  // last first: look from the back, and drop the entry once used).
-  std::optional<KeptLinearisation> kept;
-  const Vector input = stacked(state.mean, control);
-  for (auto it = kept_linear_.rbegin(); it != kept_linear_.rend(); ++it) {
-    if (it->input != input || !it->prediction || it->input_covariance != S) continue;
-    kept = std::move(*it);
-    kept_linear_.erase(std::next(it).base());
-    break;
-  }
+  // The forward step's prediction and terms when it kept them.
+  const auto kept = take_entry(stacked(state.mean, control), &S);
   const auto delta = kept ? *kept->prediction : model_.predict(mu, S, mode_, with_noise_);
   const Matrix cov_bar = 0.5 * (next_covariance_adjoint + next_covariance_adjoint.transpose());
   Matrix Sigma_bar = cov_bar;  // Sigma' = Sigma + ...

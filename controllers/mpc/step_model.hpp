@@ -97,6 +97,10 @@ class GpStepModel final : public StepModel {
   };
   /// A new entry of kept_linear_ for a step at [x; u] followed by `reverse`.
   KeptLinearisation& keep_entry(const Vector& input, Reverse reverse) const;
+  /// The entry kept at [x; u] (with `input_covariance`: one with a prediction at that
+  /// input covariance), taken out of kept_linear_; nullopt when there is none. The
+  /// reverse sweep meets the steps last first, so the search starts from the back.
+  std::optional<KeptLinearisation> take_entry(const Vector& input, const Matrix* input_covariance = nullptr) const;
   /// `keep`: filled for partial_step_vjp.
   [[nodiscard]] StateDistribution partial_step(const StateDistribution& state, const Vector& control,
                                                KeptLinearisation* keep = nullptr) const;

@@ -224,10 +224,6 @@ struct PairTerms {
   Matrix T;
   double c0 = 0;
   Matrix S, C;  ///< scratch: Delta^1/2 Sigma Delta^1/2 and C
-  /// R^-T M
-  Matrix solve_transposed(const Matrix& M) const {
-    return root.asDiagonal() * C_inv.lazyProduct(root.cwiseInverse().asDiagonal() * M);
-  }
 };
 
 /// The pair's terms into p, whose storage is reused from pair to pair (at these sizes
@@ -265,6 +261,59 @@ void pair_terms(const TargetTerms& ta, const TargetTerms& tb, const Matrix& Sigm
   // Delta_ij = log Q_ij - log q_a,i - log q_b,j: -1/2 log|R| + 1/2 (a_i + b_j)^T T (a_i + b_j)
   // + 1/2 log|R_a| - s_a,i + the same for b.
   p.c0 = 0.5 * (ta.log_det_self + tb.log_det_self - log_det_C);
+}
+
+/// A pair's share of the input adjoint, added to mu_bar and Sigma_bar, from what its
+/// reverse kernel made (at the pair's adjoint): m = A^T row + B^T col (D), Z (D x D,
+/// symmetric) and G_sum. With R^-T = Delta^1/2 C^-1 Delta^-1/2 (root = Delta^1/2, C^-1
+/// D x D, the identity on a fixed input's row and column):
+///   mu_bar += R^-T m,
+///   Sigma_bar += 1/2 R^-T Z R^-1 - 1/2 G_sum R^-T Delta
+///              = 1/2 Delta^1/2 C^-1 (W C^-1 - G_sum I) Delta^1/2,  W = Delta^-1/2 Z Delta^-1/2,
+/// in coefficient loops on local storage (at these sizes a product's temporaries and
+/// packing cost more than its arithmetic). Sigma_bar is not symmetrised.
+void add_pair_input_adjoint(const Vector& root, const Matrix& C_inv, const Vector& m, const Matrix& Z, double G_sum,
+                            Vector& mu_bar, Matrix& Sigma_bar) {
+  const Eigen::Index D = root.size();
+  with_fixed_size<kFixedSizes>(D, [&]<int N>() {
+    const Eigen::Index d = N > 0 ? N : D;
+    thread_local std::vector<double> dynamic;
+    double local[N > 0 ? 3 * N * N + N : 1];
+    double* work = local;
+    if constexpr (N == 0) {
+      dynamic.resize(static_cast<std::size_t>(3 * d * d + d));
+      work = dynamic.data();
+    }
+    double *const inv_root = work, *const W = work + d, *const X = W + d * d, *const Y = X + d * d;
+    const double *const r = root.data(), *const Ci = C_inv.data(), *const z = Z.data();
+    for (Eigen::Index i = 0; i < d; ++i) inv_root[i] = 1.0 / r[i];
+    for (Eigen::Index i = 0; i < d; ++i) {
+      double v = 0;
+      for (Eigen::Index k = 0; k < d; ++k) v += Ci[i + k * d] * (m[k] * inv_root[k]);
+      mu_bar[i] += r[i] * v;
+    }
+    for (Eigen::Index j = 0; j < d; ++j) {
+      for (Eigen::Index i = 0; i < d; ++i) W[i + j * d] = z[i + j * d] * (inv_root[i] * inv_root[j]);
+    }
+    for (Eigen::Index j = 0; j < d; ++j) {
+      for (Eigen::Index i = 0; i < d; ++i) {
+        double v = 0;
+        for (Eigen::Index k = 0; k < d; ++k) v += W[i + k * d] * Ci[k + j * d];
+        X[i + j * d] = v;
+      }
+      X[j + j * d] -= G_sum;
+    }
+    for (Eigen::Index j = 0; j < d; ++j) {
+      for (Eigen::Index i = 0; i < d; ++i) {
+        double v = 0;
+        for (Eigen::Index k = 0; k < d; ++k) v += Ci[i + k * d] * X[k + j * d];
+        Y[i + j * d] = v;
+      }
+    }
+    for (Eigen::Index j = 0; j < d; ++j) {
+      for (Eigen::Index i = 0; i < d; ++i) Sigma_bar(i, j) += 0.5 * r[i] * Y[i + j * d] * r[j];
+    }
+  });
 }
 
 /// Zero outside the leading `size` rows and columns (size < 0: all kept).
@@ -368,23 +417,25 @@ class PairKeeper {
     kernels::PairResult forward;
     v.forward = &forward;
     kernels::active().moment_pair_vjp(v);
-    // R^-T on the covered block: Delta^1/2 C^-1 Delta^-1/2 (PairTerms::solve_transposed).
-    Rt_.setIdentity(D_, D_);
-    Rt_(space_.kept, space_.kept) = p.root.asDiagonal() * p.C_inv * p.root.cwiseInverse().asDiagonal();
-    // As moment_match_vjp's pair loop: mu-bar += R^-T (A^T row + B^T col) over every
-    // input, Sigma-bar += 1/2 R^-T Z R^-1 - 1/2 G_sum R^-T Delta.
-    const std::size_t index = ua * (ua + 1) / 2 + ub;
-    keep_.pair_mu[index] = Rt_ * (scaled_[ua].transpose() * row_ + scaled_[ub].transpose() * col_);
+    // Over every input: a fixed input's C^-1 is the identity, its Delta^1/2 from the
+    // lengthscales alone (R = Sigma Delta + I is the identity there).
+    const Vector* root = &p.root;
+    const Matrix* C_inv = &p.C_inv;
+    if (!space_.fixed.empty()) {
+      root_ = (inv_lambda_[ua] + inv_lambda_[ub]).sqrt().matrix();
+      C_inv_.setIdentity(D_, D_);
+      C_inv_(space_.kept, space_.kept) = p.C_inv;
+      root = &root_;
+      C_inv = &C_inv_;
+    }
+    m_.noalias() = scaled_[ua].transpose() * row_;
+    m_.noalias() += scaled_[ub].transpose() * col_;
     Z_.setZero(D_, D_);
     Z_(product_, product_) = Zp_;
-    RtDelta_.setZero(D_, D_);
-    RtDelta_(space_.kept, space_.kept) = p.root.asDiagonal() * p.C_inv * p.root.asDiagonal();
-    for (const auto f : space_.fixed) RtDelta_(f, f) = inv_lambda_[ua](f) + inv_lambda_[ub](f);
-    // D x D: coefficient loops (a blocked product's packing costs more at this size).
-    RtZ_.noalias() = Rt_.lazyProduct(Z_);
-    Matrix& out = keep_.pair_Sigma[index];
-    out.noalias() = (0.5 * RtZ_).lazyProduct(Rt_.transpose());
-    out -= (0.5 * G_sum) * RtDelta_;
+    const std::size_t index = ua * (ua + 1) / 2 + ub;
+    keep_.pair_mu[index].setZero(D_);
+    keep_.pair_Sigma[index].setZero(D_, D_);
+    add_pair_input_adjoint(*root, *C_inv, m_, Z_, G_sum, keep_.pair_mu[index], keep_.pair_Sigma[index]);
     return forward;
   }
 
@@ -395,8 +446,8 @@ class PairKeeper {
   std::vector<Eigen::Index> product_;
   std::vector<Eigen::ArrayXd> inv_lambda_;
   std::vector<Matrix> scaled_, product_inputs_;  ///< per target: nu Lambda^-1 (n x D), its product columns
-  Vector row_, col_;
-  Matrix AGB_, Zp_, Rt_, Z_, RtZ_, RtDelta_;
+  Vector row_, col_, m_, root_;
+  Matrix AGB_, Zp_, Z_, C_inv_;
 };
 
 }  // namespace
@@ -553,7 +604,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   }
   // The others here: the n x n part (the adjoint G of the exponent, a few columns at a
   // time, its row and column sums and A^T G B) in the dispatched kernel, the D x D
-  // algebra here (PairKeeper's, in the full space of inputs). The buffers are kept
+  // algebra in add_pair_input_adjoint, as PairKeeper does. The buffers are kept
   // between calls (per thread): no allocation per pair.
   //
   // The kernel forms the exponent over the inputs Sigma covers only (moment_match's
@@ -591,7 +642,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   };
   thread_local Matrix work;
   work.resize(kernels::pair_vjp_work_size(n, r, pd), 1);
-  Vector row(n), col(n);
+  Vector row(n), col(n), m(D);
   Matrix AGB(pd, pd), Zp(pd, pd), Z = Matrix::Zero(D, D), T_covered(r, r);
   const auto& kernel = kernels::active();
   thread_local PairTerms p;
@@ -616,22 +667,20 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       v.pair.work = work.data();
       kernel.moment_pair_vjp(v);
       // With M_ij = log Q_ij = log k_a,i + log k_b,j - 1/2 log|R| + 1/2 z_ij^T T z_ij:
-      // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j (R^-T through the pair's C^-1):
-      // summed with G, R^-T (A^T row + B^T col).
-      out.mu += p.solve_transposed(ta.scaled.transpose() * row + tb.scaled.transpose() * col);
+      // d M_ij / d mu = R^-T z_ij, with z_ij = a_i + b_j: summed with G, R^-T m,
+      // m = A^T row + B^T col.
+      m.noalias() = ta.scaled.transpose() * row;
+      m.noalias() += tb.scaled.transpose() * col;
       // d M_ij / d Sigma = 1/2 R^-T z z^T R^-1 - 1/2 R^-T Delta (dT = R^-1 dSigma R^-T);
       // summed with G, z z^T gives the kernel's
       // Z = A^T diag(row) A + B^T diag(col) B + A^T G B + (A^T G B)^T, symmetric (on the
-      // product inputs; zero elsewhere), and R^-T Z R^-1 = R^-T (R^-T Z)^T.
+      // product inputs; zero elsewhere).
       if (product_all) {
         Z = Zp;
       } else {
         Z(product, product) = Zp;
       }
-      const Matrix RtZ = p.solve_transposed(Z);
-      // R^-T Delta = Delta^1/2 C^-1 Delta^1/2
-      out.Sigma += 0.5 * p.solve_transposed(RtZ.transpose()) -
-                   0.5 * G_sum * (p.root.asDiagonal() * p.C_inv * p.root.asDiagonal());
+      add_pair_input_adjoint(p.root, p.C_inv, m, Z, G_sum, out.mu, out.Sigma);
     }
   }
   out.Sigma = 0.5 * (out.Sigma + out.Sigma.transpose()).eval();

@@ -4,6 +4,7 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <vector>
 #if defined(__x86_64__)
@@ -254,7 +255,10 @@ TEST(Kernels, PairReversePassOfEveryVariantMatchesPlainLoops) {
     const PairData data(n, d, 41, size);
     const auto PA = random_vector(n * pd, 51, 1.0), PB = random_vector(n * pd, 52, 1.0);
     const double c0 = 0.4 * size, s_bar = -0.7;
-    std::vector<double> work(static_cast<std::size_t>(pair_vjp_work_size(n, d, pd)));
+    // The workspace starts as NaN: a kernel that read a padded entry it had not written
+    // would turn its products into NaN.
+    std::vector<double> work(static_cast<std::size_t>(pair_vjp_work_size(n, d, pd)),
+                             std::numeric_limits<double>::quiet_NaN());
     const PairArgs general = data.general(c0, false, work.data()), diagonal = data.diagonal(c0, true, work.data());
     for (const PairArgs* args : {&general, &diagonal}) {
       const bool diag = args == &diagonal;
@@ -331,6 +335,15 @@ TEST(Kernels, PairReversePassOfEveryVariantMatchesPlainLoops) {
           EXPECT_EQ(cf, cv);
           EXPECT_EQ(agbf, agb);
           EXPECT_EQ(zf, zv);
+        }
+        // Without AGB (the moment-matching callers read Z alone): the same Z, bit for bit.
+        {
+          std::vector<double> rz(rv.size()), cz(cv.size()), zz(zv.size());
+          double gsz = 0;
+          PairVjpArgs vz{*args, s_bar, rz.data(), cz.data(), nullptr, &gsz, zz.data(), PA.data(), PBm.data(), pd};
+          available(k).moment_pair_vjp(vz);
+          EXPECT_EQ(zz, zv);
+          EXPECT_EQ(rz, rv);
         }
         // Round-off: a few ulp of the summed magnitudes (the sums reorder by vector
         // width, and exp against expm1 + 1 differ by an ulp of Q); 1e-13 of them.

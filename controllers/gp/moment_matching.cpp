@@ -344,9 +344,9 @@ kernels::PairArgs pair_args(const TargetTerms& ta, const TargetTerms& tb, const 
 
 /// The reverse kernel's arguments for `pair` at adjoint s_bar, its products over the
 /// columns of PA and PB (n x pd each; the same matrix for a diagonal pair), its outputs
-/// into row, col (n), AGB, Z (pd x pd) and G_sum.
+/// into row, col (n), Z (pd x pd) and G_sum.
 kernels::PairVjpArgs reverse_args(const kernels::PairArgs& pair, const Matrix& PA, const Matrix& PB, double s_bar,
-                                  Vector& row, Vector& col, Matrix& AGB, Matrix& Z, double& G_sum) {
+                                  Vector& row, Vector& col, Matrix& Z, double& G_sum) {
   kernels::PairVjpArgs v;
   v.pair = pair;
   v.product_A = PA.data();
@@ -355,7 +355,6 @@ kernels::PairVjpArgs reverse_args(const kernels::PairArgs& pair, const Matrix& P
   v.s_bar = s_bar;
   v.row = row.data();
   v.col = col.data();
-  v.AGB = AGB.data();
   v.G_sum = &G_sum;
   v.Z = Z.data();
   return v;
@@ -409,10 +408,9 @@ class PairKeeper {
     const auto pd = static_cast<Eigen::Index>(product_.size());
     row_.resize(n_);
     col_.resize(n_);
-    AGB_.resize(pd, pd);
     Zp_.resize(pd, pd);
     double G_sum = 0;
-    auto v = reverse_args(args, product_inputs_[ua], product_inputs_[a == b ? ua : ub], 1.0, row_, col_, AGB_, Zp_,
+    auto v = reverse_args(args, product_inputs_[ua], product_inputs_[a == b ? ua : ub], 1.0, row_, col_, Zp_,
                           G_sum);
     kernels::PairResult forward;
     v.forward = &forward;
@@ -447,7 +445,7 @@ class PairKeeper {
   std::vector<Eigen::ArrayXd> inv_lambda_;
   std::vector<Matrix> scaled_, product_inputs_;  ///< per target: nu Lambda^-1 (n x D), its product columns
   Vector row_, col_, m_, root_;
-  Matrix AGB_, Zp_, Z_, C_inv_;
+  Matrix Zp_, Z_, C_inv_;
 };
 
 }  // namespace
@@ -643,7 +641,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
   thread_local Matrix work;
   work.resize(kernels::pair_vjp_work_size(n, r, pd), 1);
   Vector row(n), col(n), m(D);
-  Matrix AGB(pd, pd), Zp(pd, pd), Z = Matrix::Zero(D, D), T_covered(r, r);
+  Matrix Zp(pd, pd), Z = Matrix::Zero(D, D), T_covered(r, r);
   const auto& kernel = kernels::active();
   thread_local PairTerms p;
   for (Eigen::Index a = 0; a < E; ++a) {
@@ -656,7 +654,7 @@ InputAdjoint moment_match_vjp(std::span<const GaussianProcess> gps, const Vector
       double G_sum = 0;
       auto v = reverse_args(
           pair_args(ta, tb, p, gps[static_cast<std::size_t>(a)], gps[static_cast<std::size_t>(b)], a == b),
-          product_of(a), product_of(a == b ? a : b), s_bar, row, col, AGB, Zp, G_sum);
+          product_of(a), product_of(a == b ? a : b), s_bar, row, col, Zp, G_sum);
       if (!exponent_all) {
         T_covered = p.T(covered, covered);
         v.pair.d = r;

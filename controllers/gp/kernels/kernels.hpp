@@ -54,11 +54,12 @@ constexpr std::ptrdiff_t pair_work_size(std::ptrdiff_t n, std::ptrdiff_t d) {
   return 3 * np * d + 10 * np;
 }
 /// The doubles PairArgs::work needs in the reverse pass, whose products run over pd
-/// inputs: moment_pair's, then G B (np x pd), a group of G's columns (or n x pd), G's
-/// diagonal and a padded copy of B (np x pd).
+/// inputs: moment_pair's, then G B (np x pd), a group of G's 8 columns, G's diagonal, a
+/// padded copy of B (np x pd), Z's two stacked factors (2 np x pd each) and their
+/// product (pd x pd).
 constexpr std::ptrdiff_t pair_vjp_work_size(std::ptrdiff_t n, std::ptrdiff_t d, std::ptrdiff_t pd) {
   const std::ptrdiff_t np = panel_padded(n);
-  return pair_work_size(n, d) + np * pd + np * (pd > 8 ? pd : 8) + np + np * pd;
+  return pair_work_size(n, d) + np * pd + np * 8 + np + np * pd + 4 * np * pd + pd * pd;
 }
 struct PairResult {
   double quadratic = 0;  ///< beta_a^T (Q - q_a q_b^T) beta_b
@@ -68,8 +69,8 @@ struct PairResult {
 /// The reverse pass of one pair: with the uncentred Q of moment_pair and
 ///   G = s_bar (beta_a beta_b^T - K_inv) o Q   (K_inv term only when not null),
 /// writes row = G 1, col = G^T 1 (n each) and G_sum = 1^T G 1, and, over the n x p
-/// matrices product_A, product_B (product_d < 0: pair.A, pair.B, p = pair.d), AGB =
-/// product_A^T G product_B and, where not null, Z = product_A^T diag(row) product_A +
+/// matrices product_A, product_B (product_d < 0: pair.A, pair.B, p = pair.d), where not
+/// null, AGB = product_A^T G product_B and Z = product_A^T diag(row) product_A +
 /// product_B^T diag(col) product_B + AGB + AGB^T (p x p each). The exponent reads pair.A,
 /// B and T only, so a caller may pass there the inputs that Sigma covers, and the
 /// products over other columns. pair.work is the workspace,

@@ -724,6 +724,49 @@ constexpr std::ptrdiff_t kUpdateColumns = 2 * kColumns;
 static_assert(kUpdateColumns == 8 && kUpdateColumns <= kBlock, "with_update_count's cases; a symmetric pair's "
               "update shares one first block");
 
+/// out(k0.., l0..) of out = L^T R, a KR x KC block: lanes down the columns, one
+/// horizontal sum per entry (see transposed_product).
+template <int KR, int KC>
+void transposed_block(const double* L, const double* R, std::ptrdiff_t len, std::ptrdiff_t pd, std::ptrdiff_t k0,
+                      std::ptrdiff_t l0, double* out) {
+  Lane acc[KR][KC]{};
+  for (std::ptrdiff_t i = 0; i < len; i += kLane) {
+    Lane l[KR], r[KC];
+    for (int k = 0; k < KR; ++k) l[k] = load(L + (k0 + k) * len + i);
+    for (int c = 0; c < KC; ++c) r[c] = load(R + (l0 + c) * len + i);
+    for (int k = 0; k < KR; ++k) {
+      for (int c = 0; c < KC; ++c) acc[k][c] = l[k] * r[c] + acc[k][c];
+    }
+  }
+  for (int k = 0; k < KR; ++k) {
+    for (int c = 0; c < KC; ++c) out[(l0 + c) * pd + k0 + k] = lane_sum(acc[k][c]);
+  }
+}
+
+/// out = L^T R (pd x pd), L and R len x pd column-major with leading dimension len, a
+/// whole number of vectors: blocks of up to 3 x 3 entries, 9 accumulators and 6 loads
+/// in the registers of any vector width.
+void transposed_product(const double* L, const double* R, std::ptrdiff_t len, std::ptrdiff_t pd, double* out) {
+  constexpr std::ptrdiff_t kEdge = 3;
+  for (std::ptrdiff_t k0 = 0; k0 < pd; k0 += kEdge) {
+    for (std::ptrdiff_t l0 = 0; l0 < pd; l0 += kEdge) {
+      const std::ptrdiff_t rows = std::min(kEdge, pd - k0), cols = std::min(kEdge, pd - l0);
+      const auto run = [&]<int KR>() {
+        switch (cols) {
+          case 3: transposed_block<KR, 3>(L, R, len, pd, k0, l0, out); break;
+          case 2: transposed_block<KR, 2>(L, R, len, pd, k0, l0, out); break;
+          default: transposed_block<KR, 1>(L, R, len, pd, k0, l0, out); break;
+        }
+      };
+      switch (rows) {
+        case 3: run.template operator()<3>(); break;
+        case 2: run.template operator()<2>(); break;
+        default: run.template operator()<1>(); break;
+      }
+    }
+  }
+}
+
 /// f.template operator()<count>() for count in 1..kUpdateColumns.
 template <typename F>
 void with_update_count(std::ptrdiff_t count, F&& f) {
@@ -762,9 +805,9 @@ void moment_pair_vjp(const PairVjpArgs& v) {
   // (symmetric) G only, and symmetric_update adds the mirrored part.
   double* const rows = a.work + 2 * np * d;
   double* const GB_store = a.work + pair_work_size(n, d);  // np x pd
-  double* const group = GB_store + np * pd;                // kUpdateColumns x np, then n x pd
-  double* const diag = group + np * std::max<std::ptrdiff_t>(pd, kUpdateColumns);  // np: L's diagonal
-  double* const B_padded = diag + np;                                        // np x pd: B, zero past n
+  double* const group = GB_store + np * pd;                // kUpdateColumns x np
+  double* const diag = group + np * kUpdateColumns;        // np: L's diagonal
+  double* const B_padded = diag + np;                      // np x pd: B, zero past n; then Z's factors
   std::fill(rows, rows + np, 0.0);
   std::fill(GB_store, GB_store + np * pd, 0.0);
   if (p.symmetric) {
@@ -859,21 +902,48 @@ void moment_pair_vjp(const PairVjpArgs& v) {
       v.forward->trace += trace[l];
     }
   }
-  // The pd x n x pd products, as coefficient loops: at these sizes a blocked product's
-  // packing of A^T costs more than its arithmetic.
-  MapM AGB(v.AGB, pd, pd);
-  AGB.noalias() = A.transpose().lazyProduct(GB);
+  if (v.AGB != nullptr) {
+    // As coefficient loops: at these sizes a blocked product's packing of A^T costs
+    // more than its arithmetic.
+    MapM AGB(v.AGB, pd, pd);
+    AGB.noalias() = A.transpose().lazyProduct(GB);
+  }
   if (v.Z != nullptr) {
-    MapM Z(v.Z, pd, pd), scaled(group, n, pd);
-    scaled.noalias() = row.asDiagonal() * A;
-    Z.noalias() = A.transpose().lazyProduct(scaled);
-    if (p.symmetric && A.data() == B.data()) {
-      Z *= 2.0;  // B = A and col = row
-    } else {
-      scaled.noalias() = col.asDiagonal() * B;
-      Z.noalias() += B.transpose().lazyProduct(scaled);
+    // Z = P + P^T with one product P = L^T R over stacked columns, zero past n:
+    //   L = [A; B], R = [G B + 1/2 diag(row) A; 1/2 diag(col) B],
+    // P = A^T G B + 1/2 (A^T diag(row) A + B^T diag(col) B), the halves symmetric; a
+    // symmetric pair's (B = A, col = row) L = A, R = G B + diag(row) A. One pd x 2n x pd
+    // product in place of three pd x n x pd ones, each of whose entries was a dot
+    // product with its own horizontal sum.
+    const bool same = p.symmetric && A.data() == B.data();
+    const std::ptrdiff_t len = same ? np : 2 * np;
+    double* const L = B_padded + np * pd;  // len x pd each
+    double* const R = L + 2 * np * pd;
+    double* const P = R + 2 * np * pd;  // pd x pd
+    const double half = same ? 1.0 : 0.5;
+    for (std::ptrdiff_t k = 0; k < pd; ++k) {
+      double *const l = L + k * len, *const r = R + k * len;
+      const double *const ak = A.data() + k * n, *const gb = GB_store + k * np;
+      for (std::ptrdiff_t i = 0; i < n; ++i) {
+        l[i] = ak[i];
+        r[i] = gb[i] + half * row[i] * ak[i];
+      }
+      std::fill(l + n, l + np, 0.0);
+      std::fill(r + n, r + np, 0.0);
+      if (!same) {
+        const double* const bk = B.data() + k * n;
+        for (std::ptrdiff_t i = 0; i < n; ++i) {
+          l[np + i] = bk[i];
+          r[np + i] = 0.5 * col[i] * bk[i];
+        }
+        std::fill(l + np + n, l + 2 * np, 0.0);
+        std::fill(r + np + n, r + 2 * np, 0.0);
+      }
     }
-    Z += AGB + AGB.transpose();
+    transposed_product(L, R, len, pd, P);
+    for (std::ptrdiff_t c = 0; c < pd; ++c) {
+      for (std::ptrdiff_t r = 0; r < pd; ++r) v.Z[c * pd + r] = P[c * pd + r] + P[r * pd + c];
+    }
   }
 }
 

@@ -711,6 +711,69 @@ TEST(MomentMatching, EveryInputCountMatchesTheLongDoubleReference) {
   }
 }
 
+// The reverse pass's D x D algebra runs on unrolled local storage up to 12 inputs and on
+// per-thread storage above (moment_matching.cpp, add_pair_input_adjoint). At D = 5 and
+// 13, with one fixed input (a control), the directional derivatives of the adjoint loss
+// along random directions of mu and of a symmetric Sigma, against central differences,
+// through the pass that forms its pairs and through the forward step's kept terms.
+TEST(MomentMatching, ReverseModeAtEveryInputCountMatchesCentralDifferences) {
+  for (const Eigen::Index D : {5, 13}) {
+    SCOPED_TRACE("D = " + std::to_string(D));
+    const Matrix X = random_inputs(30, D, 90 + static_cast<std::uint64_t>(D), -1, 1);
+    std::vector<GaussianProcess> gps;
+    for (int a = 0; a < 2; ++a) {
+      Vector y(30);
+      for (Eigen::Index i = 0; i < 30; ++i) y(i) = smooth_function(X.row(i).transpose(), a);
+      Hyperparameters h = some_hyper(D);
+      if (a == 1) h.log_lengthscale = h.log_lengthscale.reverse();
+      gps.emplace_back(X, y, h);
+    }
+    Random r(31 + static_cast<std::uint64_t>(D));
+    Matrix F(D, D);
+    for (Eigen::Index i = 0; i < F.size(); ++i) F.data()[i] = r.normal();
+    Matrix Sigma = 0.1 * (F * F.transpose()) / static_cast<double>(D);
+    Sigma.row(D - 1).setZero();  // the last input fixed at its mean
+    Sigma.col(D - 1).setZero();
+    const Vector mu = X.row(4).transpose().array() + 0.05;
+    PredictionAdjoint adj{Vector(2), Matrix(2, 2), Matrix(D, 2)};
+    for (Eigen::Index i = 0; i < 2; ++i) adj.mean(i) = r.normal();
+    for (Eigen::Index i = 0; i < 4; ++i) adj.covariance(i) = r.normal();
+    for (Eigen::Index i = 0; i < 2 * D; ++i) adj.input_output_covariance(i) = r.normal();
+    Vector dmu(D);
+    for (Eigen::Index i = 0; i < D; ++i) dmu(i) = r.normal();
+    // A symmetric direction on the covered block (Sigma - h dS stays a covariance).
+    Matrix G(D, D);
+    for (Eigen::Index i = 0; i < G.size(); ++i) G.data()[i] = r.normal();
+    Matrix dS = 0.5 * (G + G.transpose());
+    dS.row(D - 1).setZero();
+    dS.col(D - 1).setZero();
+    Linearisation keep;
+    (void)moment_match(gps, mu, Sigma, false, &keep);
+    const auto formed = moment_match_vjp(gps, mu, Sigma, adj);
+    const auto kept = moment_match_vjp(gps, mu, Sigma, adj, -1, &keep);
+    // Central differences, step 1e-4, tolerance 1e-6 relative + 1e-8 (as
+    // ReverseModeMatchesCentralDifferences: round-off and truncation both ~1e-9 there).
+    const double h = 1e-4;
+    const double fd_mu =
+        (adjoint_loss(gps, mu + h * dmu, Sigma, adj) - adjoint_loss(gps, mu - h * dmu, Sigma, adj)) / (2 * h);
+    const double fd_S = (adjoint_loss(gps, mu, Sigma + h * dS, adj) - adjoint_loss(gps, mu, Sigma - h * dS, adj)) / (2 * h);
+    for (const auto* g : {&formed, &kept}) {
+      SCOPED_TRACE(g == &formed ? "pairs formed in the reverse pass" : "the forward step's kept pair terms");
+      EXPECT_NEAR(g->mu.dot(dmu), fd_mu, 1e-6 * std::abs(fd_mu) + 1e-8);
+      EXPECT_NEAR(g->Sigma.cwiseProduct(dS).sum(), fd_S, 1e-6 * std::abs(fd_S) + 1e-8);
+      EXPECT_LT((g->Sigma - g->Sigma.transpose()).norm(), 1e-14 * (1 + g->Sigma.norm()));
+    }
+    // The fixed input's row of the adjoint: a variance on it makes Sigma + t E positive
+    // semi-definite for t >= 0 only, so a one-sided difference (tolerance: the
+    // truncation, ~h of the second derivative, 1e-3 relative at these sizes).
+    Matrix E = Matrix::Zero(D, D);
+    E(D - 1, D - 1) = 1.0;
+    const double fd_fixed = (adjoint_loss(gps, mu, Sigma + h * E, adj) - adjoint_loss(gps, mu, Sigma, adj)) / h;
+    EXPECT_NEAR(formed.Sigma(D - 1, D - 1), fd_fixed, 1e-3 * std::abs(fd_fixed) + 1e-6);
+    EXPECT_NEAR(kept.Sigma(D - 1, D - 1), fd_fixed, 1e-3 * std::abs(fd_fixed) + 1e-6);
+  }
+}
+
 TEST(MomentMatching, FullJacobiansAgreeWithTheReverseModeAndDifferences) {
   const auto gps = two_gps();
   const Vector mu = (Vector(3) << -0.1, 0.4, 0.2).finished();

@@ -587,6 +587,18 @@ TEST(Kernels, PointMomentsOfEveryVariantMatchAPlainEvaluation) {
       const auto bare = available(variant).point_moments(value_only);
       EXPECT_EQ(bare.mean, r.mean);
       EXPECT_EQ(bare.variance, r.variance);
+      // k^T K^-1 k alone (moment matching's q^T K^-1 q), of the variant's own k: the
+      // plain |L k|^2 to round-off, and the variance's own walk over the panels, so sf^2
+      // less it is the variance bit for bit.
+      std::vector<double> iq_work(static_cast<std::size_t>(panel_padded(n)), std::numeric_limits<double>::quiet_NaN());
+      InverseQuadraticArgs iq;
+      iq.n = n;
+      iq.L_inv_panels = panels.data();
+      iq.v = k_out.data();
+      iq.work = iq_work.data();
+      const double kKk = available(variant).inverse_quadratic(iq);
+      EXPECT_NEAR(kKk, squared, 1e-12 * (1 + squared));
+      EXPECT_EQ(std::max(std::exp(log_sf2) - kKk, 0.0), r.variance);
     }
   }
 }

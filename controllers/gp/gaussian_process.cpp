@@ -84,26 +84,14 @@ double GaussianProcess::inverse_quadratic(const Vector& v) const {
   const Eigen::Index n = X_.rows();
   require(v.size() == n, ErrorCode::bad_argument, "inverse_quadratic: one entry per training row is needed");
   if (sparse_) return v.dot(K_inv_ * v);
-  // The panel form of kernels.hpp: panel p holds rows [8p, 8p + 8) of L^-1 as p + 1
-  // row-major 8 x 8 tiles. Zeros past n on both sides.
-  constexpr Eigen::Index r = kernels::kPanelRows;
-  const Eigen::Index np = kernels::panel_padded(n);
-  Vector padded = Vector::Zero(np);
-  padded.head(n) = v;
-  double sum = 0;
-  const double* panel = L_inv_panels_.data();
-  for (Eigen::Index p = 0; p < np / r; ++p) {
-    const Eigen::Index width = (p + 1) * r;
-    for (Eigen::Index row = 0; row < r; ++row) {
-      double h = 0;
-      for (Eigen::Index c = 0; c < width; c += r) {
-        h += Eigen::Map<const Eigen::Matrix<double, r, 1>>(panel + r * (c + row)).dot(padded.segment<r>(c));
-      }
-      sum += h * h;
-    }
-    panel += r * width;
-  }
-  return sum;
+  thread_local Vector work;
+  work.resize(kernels::panel_padded(n));
+  kernels::InverseQuadraticArgs args;
+  args.n = n;
+  args.L_inv_panels = L_inv_panels_.data();
+  args.v = v.data();
+  args.work = work.data();
+  return kernels::active().inverse_quadratic(args);
 }
 
 Vector GaussianProcess::kernel_vector(const Eigen::Ref<const Vector>& x) const {

@@ -15,6 +15,7 @@ namespace gpmpc::gp::kernels {
   void kernel_vector(const KernelVectorArgs&);        \
   EvidenceResult sparse_evidence(const SparseEvidenceArgs&); \
   void quadratic_forms(const QuadraticFormArgs&);            \
+  double inverse_quadratic(const InverseQuadraticArgs&);     \
   }
 GPMPC_DECLARE_VARIANT(baseline)
 GPMPC_DECLARE_VARIANT(v3)
@@ -45,9 +46,9 @@ void pack_triangle_panels(std::ptrdiff_t n, const double* L, double* out) {
 
 namespace {
 
-const KernelTable kBaseline{"x86-64", &baseline::moment_pair, &baseline::evidence, &baseline::point_moments, &baseline::moment_pair_vjp, &baseline::kernel_vector, &baseline::sparse_evidence, &baseline::quadratic_forms};
-const KernelTable kV3{"x86-64-v3", &v3::moment_pair, &v3::evidence, &v3::point_moments, &v3::moment_pair_vjp, &v3::kernel_vector, &v3::sparse_evidence, &v3::quadratic_forms};
-const KernelTable kV4{"x86-64-v4", &v4::moment_pair, &v4::evidence, &v4::point_moments, &v4::moment_pair_vjp, &v4::kernel_vector, &v4::sparse_evidence, &v4::quadratic_forms};
+const KernelTable kBaseline{"x86-64", &baseline::moment_pair, &baseline::evidence, &baseline::point_moments, &baseline::moment_pair_vjp, &baseline::kernel_vector, &baseline::sparse_evidence, &baseline::quadratic_forms, &baseline::inverse_quadratic};
+const KernelTable kV3{"x86-64-v3", &v3::moment_pair, &v3::evidence, &v3::point_moments, &v3::moment_pair_vjp, &v3::kernel_vector, &v3::sparse_evidence, &v3::quadratic_forms, &v3::inverse_quadratic};
+const KernelTable kV4{"x86-64-v4", &v4::moment_pair, &v4::evidence, &v4::point_moments, &v4::moment_pair_vjp, &v4::kernel_vector, &v4::sparse_evidence, &v4::quadratic_forms, &v4::inverse_quadratic};
 
 std::vector<const KernelTable*> detect() {
   std::vector<const KernelTable*> tables{&kBaseline};

@@ -191,6 +191,15 @@ struct KernelVectorArgs : KernelPoint {
   double* out = nullptr;  ///< n
 };
 
+/// |L_inv v|^2 = v^T K^-1 v, L_inv in the panel form of pack_triangle_panels: the walk
+/// over the factor that point_moments takes for the variance.
+struct InverseQuadraticArgs {
+  std::ptrdiff_t n = 0;
+  const double* L_inv_panels = nullptr;
+  const double* v = nullptr;  ///< n
+  double* work = nullptr;     ///< panel_padded(n)
+};
+
 struct KernelTable {
   std::string_view name;  ///< "x86-64", "x86-64-v3" or "x86-64-v4"
   PairResult (*moment_pair)(const PairArgs&);
@@ -200,6 +209,7 @@ struct KernelTable {
   void (*kernel_vector)(const KernelVectorArgs&);
   EvidenceResult (*sparse_evidence)(const SparseEvidenceArgs&);  ///< factorised false: K_mm needs more jitter
   void (*quadratic_forms)(const QuadraticFormArgs&);
+  double (*inverse_quadratic)(const InverseQuadraticArgs&);
 };
 
 /// The table for this CPU (the best variant it supports). GPMPC_ISA=x86-64 |

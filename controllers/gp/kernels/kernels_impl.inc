@@ -1050,6 +1050,49 @@ void kernel_vector(const KernelVectorArgs& a) {
   k = (a.log_sf2 - 0.5 * k.array()).exp().matrix();
 }
 
+namespace {
+/// |L_inv x|^2 over the panel form of L_inv (pack_triangle_panels), x padded with zeros
+/// to np: panel by panel, h = L_inv x over the panel's rows (eight dot products, reduced
+/// once per panel), and, with v not null, v += panel^T h while the panel is still in L1,
+/// so that v (np, zeroed here) ends as L_inv^T L_inv x.
+double panel_walk(const double* panels, std::ptrdiff_t np, const double* x, double* v_out) {
+  using Block = Eigen::Matrix<double, kPanelRows, 1>;
+  using Rows = Eigen::Matrix<double, kPanelRows, kPanelRows>;
+  if (v_out != nullptr) std::fill(v_out, v_out + np, 0.0);
+  double squared = 0;
+  const double* panel = panels;
+  for (std::ptrdiff_t p = 0; p < np / kPanelRows; ++p) {
+    const std::ptrdiff_t width = (p + 1) * kPanelRows;
+    Rows acc = Rows::Zero();  // column r: the partial sums of row r
+    for (std::ptrdiff_t c = 0; c < width; c += kPanelRows) {
+      const Block xc = Eigen::Map<const Block>(x + c);
+      for (std::ptrdiff_t row = 0; row < kPanelRows; ++row)
+        acc.col(row) += Eigen::Map<const Block>(panel + kPanelRows * (c + row)).cwiseProduct(xc);
+    }
+    const Block h = acc.colwise().sum().transpose();
+    squared += h.squaredNorm();
+    if (v_out != nullptr) {
+      for (std::ptrdiff_t c = 0; c < width; c += kPanelRows) {
+        Block vc = Eigen::Map<Block>(v_out + c);
+        for (std::ptrdiff_t row = 0; row < kPanelRows; ++row)
+          vc += h(row) * Eigen::Map<const Block>(panel + kPanelRows * (c + row));
+        Eigen::Map<Block>(v_out + c) = vc;
+      }
+    }
+    panel += kPanelRows * width;
+  }
+  return squared;
+}
+}  // namespace
+
+double inverse_quadratic(const InverseQuadraticArgs& a) {
+  const FlushSubnormals flush;
+  const std::ptrdiff_t np = panel_padded(a.n);
+  std::copy(a.v, a.v + a.n, a.work);
+  std::fill(a.work + a.n, a.work + np, 0.0);
+  return panel_walk(a.L_inv_panels, np, a.work, nullptr);
+}
+
 PointResult point_moments(const PointArgs& a) {
   const FlushSubnormals flush;
   const std::ptrdiff_t n = a.n, d = a.d, np = panel_padded(n);
@@ -1065,34 +1108,8 @@ PointResult point_moments(const PointArgs& a) {
   k_pad.tail(np - n).setZero();
   PointResult r;
   r.mean = k.dot(beta);
-  // Panel by panel: h = (L_inv k) over the panel's rows (eight dot products, reduced once
-  // per panel), then v += panel^T h while the panel is still in L1. v ends as K^-1 k.
-  using Block = Eigen::Matrix<double, kPanelRows, 1>;
-  using Rows = Eigen::Matrix<double, kPanelRows, kPanelRows>;
   const bool want_v = a.variance_gradient != nullptr;
-  if (want_v) v.setZero();
-  double squared = 0;
-  const double* panel = a.L_inv_panels;
-  for (std::ptrdiff_t p = 0; p < np / kPanelRows; ++p) {
-    const std::ptrdiff_t width = (p + 1) * kPanelRows;
-    Rows acc = Rows::Zero();  // column r: the partial sums of row r
-    for (std::ptrdiff_t c = 0; c < width; c += kPanelRows) {
-      const Block kc = Eigen::Map<const Block>(a.work + c);
-      for (std::ptrdiff_t row = 0; row < kPanelRows; ++row)
-        acc.col(row) += Eigen::Map<const Block>(panel + kPanelRows * (c + row)).cwiseProduct(kc);
-    }
-    const Block h = acc.colwise().sum().transpose();
-    squared += h.squaredNorm();
-    if (want_v) {
-      for (std::ptrdiff_t c = 0; c < width; c += kPanelRows) {
-        Block vc = Eigen::Map<Block>(v.data() + c);
-        for (std::ptrdiff_t row = 0; row < kPanelRows; ++row)
-          vc += h(row) * Eigen::Map<const Block>(panel + kPanelRows * (c + row));
-        Eigen::Map<Block>(v.data() + c) = vc;
-      }
-    }
-    panel += kPanelRows * width;
-  }
+  const double squared = panel_walk(a.L_inv_panels, np, a.work, want_v ? v.data() : nullptr);
   r.variance = std::max(std::exp(a.log_sf2) - squared, 0.0);
   // d k_i / dx = -k_i Lambda^-1 (x - X_i): a gradient is Lambda^-1 (x sum w - X^T w), with
   // w = k o beta for the mean and w = k o K^-1 k for the variance. Each column of X is

@@ -194,18 +194,22 @@ TEST(Training, NotPositiveDefiniteEvenWithJitterIsAClearError) {
 
 // --- uncertainty propagation -------------------------------------------------------
 
-std::vector<GaussianProcess> two_gps() {
-  const Matrix X = random_inputs(40, 3, 41);
+/// Two GPs on the rows of X (D inputs), on smooth_function's first two targets, the
+/// second with some_hyper's lengthscales reversed.
+std::vector<GaussianProcess> two_gps_on(const Matrix& X) {
+  const Eigen::Index D = X.cols();
   std::vector<GaussianProcess> gps;
   for (int a = 0; a < 2; ++a) {
-    Vector y(40);
-    for (Eigen::Index i = 0; i < 40; ++i) y(i) = smooth_function(X.row(i).transpose(), a);
-    Hyperparameters h = some_hyper(3);
+    Vector y(X.rows());
+    for (Eigen::Index i = 0; i < X.rows(); ++i) y(i) = smooth_function(X.row(i).transpose(), a);
+    Hyperparameters h = some_hyper(D);
     if (a == 1) h.log_lengthscale = h.log_lengthscale.reverse();
     gps.emplace_back(X, y, h);
   }
   return gps;
 }
+
+std::vector<GaussianProcess> two_gps() { return two_gps_on(random_inputs(40, 3, 41)); }
 
 class MomentMatchingVsMonteCarlo : public testing::TestWithParam<int> {};
 
@@ -680,14 +684,7 @@ TEST(MomentMatching, CovarianceKeepsItsDigitsOnIllConditionedShippedModels) {
 TEST(MomentMatching, EveryInputCountMatchesTheLongDoubleReference) {
   for (const Eigen::Index D : {3, 6, 12, 13, 16}) {
     const Matrix X = random_inputs(30, D, 70 + static_cast<std::uint64_t>(D), -1, 1);
-    std::vector<GaussianProcess> gps;
-    for (int a = 0; a < 2; ++a) {
-      Vector y(30);
-      for (Eigen::Index i = 0; i < 30; ++i) y(i) = smooth_function(X.row(i).transpose(), a);
-      Hyperparameters h = some_hyper(D);
-      if (a == 1) h.log_lengthscale = h.log_lengthscale.reverse();
-      gps.emplace_back(X, y, h);
-    }
+    const auto gps = two_gps_on(X);
     Random r(5 + static_cast<std::uint64_t>(D));
     Matrix F(D, D);
     for (Eigen::Index i = 0; i < F.size(); ++i) F.data()[i] = r.normal();
@@ -720,14 +717,7 @@ TEST(MomentMatching, ReverseModeAtEveryInputCountMatchesCentralDifferences) {
   for (const Eigen::Index D : {5, 13}) {
     SCOPED_TRACE("D = " + std::to_string(D));
     const Matrix X = random_inputs(30, D, 90 + static_cast<std::uint64_t>(D), -1, 1);
-    std::vector<GaussianProcess> gps;
-    for (int a = 0; a < 2; ++a) {
-      Vector y(30);
-      for (Eigen::Index i = 0; i < 30; ++i) y(i) = smooth_function(X.row(i).transpose(), a);
-      Hyperparameters h = some_hyper(D);
-      if (a == 1) h.log_lengthscale = h.log_lengthscale.reverse();
-      gps.emplace_back(X, y, h);
-    }
+    const auto gps = two_gps_on(X);
     Random r(31 + static_cast<std::uint64_t>(D));
     Matrix F(D, D);
     for (Eigen::Index i = 0; i < F.size(); ++i) F.data()[i] = r.normal();

@@ -915,32 +915,30 @@ void moment_pair_vjp(const PairVjpArgs& v) {
     // symmetric pair's (B = A, col = row) L = A, R = G B + diag(row) A. One pd x 2n x pd
     // product in place of three pd x n x pd ones, each of whose entries was a dot
     // product with its own horizontal sum.
+    // A symmetric pair's L = A is B_padded already (B = A, zero past n).
     const bool same = p.symmetric && A.data() == B.data();
     const std::ptrdiff_t len = same ? np : 2 * np;
-    double* const L = B_padded + np * pd;  // len x pd each
-    double* const R = L + 2 * np * pd;
-    double* const P = R + 2 * np * pd;  // pd x pd
+    double* const stacked = B_padded + np * pd;  // L of a general pair, len x pd
+    double* const R = stacked + 2 * np * pd;     // len x pd
+    double* const P = R + 2 * np * pd;           // pd x pd
     const double half = same ? 1.0 : 0.5;
     for (std::ptrdiff_t k = 0; k < pd; ++k) {
-      double *const l = L + k * len, *const r = R + k * len;
+      double* const r = R + k * len;
       const double *const ak = A.data() + k * n, *const gb = GB_store + k * np;
-      for (std::ptrdiff_t i = 0; i < n; ++i) {
-        l[i] = ak[i];
-        r[i] = gb[i] + half * row[i] * ak[i];
-      }
-      std::fill(l + n, l + np, 0.0);
+      for (std::ptrdiff_t i = 0; i < n; ++i) r[i] = gb[i] + half * row[i] * ak[i];
       std::fill(r + n, r + np, 0.0);
       if (!same) {
+        double* const l = stacked + k * len;
         const double* const bk = B.data() + k * n;
-        for (std::ptrdiff_t i = 0; i < n; ++i) {
-          l[np + i] = bk[i];
-          r[np + i] = 0.5 * col[i] * bk[i];
-        }
+        std::copy(ak, ak + n, l);
+        std::fill(l + n, l + np, 0.0);
+        std::copy(bk, bk + n, l + np);
         std::fill(l + np + n, l + 2 * np, 0.0);
+        for (std::ptrdiff_t i = 0; i < n; ++i) r[np + i] = 0.5 * col[i] * bk[i];
         std::fill(r + np + n, r + 2 * np, 0.0);
       }
     }
-    transposed_product(L, R, len, pd, P);
+    transposed_product(same ? B_padded : stacked, R, len, pd, P);
     for (std::ptrdiff_t c = 0; c < pd; ++c) {
       for (std::ptrdiff_t r = 0; r < pd; ++r) v.Z[c * pd + r] = P[c * pd + r] + P[r * pd + c];
     }

@@ -103,6 +103,44 @@ TEST(Training, RecoversKnownLengthscalesFromSyntheticData) {
   EXPECT_GE(results[0].log_marginal_likelihood, GaussianProcess(X, y, truth).log_marginal_likelihood());
 }
 
+TEST(Training, TheLengthscaleCurbIsAnOptionWithItsBox) {
+  // f depends on a only; b is irrelevant. At a signal-to-noise ratio of about 300 a
+  // lengthscale of 100 std(b) still lets b move f by 1e-3 sf^2, a hundred noise
+  // variances, so the evidence keeps climbing past the default curb (README,
+  // "Calibration": the cascade model's d_phi).
+  const Eigen::Index n = 200;
+  const Matrix X = random_inputs(n, 2, 41);
+  Random r(43);
+  Matrix Y(n, 1);
+  for (Eigen::Index i = 0; i < n; ++i) Y(i, 0) = std::sin(1.5 * X(i, 0)) + 3e-3 * r.normal();
+  struct Fit {
+    double log_evidence, ratio_b;
+  };
+  auto fit = [&](double ratio) {
+    TrainingOptions options;
+    options.lengthscale_prior_sd = 0;  // the evidence alone: the curb is what binds
+    options.max_lengthscale_ratio = ratio;
+    const auto box = hyperparameter_box(X, Y.col(0), options);
+    for (Eigen::Index d = 0; d < 2; ++d) {
+      // The box is [1 / ratio, ratio] std(input), in log space (round-off of two logs).
+      EXPECT_NEAR(box.upper(d) - box.log_input_spread(d), std::log(ratio), 1e-12);
+      EXPECT_NEAR(box.log_input_spread(d) - box.lower(d), std::log(ratio), 1e-12);
+    }
+    std::vector<TrainingResult> results;
+    (void)GpModel::train({"a", "b"}, {"f"}, X, Y, Scaling::none, options, &results);
+    return Fit{results[0].log_marginal_likelihood,
+               results[0].hyper.lengthscale()(1) / std::exp(box.log_input_spread(1))};
+  };
+  const Fit curbed = fit(100), free = fit(1e4);
+  // Measured: b's lengthscale ends at 92 std(b) under the default curb, where its penalty
+  // balances the evidence's pull, and at 5400 std(b) with the curb at 1e4.
+  EXPECT_GT(curbed.ratio_b, 50.0);
+  EXPECT_LE(curbed.ratio_b, 100.0);
+  EXPECT_GT(free.ratio_b, 300.0);
+  // Measured 6.3 nats more evidence; stated: more than 1.
+  EXPECT_GT(free.log_evidence, curbed.log_evidence + 1.0);
+}
+
 TEST(Training, NoiseFreeDataAreInterpolated) {
   const Matrix X = random_inputs(60, 3, 31);
   Matrix Y(60, 1);

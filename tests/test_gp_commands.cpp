@@ -451,6 +451,16 @@ TEST(GpCommands, TheLengthscalePriorKeepsCentredTargetsOutOfTheInterpolatingOpti
         << r.err;
     EXPECT_FALSE(std::filesystem::exists(dir / "bad.xml"));
   }
+  // The curb's ratio must be a finite number above 1.
+  for (const char* bad : {"1", "0.5", "-3", "nan", "inf"}) {
+    const auto r = cli({"train", (dir / "train" / "translation.csv").string(), "--inputs", "x,U1", "--targets", "d_x",
+                        "--max-lengthscale-ratio", bad, "-o", (dir / "bad.xml").string()});
+    EXPECT_EQ(r.code, 1) << bad;
+    EXPECT_NE(r.err.find(std::string("--max-lengthscale-ratio ") + bad + ": expected the largest lengthscale"),
+              std::string::npos)
+        << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "bad.xml"));
+  }
   const auto shipped = evaluate((test::source_dir() / "scenarios" / "models" / "translation.xml").string(), "shipped");
   const auto evidence = train("evidence", {"--lengthscale-prior", "0"});
   const auto prior = train("prior", {"--lengthscale-prior", "0.7"});

@@ -52,6 +52,7 @@ struct TrainArgs {
   std::uint64_t seed = 1;
   double noise_floor = 1e-6;
   double lengthscale_prior = TrainingOptions{}.lengthscale_prior_sd;
+  double max_lengthscale_ratio = TrainingOptions{}.max_lengthscale_ratio;
   bool centre_targets = TrainingOptions{}.centre_targets;
   std::optional<double> period;
   std::optional<std::size_t> sparse;  ///< inducing points of a sparse (VFE) model
@@ -106,6 +107,9 @@ int train(const TrainArgs& a, std::ostream& out) {
   require(std::isfinite(a.lengthscale_prior) && a.lengthscale_prior >= 0, ErrorCode::bad_argument,
           "--lengthscale-prior " + format_real(a.lengthscale_prior) +
               ": expected the prior's standard deviation in log lengthscale, > 0 (or 0 for the evidence alone)");
+  require(std::isfinite(a.max_lengthscale_ratio) && a.max_lengthscale_ratio > 1, ErrorCode::bad_argument,
+          "--max-lengthscale-ratio " + format_real(a.max_lengthscale_ratio) +
+              ": expected the largest lengthscale relative to std(input), a finite number > 1");
   (void)check_output_path(a.output, "model file", {a.data});  // before the training, not after
   const auto table = read_csv(a.data);
   refuse_duplicate_names(table);
@@ -161,6 +165,7 @@ int train(const TrainArgs& a, std::ostream& out) {
   options.seed = a.seed;
   options.noise_floor = a.noise_floor;
   options.lengthscale_prior_sd = a.lengthscale_prior;
+  options.max_lengthscale_ratio = a.max_lengthscale_ratio;
   options.centre_targets = a.centre_targets;
   options.sparse_points = a.sparse ? static_cast<Eigen::Index>(*a.sparse) : 0;
   options.inducing = *inducing;
@@ -462,6 +467,10 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_option("--lengthscale-prior", args->lengthscale_prior,
                                      "MAP training: a log-normal prior of this sd on every lengthscale, "
                                      "scaled to the input count (0: the evidence alone)")
+                            ->capture_default_str();
+                        c.add_option("--max-lengthscale-ratio", args->max_lengthscale_ratio,
+                                     "lengthscales stay within [1/R, R] std(input) (a box and a soft curb); "
+                                     "at a high signal-to-noise ratio 100 can bind")
                             ->capture_default_str();
                         c.add_flag("--centre-targets,!--no-centre-targets", args->centre_targets,
                                    "offset the targets by their training mean under every --scale, so "

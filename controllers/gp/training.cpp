@@ -148,8 +148,8 @@ HyperparameterBox hyperparameter_box(const Matrix& X, const Vector& y, const Tra
   for (Eigen::Index d = 0; d < D; ++d) {
     const double s = std::log(spread(X.col(d)));
     box.log_input_spread(d) = s;
-    box.lower(d) = s + std::log(1e-2);
-    box.upper(d) = s + std::log(1e2);
+    box.lower(d) = s + std::log(1 / options.max_lengthscale_ratio);  // 1 / 100 is the double 1e-2
+    box.upper(d) = s + std::log(options.max_lengthscale_ratio);
     box.guess(d) = s;
   }
   // sf is capped at 10 std(y): beyond it the optimiser can trade ever longer

@@ -65,7 +65,10 @@ struct TrainingOptions {
   /// Soft limits, as smooth penalties ((log ratio) / log limit)^30 added to the
   /// objective (PILCO's curb): sf / sn beyond max_signal_to_noise makes beta and the
   /// moment-matching second moment lose their digits; l / std(x) beyond
-  /// max_lengthscale_ratio makes a dimension irrelevant in name only.
+  /// max_lengthscale_ratio (or below its inverse) is taken as a dimension made
+  /// irrelevant in name only. max_lengthscale_ratio is also the lengthscale box:
+  /// l / std(x) within [1 / ratio, ratio]. At a high signal-to-noise ratio the curb
+  /// binds (README, "Calibration": 100 costs the cascade model's d_phi 38 nats).
   double max_signal_to_noise = 500;
   double max_lengthscale_ratio = 100;
   /// 0: the evidence alone (type-II maximum likelihood). s > 0: a log-normal prior on

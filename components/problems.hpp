@@ -3,6 +3,7 @@
 /// Problems found in an input file, collected as "file:line: message" and thrown
 /// together as one Error(bad_scenario): the scenario loader and the SSP reader.
 
+#include <map>
 #include <set>
 #include <string>
 #include <string_view>
@@ -24,6 +25,31 @@ class Problems {
     items_.push_back((file.empty() ? file_ : file) + ":" + std::to_string(line) + ": " + message);
   }
   void add_raw(std::string text) { items_.push_back(std::move(text)); }
+  /// One problem for the names of one line that fail for one reason (a bus whose
+  /// preview variables a reference does not have): the first is reported with the count
+  /// of the others and the last of them, and with the hint of the last, which names the
+  /// largest requirement when the names come in declaration order. The message reads
+  /// head + " ..." + hint + tail.
+  void add_grouped(int line, const std::string& key, const std::string& head, const std::string& name,
+                   const std::string& hint, const std::string& tail) {
+    const std::string k = std::to_string(line) + '\n' + key;
+    auto it = groups_.find(k);
+    if (it == groups_.end()) {
+      it = groups_.emplace(k, Group{items_.size(), file_ + ":" + std::to_string(line) + ": " + head, tail, {}, {}, 0})
+               .first;
+      items_.emplace_back();
+    } else {
+      ++it->second.more;
+      it->second.last = name;
+    }
+    Group& g = it->second;
+    g.hint = hint;
+    items_[g.item] = g.head +
+                     (g.more == 0 ? std::string()
+                                  : ", nor " + std::to_string(g.more) + " more that this line names (the last '" +
+                                        g.last + "')") +
+                     (g.hint.empty() ? std::string() : " (" + g.hint + ")") + g.tail;
+  }
   /// Every problem of `other`, after these.
   void add_all(const Problems& other) { items_.insert(items_.end(), other.items_.begin(), other.items_.end()); }
   [[nodiscard]] const std::string& file() const noexcept { return file_; }
@@ -43,6 +69,12 @@ class Problems {
   std::string file_;
   std::vector<std::string> items_;
   std::set<std::string, std::less<>> missing_;
+  struct Group {
+    std::size_t item;
+    std::string head, tail, last, hint;
+    int more;
+  };
+  std::map<std::string, Group> groups_;
 };
 
 }  // namespace gpmpc

@@ -103,10 +103,15 @@ std::optional<VariableRef> resolve(const System& system, const std::string& text
   const auto vr = c.find_variable(text.substr(dot + 1));
   if (!vr) {
     const std::string hint = c.missing_variable_hint(text.substr(dot + 1));
-    problems.add(line, std::string(role) + " '" + text + "': component '" + c.instance_name() +
-                           "' (type " + std::string(c.type_name()) + ") has no variable '" +
-                           text.substr(dot + 1) + "'" + (hint.empty() ? "" : " (" + hint + ")") +
-                           "; valid choices are: " + names_with(c, expected));
+    const std::string head = std::string(role) + " '" + text + "': component '" + c.instance_name() + "' (type " +
+                             std::string(c.type_name()) + ") has no variable '" + text.substr(dot + 1) + "'";
+    const std::string tail = "; valid choices are: " + names_with(c, expected);
+    if (hint.empty()) {
+      problems.add(line, head + tail);
+    } else {
+      // One cause (a preview too short for a bus's horizon): one problem per line.
+      problems.add_grouped(line, std::string(role) + '\n' + c.instance_name(), head, text, hint, tail);
+    }
     return std::nullopt;
   }
   return VariableRef{*component, *vr};

@@ -71,7 +71,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"bad_doctype.xml", 2, "DOCTYPE declarations are not allowed"},
         BadCase{"bad_dataset_period.xml", 5, "dataset 'translation': period 0.015 s is not a positive whole multiple of the communication step 0.01 s"},
         BadCase{"bad_dataset_variable.xml", 7, "dataset variable 'plant.thrust': component 'plant' (type quadrotor) has no variable 'thrust'"},
-        BadCase{"bad_preview_short.xml", 6, "has no variable 'x_ref_2' (ref previews 1 samples: set its parameter preview to at least 2 (an MPC of horizon H needs preview >= H))"},
+        BadCase{"bad_preview_short.xml", 6, "has no variable 'x_ref_2', nor 3 more that this line names (the last 'ref.x_dot_ref_3') (ref previews 1 samples: set its parameter preview to at least 3 (an MPC of horizon H needs preview >= H)); valid choices are: "},
         BadCase{"bad_horizon.xml", 5, "component 'tctrl': structural parameter 'horizon' = '0': expected an integer from 1 to 50"},
         BadCase{"bad_solver.xml", 5, "'actrl.solver': 'newton' is not a solver; valid solvers are: lbfgs, gauss_newton, slsqp, mma, steepest, bobyqa, cobyla, sbplx, neldermead"},
         BadCase{"bad_model_missing.xml", 5, "no_such_model.xml': No such file or directory"},
@@ -95,6 +95,15 @@ TEST(Scenario, EveryProblemIsReportedNotJustTheFirst) {
   EXPECT_NE(message.find("--set plant.nothing=1: component 'plant' (type quadrotor) has no parameter 'nothing'"),
             std::string::npos)
       << message;
+}
+
+// A bus whose horizon outruns a reference's preview fails on every preview variable
+// past it, for one reason: that is one problem, with the largest preview it needs, not
+// one per variable, each with the whole list of choices.
+TEST(Scenario, APreviewTooShortForABusIsOneProblem) {
+  const auto message = load_error("bad_preview_short.xml");
+  EXPECT_EQ(std::count(message.begin(), message.end(), '\n'), 0) << "one problem only:\n" << message;
+  EXPECT_EQ(message.find("valid choices are"), message.rfind("valid choices are")) << message;
 }
 
 TEST(Scenario, EveryBadParameterOfACurveOrAnMpcIsNamed) {

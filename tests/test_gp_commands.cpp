@@ -441,25 +441,23 @@ TEST(GpCommands, TheLengthscalePriorKeepsCentredTargetsOutOfTheInterpolatingOpti
     EXPECT_EQ(r.code, 0) << r.err;
     return evaluate(out, name);
   };
-  // A prior's sd must be a positive number, or 0 for none.
-  for (const char* bad : {"-1", "nan", "inf"}) {
-    const auto r = cli({"train", (dir / "train" / "translation.csv").string(), "--inputs", "x,U1", "--targets", "d_x",
-                        "--lengthscale-prior", bad, "-o", (dir / "bad.xml").string()});
-    EXPECT_EQ(r.code, 1) << bad;
-    EXPECT_NE(r.err.find(std::string("--lengthscale-prior ") + bad + ": expected the prior's standard deviation"),
-              std::string::npos)
-        << r.err;
-    EXPECT_FALSE(std::filesystem::exists(dir / "bad.xml"));
-  }
-  // The curb's ratio must be a finite number above 1.
-  for (const char* bad : {"1", "0.5", "-3", "nan", "inf"}) {
-    const auto r = cli({"train", (dir / "train" / "translation.csv").string(), "--inputs", "x,U1", "--targets", "d_x",
-                        "--max-lengthscale-ratio", bad, "-o", (dir / "bad.xml").string()});
-    EXPECT_EQ(r.code, 1) << bad;
-    EXPECT_NE(r.err.find(std::string("--max-lengthscale-ratio ") + bad + ": expected the largest lengthscale"),
-              std::string::npos)
-        << r.err;
-    EXPECT_FALSE(std::filesystem::exists(dir / "bad.xml"));
+  // A prior's sd must be a positive number, or 0 for none; the curb's ratio a finite
+  // number above 1.
+  struct BadOption {
+    const char* option;
+    std::vector<const char*> values;
+    const char* expected;
+  };
+  for (const auto& o : {BadOption{"--lengthscale-prior", {"-1", "nan", "inf"}, ": expected the prior's standard deviation"},
+                        BadOption{"--max-lengthscale-ratio", {"1", "0.5", "-3", "nan", "inf"},
+                                  ": expected the largest lengthscale"}}) {
+    for (const char* bad : o.values) {
+      const auto r = cli({"train", (dir / "train" / "translation.csv").string(), "--inputs", "x,U1", "--targets", "d_x",
+                          o.option, bad, "-o", (dir / "bad.xml").string()});
+      EXPECT_EQ(r.code, 1) << o.option << " " << bad;
+      EXPECT_NE(r.err.find(std::string(o.option) + " " + bad + o.expected), std::string::npos) << r.err;
+      EXPECT_FALSE(std::filesystem::exists(dir / "bad.xml"));
+    }
   }
   const auto shipped = evaluate((test::source_dir() / "scenarios" / "models" / "translation.xml").string(), "shipped");
   const auto evidence = train("evidence", {"--lengthscale-prior", "0"});

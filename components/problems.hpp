@@ -29,7 +29,7 @@ class Problems {
   /// preview variables a reference does not have): the first is reported with the count
   /// of the others and the last of them, and with the hint of the last, which names the
   /// largest requirement when the names come in declaration order. The message reads
-  /// head + " ..." + hint + tail.
+  /// head [", nor N more that this line names (the last 'NAME')"] [" (" hint ")"] tail.
   void add_grouped(int line, const std::string& key, const std::string& head, const std::string& name,
                    const std::string& hint, const std::string& tail) {
     const std::string k = std::to_string(line) + '\n' + key;

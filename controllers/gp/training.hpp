@@ -68,7 +68,7 @@ struct TrainingOptions {
   /// max_lengthscale_ratio (or below its inverse) is taken as a dimension made
   /// irrelevant in name only. max_lengthscale_ratio is also the lengthscale box:
   /// l / std(x) within [1 / ratio, ratio]. At a high signal-to-noise ratio the curb
-  /// binds (README, "Calibration": 100 costs the cascade model's d_phi 38 nats).
+  /// binds (README, "Calibration": 100 costs the cascade model's d_phi 53 nats).
   double max_signal_to_noise = 500;
   double max_lengthscale_ratio = 100;
   /// 0: the evidence alone (type-II maximum likelihood). s > 0: a log-normal prior on

@@ -72,6 +72,7 @@ MpcController::MpcController(Subsystem subsystem, MpcModelKind kind, ModelReader
   }
   state_in_.assign(state_names_.size(), 0.0);
   q_.assign(state_names_.size(), 0.0);
+  qvar_.assign(state_names_.size(), 0.0);
   const plant::QuadrotorParameters plant_defaults;
   const double thrust_per_rotor = plant_defaults.b * plant_defaults.Omega_max * plant_defaults.Omega_max;
   if (subsystem_ == Subsystem::translation) {
@@ -180,6 +181,12 @@ void MpcController::declare_variables() {
   if (has_attitude_states(subsystem_, kind_)) {
     declare("attitude_states", &attitude_states_parameter_, C::parameter, V::fixed,
             "structural: 1 adds phi, phi_dot, theta, theta_dot as inputs and model states (the attitude loop's lag), 0 not");
+  }
+  // The attitude states have no reference here, so no Q: their weight is on the
+  // predicted variance alone (ExpectedCost's V).
+  for (std::size_t i = kStates; i < state_names_.size(); ++i) {
+    declare("Qvar_" + state_names_[i], &qvar_[i], C::parameter, V::fixed, inverse_square(state_units_[i]),
+            "weight of the predicted " + state_names_[i] + " variance in the expected cost (0: the paper's cost)");
   }
   // --- inputs -----------------------------------------------------------------------
   for (std::size_t i = 0; i < state_names_.size(); ++i) {
@@ -323,6 +330,9 @@ void MpcController::validate(std::vector<ParameterProblem>& problems) const {
   for (int i = 0; i < kStates; ++i) {
     if (!(q_[i] >= 0)) problems.push_back({std::string("Q_") + n.states[i], "must be >= 0, got " + format_real(q_[i])});
   }
+  for (std::size_t i = kStates; i < state_names_.size(); ++i) {
+    if (!(qvar_[i] >= 0)) problems.push_back({"Qvar_" + state_names_[i], "must be >= 0, got " + format_real(qvar_[i])});
+  }
   for (int i = 0; i < kControls; ++i) {
     if (!(r_[i] >= 0)) problems.push_back({std::string("R_") + n.controls[i], "must be >= 0, got " + format_real(r_[i])});
   }
@@ -430,7 +440,8 @@ void MpcController::prepare() {
     step_model_ = std::make_unique<mpc::NominalStepModel>(subsystem_, nominal_, sample_period_s_, substeps_);
   }
   mpc::CostWeights w{Eigen::Map<const mpc::Vector>(q_.data(), state_size()), Eigen::Map<const mpc::Vector>(r_.data(), kControls),
-                     Eigen::Map<const mpc::Vector>(trim_.data(), kControls)};
+                     Eigen::Map<const mpc::Vector>(trim_.data(), kControls),
+                     Eigen::Map<const mpc::Vector>(qvar_.data(), state_size())};
   cost_function_ = std::make_unique<mpc::ExpectedCost>(*step_model_, std::move(w), horizon_);
   options_.algorithm = *mpc::parse_algorithm(solver_);
   options_.rtol = rtol_;

@@ -124,6 +124,7 @@ class MpcController final : public Component {
   std::string propagation_ = "exact";
   bool propagate_noise_ = true;
   std::vector<double> q_;  ///< one per state; the attitude states' are 0
+  std::vector<double> qvar_;  ///< one per state, on its predicted variance only; the attitude states' are parameters
   std::array<double, kControls> r_{};
   std::array<double, kControls> trim_{};
   std::array<double, kControls> u_max_{};  ///< U1_max; or U2..U4 magnitudes

@@ -474,6 +474,44 @@ TEST(ExpectedCost, UncertaintyEntersThroughTheTrace) {
   EXPECT_NEAR(J, sum, 1e-13 * std::abs(sum));  // one formula summed in the same order
 }
 
+// V weighs the predicted variance alone: J(V) - J(0) is V . diag(Sigma) summed over the
+// same trajectory (the means do not depend on V), a state with Q = 0 and V > 0 is
+// costed through its variance only, and the adjoint gradient follows V.
+TEST(ExpectedCost, VarianceWeightsEnterTheTraceAlone) {
+  const Vector q = (Vector(2) << 0.0, 1.5).finished(), v = (Vector(2) << 4.0, 0.5).finished();
+  const std::vector<double> u{0.1, -0.2, 0.3, 0.0};
+  for (auto mode : {PropagationMode::exact, PropagationMode::taylor}) {
+    const GpStepModel step(nonlinear_model(), mode, true);
+    CostWeights plain{q, (Vector(1) << 0.2).finished(), (Vector(1) << 0.1).finished()};
+    CostWeights weighted = plain;
+    weighted.variance = v;
+    ExpectedCost a(step, plain, 4), b(step, weighted, 4);
+    const StateDistribution x0{(Vector(2) << 0.1, -0.3).finished(), (Matrix(2, 2) << 0.01, 0.002, 0.002, 0.005).finished()};
+    a.set_initial_state(x0);
+    b.set_initial_state(x0);
+    const double Ja = a.evaluate(u, {}), Jb = b.evaluate(u, {});
+    double extra = 0;
+    for (int i = 0; i < 4; ++i) {
+      const auto& s = b.trajectory()[static_cast<std::size_t>(i)];
+      EXPECT_EQ(s.mean, a.trajectory()[static_cast<std::size_t>(i)].mean) << name(mode);
+      extra += v.dot(s.covariance.diagonal());
+    }
+    ASSERT_GT(extra, 1e-3) << name(mode);  // not vacuous: the variance term is there
+    EXPECT_NEAR(Jb - Ja, extra, 1e-12 * std::abs(Jb));  // the same sums; round-off of J
+    for (int H : {1, 3, 10}) {
+      ExpectedCost c(step, weighted, H);
+      c.set_initial_state(x0);
+      expect_cost_gradient_matches_differences(c, H, std::string(name(mode)) + " V H=" + std::to_string(H));
+    }
+  }
+  // The sizes and signs are checked where the weights are made.
+  CostWeights wrong{q, (Vector(1) << 0.2).finished(), (Vector(1) << 0.1).finished(), Vector::Ones(3)};
+  const GpStepModel step(nonlinear_model(), PropagationMode::exact, true);
+  EXPECT_THROW(ExpectedCost(step, wrong, 2), Error);
+  wrong.variance = (Vector(2) << 1.0, -1.0).finished();
+  EXPECT_THROW(ExpectedCost(step, wrong, 2), Error);
+}
+
 // --- every solver against the LQ solution -----------------------------------------------
 
 /// A sampled double integrator, p' = p + h v + h^2/2 a, v' = v + h a (h = 0.2), learned by

@@ -628,6 +628,41 @@ TEST(MpcComponent, AttitudeStatesAddInputsAndNeedACascadeModel) {
   // GP's bias at rest, not a lost solve, which would hold the 6.38 N trim exactly or
   // saturate).
   EXPECT_NEAR(test::get(*c, "U1"), 6.3765, 0.3);
+  // The variance weights reach the cost: the same step with V on the attitude costs
+  // more (J + V . diag(Sigma), Sigma > 0 after a step, at a plan no better for J than
+  // J's own).
+  {
+    auto cv = registry().get("gpmpc_translation").create("cv", {{"attitude_states", "1"}, {"horizon", "3"}});
+    cv->set_resource_directory(test::source_dir() / "scenarios" / "speed");
+    cv->set_string(cv->value_reference("model"), "models/cascade.xml");
+    cv->set_string(cv->value_reference("propagation"), "taylor");
+    cv->set_string(cv->value_reference("solver"), "gauss_newton");
+    for (const char* v : {"Qvar_phi", "Qvar_phi_dot", "Qvar_theta", "Qvar_theta_dot"}) test::set(*cv, v, 1e3);
+    cv->setup_experiment(0, std::nullopt, std::nullopt);
+    cv->enter_initialization_mode();
+    cv->exit_initialization_mode();
+    cv->do_step(0, 0.01);
+    EXPECT_GT(test::get(*cv, "cost"), test::get(*c, "cost"));
+  }
+  // The attitude states' variance weights exist with them, and only with them; they
+  // must be >= 0, and a bad one is named.
+  for (const char* v : {"Qvar_phi", "Qvar_phi_dot", "Qvar_theta", "Qvar_theta_dot"}) {
+    EXPECT_TRUE(c->find_variable(v).has_value()) << v;
+    EXPECT_FALSE(registry().get("gpmpc_translation").create("e")->find_variable(v).has_value()) << v;
+  }
+  EXPECT_FALSE(c->find_variable("Qvar_x").has_value());
+  {
+    auto e = registry().get("gpmpc_translation").create("e", {{"attitude_states", "1"}});
+    e->set_resource_directory(test::source_dir() / "scenarios" / "speed");
+    e->set_string(e->value_reference("model"), "models/cascade.xml");
+    test::set(*e, "Qvar_theta_dot", -2.0);
+    const auto bad = e->check_parameters();
+    std::string all;
+    for (const auto& p : bad) all += p.variable + ": " + p.message + "\n";
+    ASSERT_EQ(bad.size(), 1u) << all;
+    EXPECT_EQ(bad.front().variable, "Qvar_theta_dot");
+    EXPECT_NE(bad.front().message.find("must be >= 0, got -2"), std::string::npos) << bad.front().message;
+  }
   // The flag cannot change after instantiation.
   auto d = registry().get("gpmpc_translation").create("d", {{"attitude_states", "1"}});
   d->set_integer(d->value_reference("attitude_states"), 0);

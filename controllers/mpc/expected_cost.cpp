@@ -15,6 +15,13 @@ ExpectedCost::ExpectedCost(const StepModel& model, CostWeights weights, int hori
           ErrorCode::bad_argument,
           "cost weights: expected " + std::to_string(n_) + " state weights and " + std::to_string(m_) +
               " control weights and trims");
+  if (weights_.variance.size() == 0) weights_.variance = Vector::Zero(n_);
+  require(weights_.variance.size() == n_, ErrorCode::bad_argument,
+          "cost weights: expected " + std::to_string(n_) + " variance weights, or none");
+  require((weights_.state.array() >= 0).all() && (weights_.control.array() >= 0).all() &&
+              (weights_.variance.array() >= 0).all(),
+          ErrorCode::bad_argument, "cost weights: every weight must be >= 0");
+  trace_weight_ = weights_.state + weights_.variance;
   initial_ = {Vector::Zero(n_), Matrix::Zero(n_, n_)};
   reference_ = Matrix::Zero(horizon_, n_);
   trajectory_.resize(static_cast<std::size_t>(horizon_));
@@ -49,7 +56,7 @@ double ExpectedCost::evaluate(std::span<const double> u, std::span<double> gradi
     trajectory_[i] = model_.step(i == 0 ? initial_ : trajectory_[i - 1], controls_[i], reverse);
     const Vector e = trajectory_[i].mean - reference_.row(static_cast<Eigen::Index>(i)).transpose();
     const Vector du = controls_[i] - weights_.control_trim;
-    cost += e.dot(q.cwiseProduct(e)) + q.dot(trajectory_[i].covariance.diagonal()) + du.dot(r.cwiseProduct(du));
+    cost += e.dot(q.cwiseProduct(e)) + trace_weight_.dot(trajectory_[i].covariance.diagonal()) + du.dot(r.cwiseProduct(du));
   }
   if (gradient.empty()) return cost;
 
@@ -60,7 +67,7 @@ double ExpectedCost::evaluate(std::span<const double> u, std::span<double> gradi
   for (std::size_t i = H; i-- > 0;) {
     const Vector e = trajectory_[i].mean - reference_.row(static_cast<Eigen::Index>(i)).transpose();
     mean_bar += 2.0 * q.cwiseProduct(e);
-    cov_bar.diagonal() += q;  // d tr(Q Sigma) / d Sigma = Q
+    cov_bar.diagonal() += trace_weight_;  // d tr((Q + V) Sigma) / d Sigma = Q + V
     const auto adjoint = model_.step_vjp(i == 0 ? initial_ : trajectory_[i - 1], controls_[i], mean_bar, cov_bar);
     Eigen::Map<Vector>(gradient.data() + static_cast<Eigen::Index>(i) * m_, m_) =
         adjoint.control + 2.0 * r.cwiseProduct(controls_[i] - weights_.control_trim);

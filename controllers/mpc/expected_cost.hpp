@@ -4,9 +4,12 @@
 /// Alam with its typo in eq. (21) corrected (tr(Q Sigma_{k+i}), not tr(Q Sigma_k)):
 ///
 ///   J(u_k..u_{k+H-1}) = sum_{i=1..H} (mu_{k+i} - r_{k+i})^T Q (mu_{k+i} - r_{k+i})
-///                                    + tr(Q Sigma_{k+i})
+///                                    + tr((Q + V) Sigma_{k+i})
 ///                                    + (u_{k+i-1} - u_trim)^T R (u_{k+i-1} - u_trim),
 ///
+/// V (default 0, the paper's cost) weighs the predicted variance alone: a state with no
+/// reference, such as the attitude of gpmpc_translation's cascade model, can so be kept
+/// where the model is sure of it without being pulled towards a value.
 /// where N(mu_{k+i}, Sigma_{k+i}) is propagated from N(mu_k, Sigma_k) through the step
 /// model with the controls held deterministic (eq. 17). The gradient with respect to
 /// every control is one reverse (adjoint) sweep through the propagation: the chain rule
@@ -24,6 +27,7 @@ struct CostWeights {
   Vector state;         ///< diag Q, one per state
   Vector control;       ///< diag R, one per control
   Vector control_trim;  ///< u_trim, one per control (hover thrust for U1, 0 otherwise)
+  Vector variance = {};  ///< diag V, on the variance only: one per state, or empty for none
 };
 
 class ExpectedCost {
@@ -62,6 +66,7 @@ class ExpectedCost {
  private:
   const StepModel& model_;
   CostWeights weights_;
+  Vector trace_weight_;  ///< diag(Q + V), the weight of the predicted variance
   int horizon_;
   Eigen::Index n_, m_;
   StateDistribution initial_;

@@ -384,9 +384,9 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
 // tilt is the one commanded) misses by several times as much. The truth is the plant.
 // The exact expected cost is smooth to round-off on the shipped models, as the Taylor
 // one is, so that a line search can use it: over 12 directions its deviation from its
-// linearisation at a step of 1e-9 stays below 1e-10 of J. (Measured at H = 3: 9e-12 of
-// J exact and 8e-12 Taylor on speed/models/cascade.xml, 1.3e-13 on
-// models/translation_velocity.xml. The textbook E[f f] - E[f]^2 covariance left 7e-8
+// linearisation at a step of 1e-9 stays below 1e-10 of J. (Measured at H = 3, exact:
+// 3.2e-13 of J on speed/models/cascade.xml, 9e-12 on its model of before the lifted
+// lengthscale curb, 1.9e-13 on models/translation_velocity.xml. The textbook E[f f] - E[f]^2 covariance left 7e-8
 // and 2.3e-10 here, and up to 6e-5 at other states, which stopped lbfgs.)
 TEST(ClosedLoop, TheExactCostIsSmoothToRoundOffOnTheShippedModels) {
   struct Case {
@@ -433,6 +433,7 @@ TEST(ClosedLoop, TheExactCostIsSmoothToRoundOffOnTheShippedModels) {
       }
       worst = std::max(worst, std::abs(cost.evaluate(moved, {}) - J - 1e-9 * slope));
     }
+    RecordProperty(std::string("worst_over_J_") + (c.state_size == 10 ? "cascade" : "velocity"), format_real(worst / J));
     EXPECT_LT(worst, 1e-10 * J) << "J = " << J;
   }
 }
@@ -471,10 +472,10 @@ TEST(ClosedLoop, TheCascadeModelPredictsTheAttitudeLoopsLag) {
   RecordProperty("tilt_rms_gp_15", std::to_string(gp_error));
   RecordProperty("tilt_rms_instant", std::to_string(instant_error));
   RecordProperty("tilt_rms_gp_1", std::to_string(one_step_error));
-  // One sample ahead: about the hold-out RMSE of d_phi, d_theta (1.5e-4 to 1.9e-4 rad,
+  // One sample ahead: about the hold-out RMSE of d_phi, d_theta (1.2e-4 to 1.8e-4 rad,
   // gpmpc evaluate); a misaligned control would be off by the tilt's change per sample.
   EXPECT_LT(one_step_error, 5e-4);
-  // Measured: 1.4e-3 rad against 0.054 rad (one sample ahead 1.6e-4). Stated: below a
+  // Measured: 1.3e-3 rad against 0.054 rad (one sample ahead 1.35e-4). Stated: below a
   // fifth, which a model that ignores the lag cannot reach (it is the reference here).
   EXPECT_LT(gp_error, 0.2 * instant_error) << "GP " << gp_error << " rad, instant tilt " << instant_error << " rad";
 }
@@ -482,14 +483,17 @@ TEST(ClosedLoop, TheCascadeModelPredictsTheAttitudeLoopsLag) {
 // The speed study's claim at test scale: the first second of the 8 m/s circle
 // (accelerating to 2 m/s), GP-MPC on the cascade model (gpmpc_cascade.xml) against the
 // NMPC over the same PD attitude loop (nmpc_pd.xml), seed 1. Measured 3-D position RMS
-// 0.43 cm against 5.75 cm (0.075x; over 2 s 0.33 against 11.4 cm, but 2 s take 3 min
-// under the sanitizers); stated: the study's target, 0.45x.
+// 0.45 cm against 5.75 cm (0.079x; the model of before the lifted lengthscale curb
+// 0.43 cm; 2 s would take minutes under the sanitizers); stated: the study's target,
+// 0.45x.
 TEST(ClosedLoop, TheCascadeModelBeatsTheNominalMpcOverTheSameAttitudeLoop) {
   const auto gp = fly(shipped("speed/gpmpc_cascade.xml"), {}, 1.0);
   const auto nominal = fly(shipped("speed/nmpc_pd.xml"), {}, 1.0);
   ASSERT_TRUE(gp.report.completed) << gp.report.failure;
   ASSERT_TRUE(nominal.report.completed) << nominal.report.failure;
   auto rms3 = [](const Flight& f) { return std::hypot(f.rms.at("x"), f.rms.at("y"), f.rms.at("z")); };
+  RecordProperty("rms3_gp", format_real(rms3(gp)));
+  RecordProperty("rms3_nominal", format_real(rms3(nominal)));
   EXPECT_LT(rms3(gp), 0.45 * rms3(nominal)) << rms3(gp) << " m against " << rms3(nominal) << " m";
 }
 

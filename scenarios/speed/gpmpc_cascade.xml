@@ -7,8 +7,8 @@
   direction. Over the horizon the controller so sees the tilt lag behind its command,
   and leads it. The attitude is flown by the PD loop of the data (30 rad/s); the plant
   has its drag.
-  Measured (seed 1), position RMS x / y / z: 0.19 / 0.21 / 0.04 cm at 2 m/s, 0.33 /
-  0.28 / 0.07 cm at 5 m/s, 0.39 / 0.26 / 0.20 cm at 8 m/s; median solve 19 to 57 ms.
+  Measured (seed 1), position RMS x / y / z: 0.19 / 0.21 / 0.04 cm at 2 m/s, 0.41 /
+  0.36 / 0.09 cm at 5 m/s, 0.40 / 0.26 / 0.16 cm at 8 m/s; median solve 31 to 41 ms.
   nmpc_pd.xml flies the NMPC (no drag) over the same attitude loop: 15.7 / 15.1 / 11.5
   cm at 8 m/s, its best; README's speed study has the whole table.
 -->
@@ -42,11 +42,21 @@
     <parameter name="attitude_states" value="1"/>
     <parameter name="model" value="models/cascade.xml"/>
     <!-- 150 ms: the attitude loop's response (30 rad/s) and the tilt it leads to.
+         With the model of before the lifted lengthscale curb (Gauss-Newton, no Qvar):
          H = 5 lost the vehicle at 5 and 8 m/s, H = 8 flew 8 m/s at 2.1 / 2.3 / 0.8 cm,
          H = 10 lost it there (measured, seed 1). -->
     <parameter name="horizon" value="15"/>
     <parameter name="propagation" value="taylor"/>
-    <parameter name="solver" value="gauss_newton"/>
+    <!-- The predicted attitude's variance is weighed (V = 1 on all four): the model's
+         roll is sharp, and far from the data it errs; without V the plans went there
+         and lost the vehicle at 8 m/s (README, "Calibration"). lbfgs, as Gauss-Newton's
+         Hessian model leaves out the curvature of tr(V Sigma): 19 evaluations a solve
+         at 8 m/s against Gauss-Newton's 43. -->
+    <parameter name="solver" value="lbfgs"/>
+    <parameter name="Qvar_phi" value="1"/>
+    <parameter name="Qvar_phi_dot" value="1"/>
+    <parameter name="Qvar_theta" value="1"/>
+    <parameter name="Qvar_theta_dot" value="1"/>
     <parameter name="max_tilt" value="1.1"/>
     <parameter name="Q_x" value="500"/>
     <parameter name="Q_y" value="500"/>

@@ -486,7 +486,8 @@ TEST(ExpectedCost, VarianceWeightsEnterTheTraceAlone) {
     CostWeights weighted = plain;
     weighted.variance = v;
     ExpectedCost a(step, plain, 4), b(step, weighted, 4);
-    const StateDistribution x0{(Vector(2) << 0.1, -0.3).finished(), (Matrix(2, 2) << 0.01, 0.002, 0.002, 0.005).finished()};
+    const StateDistribution x0{(Vector(2) << 0.1, -0.3).finished(),
+                               (Matrix(2, 2) << 0.01, 0.002, 0.002, 0.005).finished()};
     a.set_initial_state(x0);
     b.set_initial_state(x0);
     const double Ja = a.evaluate(u, {}), Jb = b.evaluate(u, {});

@@ -386,8 +386,9 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
 // one is, so that a line search can use it: over 12 directions its deviation from its
 // linearisation at a step of 1e-9 stays below 1e-10 of J. (Measured at H = 3, exact:
 // 3.2e-13 of J on speed/models/cascade.xml, 9e-12 on its model of before the lifted
-// lengthscale curb, 1.9e-13 on models/translation_velocity.xml. The textbook E[f f] - E[f]^2 covariance left 7e-8
-// and 2.3e-10 here, and up to 6e-5 at other states, which stopped lbfgs.)
+// lengthscale curb, 1.9e-13 on models/translation_velocity.xml. The textbook
+// E[f f] - E[f]^2 covariance left 7e-8 and 2.3e-10 here, and up to 6e-5 at other
+// states, which stopped lbfgs.)
 TEST(ClosedLoop, TheExactCostIsSmoothToRoundOffOnTheShippedModels) {
   struct Case {
     const char* file;
@@ -433,7 +434,8 @@ TEST(ClosedLoop, TheExactCostIsSmoothToRoundOffOnTheShippedModels) {
       }
       worst = std::max(worst, std::abs(cost.evaluate(moved, {}) - J - 1e-9 * slope));
     }
-    RecordProperty(std::string("worst_over_J_") + (c.state_size == 10 ? "cascade" : "velocity"), format_real(worst / J));
+    const std::string which = c.state_size == 10 ? "cascade" : "velocity";
+    RecordProperty("worst_over_J_" + which, format_real(worst / J));
     EXPECT_LT(worst, 1e-10 * J) << "J = " << J;
   }
 }
@@ -616,15 +618,21 @@ TEST(MpcComponent, AttitudeStatesAddInputsAndNeedACascadeModel) {
     EXPECT_NE(std::string(e.what()).find("'attitude_states' = '2': expected an integer from 0 to 1"), std::string::npos)
         << e.what();
   }
-  auto c = registry().get("gpmpc_translation").create("c", {{"attitude_states", "1"}, {"horizon", "3"}});
-  c->set_resource_directory(test::source_dir() / "scenarios" / "speed");
-  c->set_string(c->value_reference("model"), "models/cascade.xml");
-  // As gpmpc_cascade.xml flies it (exact propagation would take seconds a solve here).
-  c->set_string(c->value_reference("propagation"), "taylor");
-  c->set_string(c->value_reference("solver"), "gauss_newton");
-  c->setup_experiment(0, std::nullopt, std::nullopt);
-  c->enter_initialization_mode();
-  c->exit_initialization_mode();
+  // On the cascade model, with Taylor propagation (exact would take seconds a solve
+  // here) and Gauss-Newton; qvar on all four attitude variances.
+  const auto cascade_controller = [](const char* name, double qvar) {
+    auto k = registry().get("gpmpc_translation").create(name, {{"attitude_states", "1"}, {"horizon", "3"}});
+    k->set_resource_directory(test::source_dir() / "scenarios" / "speed");
+    k->set_string(k->value_reference("model"), "models/cascade.xml");
+    k->set_string(k->value_reference("propagation"), "taylor");
+    k->set_string(k->value_reference("solver"), "gauss_newton");
+    for (const char* v : {"Qvar_phi", "Qvar_phi_dot", "Qvar_theta", "Qvar_theta_dot"}) test::set(*k, v, qvar);
+    k->setup_experiment(0, std::nullopt, std::nullopt);
+    k->enter_initialization_mode();
+    k->exit_initialization_mode();
+    return k;
+  };
+  auto c = cascade_controller("c", 0.0);
   for (const char* v : {"phi", "phi_dot", "theta", "theta_dot"}) EXPECT_TRUE(c->find_variable(v).has_value()) << v;
   c->do_step(0, 0.01);
   EXPECT_EQ(c->get_integer(c->value_reference("fallback")), 0);
@@ -636,15 +644,7 @@ TEST(MpcComponent, AttitudeStatesAddInputsAndNeedACascadeModel) {
   // more (J + V . diag(Sigma), Sigma > 0 after a step, at a plan no better for J than
   // J's own).
   {
-    auto cv = registry().get("gpmpc_translation").create("cv", {{"attitude_states", "1"}, {"horizon", "3"}});
-    cv->set_resource_directory(test::source_dir() / "scenarios" / "speed");
-    cv->set_string(cv->value_reference("model"), "models/cascade.xml");
-    cv->set_string(cv->value_reference("propagation"), "taylor");
-    cv->set_string(cv->value_reference("solver"), "gauss_newton");
-    for (const char* v : {"Qvar_phi", "Qvar_phi_dot", "Qvar_theta", "Qvar_theta_dot"}) test::set(*cv, v, 1e3);
-    cv->setup_experiment(0, std::nullopt, std::nullopt);
-    cv->enter_initialization_mode();
-    cv->exit_initialization_mode();
+    auto cv = cascade_controller("cv", 1e3);
     cv->do_step(0, 0.01);
     EXPECT_GT(test::get(*cv, "cost"), test::get(*c, "cost"));
   }

@@ -56,7 +56,8 @@ double ExpectedCost::evaluate(std::span<const double> u, std::span<double> gradi
     trajectory_[i] = model_.step(i == 0 ? initial_ : trajectory_[i - 1], controls_[i], reverse);
     const Vector e = trajectory_[i].mean - reference_.row(static_cast<Eigen::Index>(i)).transpose();
     const Vector du = controls_[i] - weights_.control_trim;
-    cost += e.dot(q.cwiseProduct(e)) + trace_weight_.dot(trajectory_[i].covariance.diagonal()) + du.dot(r.cwiseProduct(du));
+    cost += e.dot(q.cwiseProduct(e)) + trace_weight_.dot(trajectory_[i].covariance.diagonal()) +
+            du.dot(r.cwiseProduct(du));
   }
   if (gradient.empty()) return cost;
 

@@ -7,13 +7,14 @@
 ///                                    + tr((Q + V) Sigma_{k+i})
 ///                                    + (u_{k+i-1} - u_trim)^T R (u_{k+i-1} - u_trim),
 ///
-/// V (default 0, the paper's cost) weighs the predicted variance alone: a state with no
-/// reference, such as the attitude of gpmpc_translation's cascade model, can so be kept
-/// where the model is sure of it without being pulled towards a value.
 /// where N(mu_{k+i}, Sigma_{k+i}) is propagated from N(mu_k, Sigma_k) through the step
 /// model with the controls held deterministic (eq. 17). The gradient with respect to
 /// every control is one reverse (adjoint) sweep through the propagation: the chain rule
 /// of eqs. (22)-(24) accumulated backwards, not H forward sensitivity passes.
+///
+/// V (default 0, the paper's cost) weighs the predicted variance alone: a state with no
+/// reference, such as the attitude of gpmpc_translation's cascade model, can so be kept
+/// where the model is sure of it without being pulled towards a value.
 
 #include <span>
 #include <vector>

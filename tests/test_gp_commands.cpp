@@ -3,12 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <sstream>
 
 #include "cli_runner.hpp"
 #include "components/cli/cli.hpp"
 #include "components/csv.hpp"
+#include "components/random.hpp"
 #include "controllers/builtin_components.hpp"
 #include "controllers/cli/gp_commands.hpp"
 #include "controllers/gp/model_file.hpp"
@@ -272,7 +274,7 @@ TEST(GpCommands, ShippedModelsAreWhatTheirCommandsRegenerate) {
     for (std::string s; std::getline(in, s, ',');) targets += (targets.empty() ? "d_" : ",d_") + s;
     const auto out = (dir / (name + ".xml")).string();
     const auto r = cli({"train", (dir / (name + ".csv")).string(), "--inputs", states + "," + controls, "--targets",
-                        targets, "--points", "170", "--scale", "minmax", "-o", out});
+                        targets, "--points", "170", "--hyper-points", "600", "--scale", "minmax", "-o", out});
     ASSERT_EQ(r.code, 0) << r.err;
     const auto shipped = gp::read_model(models / (name + ".xml"));
     const auto again = gp::read_model(out);
@@ -605,6 +607,115 @@ TEST(GpCommands, SparseModelsTrainRoundTripAndRefuseBadInput) {
       EXPECT_NE(std::string(e.what()).find("m.gpmodel:"), std::string::npos) << e.what();
     }
   }
+}
+
+// `train --hyper-points N`: the scaling and the hyperparameters are those of N rows, the
+// GP is conditioned on the --points rows. Checked against training on the N rows
+// alone and against a plain GP written here; the point of it, a noise estimate of N
+// rows rather than of the few, on data of known noise; and its bad input.
+TEST(GpCommands, HyperPointsFitOnManyRowsAndConditionOnFew) {
+  const auto dir = test::scratch_dir("gp_hyper_points");
+  constexpr double kNoise = 0.1;
+  auto write_data = [&](std::uint64_t seed) {
+    Random rng(seed);
+    std::string csv = "a,b,f\n";
+    for (int i = 0; i < 400; ++i) {
+      const double a = 2 * rng.uniform() - 1, b = 2 * rng.uniform() - 1;
+      csv += format_real(a) + "," + format_real(b) + "," + format_real(std::sin(2 * a) + 0.5 * b + kNoise * rng.normal()) +
+             "\n";
+    }
+    const auto path = (dir / ("d" + std::to_string(seed) + ".csv")).string();
+    test::write_text(path, csv);
+    return path;
+  };
+  const auto csv = write_data(1);
+  auto train = [&](const std::string& data, const std::string& out, std::vector<std::string> extra) {
+    std::vector<std::string> args = {"train", data, "--inputs", "a,b", "--targets", "f", "--period", "0.01", "-o", out};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return cli(args);
+  };
+  const auto few = (dir / "few.xml").string(), all = (dir / "all.xml").string();
+  auto r = train(csv, few, {"--points", "40", "--hyper-points", "400"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("trained 1 GPs on 40 of 400 rows"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("scaling and hyperparameters fitted on 400 rows"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("log ML (of the 400 rows) = "), std::string::npos) << r.out;
+  EXPECT_NE(test::read_text(few).find("evidence_rows=\"400\""), std::string::npos);
+  ASSERT_EQ(train(csv, all, {"--points", "400"}).code, 0);
+  const auto model = gp::read_model(few), reference = gp::read_model(all);
+  ASSERT_EQ(model.training_reports().size(), 1U);
+  EXPECT_EQ(model.training_reports()[0].evidence_rows, 400);
+  EXPECT_EQ(reference.training_reports()[0].evidence_rows, 0);
+  EXPECT_EQ(model.training_reports()[0].log_evidence, reference.training_reports()[0].log_evidence);
+  // The same rows and options as training on the 400 alone: the same bits.
+  EXPECT_EQ(model.gps()[0].hyperparameters().pack(), reference.gps()[0].hyperparameters().pack());
+  EXPECT_EQ(model.input_scaling().offset, reference.input_scaling().offset);
+  EXPECT_EQ(model.input_scaling().scale, reference.input_scaling().scale);
+  EXPECT_EQ(model.target_scaling().offset, reference.target_scaling().offset);
+  EXPECT_EQ(model.target_scaling().scale, reference.target_scaling().scale);
+  // Conditioned on the 40 rows evenly spread (every tenth), not on the 400.
+  ASSERT_EQ(model.training_inputs().rows(), 40);
+  EXPECT_EQ(model.training_inputs().row(3), reference.training_inputs().row(30));
+  // A plain GP on those 40 rows with those hyperparameters, in physical units.
+  const auto& h = model.gps()[0].hyperparameters();
+  const gp::Vector l = h.lengthscale();
+  const auto& is = model.input_scaling();
+  const double y0 = model.target_scaling().offset(0), ys = model.target_scaling().scale(0);
+  auto k = [&](const gp::Vector& p, const gp::Vector& q) {
+    const gp::Vector d = (p - q).cwiseQuotient(is.scale).cwiseQuotient(l);
+    return h.signal_variance() * std::exp(-0.5 * d.squaredNorm());
+  };
+  const gp::Matrix& X = model.training_inputs();
+  gp::Matrix K(40, 40);
+  gp::Vector y(40);
+  for (Eigen::Index i = 0; i < 40; ++i) {
+    y(i) = (model.training_targets()(i, 0) - y0) / ys;
+    for (Eigen::Index j = 0; j < 40; ++j) K(i, j) = k(X.row(i).transpose(), X.row(j).transpose());
+  }
+  K.diagonal().array() += h.noise_variance();
+  const Eigen::LDLT<gp::Matrix> ldlt(K);
+  for (const auto& [a, b] : {std::pair{0.3, -0.7}, std::pair{-0.9, 0.1}, std::pair{2.5, 2.5}}) {
+    const gp::Vector x = (gp::Vector(2) << a, b).finished();
+    gp::Vector kx(40);
+    for (Eigen::Index i = 0; i < 40; ++i) kx(i) = k(x, X.row(i).transpose());
+    const auto p = model.predict(x, true);
+    // 1e-10: the same sums, a Cholesky against an LDLT of a matrix of condition ~1e4.
+    EXPECT_NEAR(p.mean(0), y0 + ys * kx.dot(ldlt.solve(y)), 1e-10);
+    const double variance = ys * ys * (h.signal_variance() - kx.dot(ldlt.solve(kx)) + h.noise_variance());
+    EXPECT_NEAR(p.variance(0), variance, 1e-10 * variance);
+  }
+  // The noise estimate of 400 rows against that of 40, over 6 data sets of noise 0.1:
+  // the spread of log sn shrinks as 1/sqrt(2N), from 0.11 to 0.035 (a GP that does not
+  // follow the function adds a bias, at 40 rows most).
+  double se_few = 0, se_many = 0;
+  for (std::uint64_t seed = 2; seed <= 7; ++seed) {
+    const auto data = write_data(seed);
+    const auto a = (dir / "a.xml").string(), b = (dir / "b.xml").string();
+    ASSERT_EQ(train(data, a, {"--points", "40"}).code, 0);
+    ASSERT_EQ(train(data, b, {"--points", "40", "--hyper-points", "400"}).code, 0);
+    const auto log_sn = [&](const std::string& file) {
+      const auto m = gp::read_model(file);
+      return m.gps()[0].hyperparameters().log_noise_std + std::log(m.target_scaling().scale(0) / kNoise);
+    };
+    se_few += std::pow(log_sn(a), 2);
+    se_many += std::pow(log_sn(b), 2);
+  }
+  testing::Test::RecordProperty("rms_log_noise_error_40_rows", std::to_string(std::sqrt(se_few / 6)));
+  testing::Test::RecordProperty("rms_log_noise_error_400_rows", std::to_string(std::sqrt(se_many / 6)));
+  EXPECT_LT(se_many, 0.5 * se_few);
+  // Bad input: fewer rows than --points, more than the file, with --sparse. No file.
+  const auto bad = (dir / "bad.xml").string();
+  r = train(csv, bad, {"--points", "40", "--hyper-points", "30"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--hyper-points 30: expected from the 40 rows the model is conditioned on (--points) to the "
+                       "400 rows of " + csv), std::string::npos) << r.err;
+  r = train(csv, bad, {"--points", "40", "--hyper-points", "401"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--hyper-points 401: expected from the 40 rows"), std::string::npos) << r.err;
+  r = train(csv, bad, {"--points", "40", "--hyper-points", "400", "--sparse", "10"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--hyper-points with --sparse"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(bad));
 }
 
 }  // namespace

@@ -352,8 +352,8 @@ TEST(ClosedLoop, GpAndNominalMpcHoldHoverAndTrackAStep) {
 
 // A translation model that reads no position (generalisation/lemniscate.xml) flies the
 // figure-8 alike wherever it is centred, and as well as the shipped model does where
-// the data were taken; the shipped model, which reads the position, loses accuracy 3 m
-// away. 15 s of each flight, seed 1.
+// the data were taken; the shipped model, which reads the position, flies another
+// flight 3 m away. 15 s of each flight, seed 1.
 TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
   const auto scenario = shipped("generalisation/lemniscate.xml");
   auto at = [&](const char* cx, const char* model) {
@@ -372,8 +372,18 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
     // As good as the position model at home, within 50 % (measured 0.70-1.01 of it).
     EXPECT_LT(home.rms.at(axis), 1.5 * shipped_home.rms.at(axis));
   }
-  // The position model 3 m from its data: measured 19 / 28 / 65 % worse in x / y / z.
-  EXPECT_GT(shipped_away.rms.at("z"), 1.3 * shipped_home.rms.at("z"));
+  // The position model 3 m from its data flies another flight, not the same one shifted:
+  // its largest change of RMS over the axes, measured 4.1 % (x 4 % worse, y and z 4 %
+  // better), against the position-free model's 4 digits. How much, and whether better
+  // or worse, depends on how it extrapolates: its model of before, hyperparameters from
+  // the 170 rows alone, was 19 / 28 / 65 % worse in x / y / z. 2 %: half the measured.
+  double largest_change = 0;
+  for (const char* axis : {"x", "y", "z"}) {
+    const double ratio = shipped_away.rms.at(axis) / shipped_home.rms.at(axis);
+    testing::Test::RecordProperty(std::string("position_model_away_over_home_") + axis, std::to_string(ratio));
+    largest_change = std::max(largest_change, std::abs(ratio - 1));
+  }
+  EXPECT_GT(largest_change, 0.02);
 }
 
 // The speed study's attitude-aware translation model (speed/models/cascade.xml, states

@@ -218,6 +218,7 @@ TEST(TrainingReport, SurvivesTheModelFileAndIsReadStrictly) {
   EXPECT_EQ(a.starts, b.starts);
   EXPECT_EQ(a.converged_starts, b.converged_starts);
   EXPECT_EQ(a.active_bounds, b.active_bounds);
+  EXPECT_EQ(b.evidence_rows, 0);  // trained on its own rows: no attribute, 0
 
   std::ifstream in(path);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -242,6 +243,12 @@ TEST(TrainingReport, SurvivesTheModelFileAndIsReadStrictly) {
       {R"(<training log_evidence="1" gradient_norm="1")" + good_rest + R"(<training log_evidence="1" gradient_norm="1")" +
            good_rest,
        "a <target> has one <training> report at most"},
+      {R"(<training log_evidence="1" gradient_norm="1" starts="3" converged_starts="2" active_bounds="" )"
+       R"(evidence_rows="0"/>)",
+       "evidence_rows=\"0\": expected the rows the evidence was fitted on, at least 1"},
+      {R"(<training log_evidence="1" gradient_norm="1" starts="3" converged_starts="2" active_bounds="" )"
+       R"(evidence_rows="many"/>)",
+       "evidence_rows=\"many\": expected a whole number from 0 to 1000000"},
   };
   for (const auto& [element, message] : cases) {
     try {

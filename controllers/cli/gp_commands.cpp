@@ -47,6 +47,7 @@ Matrix columns(const CsvTable& table, const std::vector<std::string>& names, con
 struct TrainArgs {
   std::string data, output, inputs, targets, scale = "minmax";
   std::optional<std::size_t> points;
+  std::optional<std::size_t> hyper_points;  ///< rows the hyperparameters are fitted on, if not `points`
   int restarts = TrainingOptions{}.restarts;
   int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::uint64_t seed = 1;
@@ -124,14 +125,28 @@ int train(const TrainArgs& a, std::ostream& out) {
   require(n > inputs.size(), ErrorCode::bad_model_file,
           a.data + ": " + std::to_string(n) + " rows for " + std::to_string(inputs.size()) +
               " inputs; a GP needs more observations than inputs");
-  // Deterministic selection: n rows evenly spread over the file.
-  std::vector<std::size_t> chosen, held_out;
-  std::vector<bool> used(total, false);
-  for (std::size_t k = 0; k < n; ++k) {
-    const std::size_t i = k * total / n;
-    chosen.push_back(i);
-    used[i] = true;
+  if (a.hyper_points) {
+    require(*a.hyper_points >= n && *a.hyper_points <= total, ErrorCode::bad_argument,
+            "--hyper-points " + std::to_string(*a.hyper_points) + ": expected from the " + std::to_string(n) +
+                " rows the model is conditioned on (--points) to the " + std::to_string(total) + " rows of " + a.data);
+    require(!a.sparse, ErrorCode::bad_argument,
+            "--hyper-points with --sparse: a sparse model is conditioned on the rows its hyperparameters are fitted "
+            "on; give it more --points instead");
   }
+  // Deterministic selection: n rows evenly spread over the file (and as many as
+  // --hyper-points for the hyperparameters). Held out: the rows neither uses.
+  std::vector<bool> used(total, false);
+  const auto spread = [&](std::size_t count) {
+    std::vector<std::size_t> rows;
+    for (std::size_t k = 0; k < count; ++k) {
+      rows.push_back(k * total / count);
+      used[rows.back()] = true;
+    }
+    return rows;
+  };
+  const std::vector<std::size_t> chosen = spread(n);
+  const std::vector<std::size_t> fitted_rows = a.hyper_points ? spread(*a.hyper_points) : chosen;
+  std::vector<std::size_t> held_out;
   for (std::size_t i = 0; i < total; ++i) {
     if (!used[i]) held_out.push_back(i);
   }
@@ -148,15 +163,19 @@ int train(const TrainArgs& a, std::ostream& out) {
   const Matrix Y = columns(table, targets, chosen);
   if (a.noise_floor == 0) {
     // Without noise, identical inputs make K singular: name the rows.
-    for (std::size_t i = 0; i < chosen.size(); ++i) {
-      for (std::size_t j = 0; j < i; ++j) {
-        if (X.row(static_cast<Eigen::Index>(i)) == X.row(static_cast<Eigen::Index>(j))) {
-          throw Error(ErrorCode::bad_model_file,
-                      a.data + ":" + std::to_string(chosen[i] + 2) + ": the inputs (" + a.inputs +
-                          ") repeat row " + std::to_string(chosen[j] + 2) +
-                          "; without noise (--noise-floor 0) the kernel matrix is singular");
+    for (const auto* rows : {&chosen, &fitted_rows}) {
+      const Matrix Xr = columns(table, inputs, *rows);
+      for (std::size_t i = 0; i < rows->size(); ++i) {
+        for (std::size_t j = 0; j < i; ++j) {
+          if (Xr.row(static_cast<Eigen::Index>(i)) == Xr.row(static_cast<Eigen::Index>(j))) {
+            throw Error(ErrorCode::bad_model_file,
+                        a.data + ":" + std::to_string((*rows)[i] + 2) + ": the inputs (" + a.inputs +
+                            ") repeat row " + std::to_string((*rows)[j] + 2) +
+                            "; without noise (--noise-floor 0) the kernel matrix is singular");
+          }
         }
       }
+      if (!a.hyper_points) break;
     }
   }
   TrainingOptions options;
@@ -186,7 +205,19 @@ int train(const TrainArgs& a, std::ostream& out) {
   const auto start = std::chrono::steady_clock::now();
   GpModel model = [&] {
     try {
-      return GpModel::train(inputs, targets, X, Y, parse_scaling(a.scale), options, &results);
+      if (!a.hyper_points) return GpModel::train(inputs, targets, X, Y, parse_scaling(a.scale), options, &results);
+      // The scaling and the hyperparameters from the larger set of rows, the GP
+      // conditioned on the n: the noise estimate of many rows for a model of few.
+      const GpModel fitted = GpModel::train(inputs, targets, columns(table, inputs, fitted_rows),
+                                            columns(table, targets, fitted_rows), parse_scaling(a.scale), options, &results);
+      std::vector<Hyperparameters> hyper;
+      for (const auto& gp : fitted.gps()) hyper.push_back(gp.hyperparameters());
+      GpModel conditioned(inputs, targets, fitted.scaling(), fitted.input_scaling(), fitted.target_scaling(), X, Y,
+                          std::move(hyper), std::nullopt, fitted.linear_mean());
+      auto reports = fitted.training_reports();
+      for (auto& r : reports) r.evidence_rows = static_cast<int>(fitted_rows.size());
+      conditioned.set_training_reports(std::move(reports));
+      return conditioned;
     } catch (const Error& e) {
       throw Error(e.code(), a.data + ": " + e.what());
     }
@@ -197,6 +228,7 @@ int train(const TrainArgs& a, std::ostream& out) {
   out << "trained " << targets.size() << (a.sparse ? " sparse" : "") << " GPs on " << n << " of " << total << " rows of "
       << a.data << " (" << inputs.size() << " inputs, scaling " << a.scale;
   if (a.sparse) out << ", " << *a.sparse << " inducing points by " << a.inducing << ", VFE bound";
+  if (a.hyper_points) out << ", scaling and hyperparameters fitted on " << fitted_rows.size() << " rows";
   if (!options.linear_mean.empty()) {
     out << ", linear prior mean on";
     for (std::size_t t = 0; t < targets.size(); ++t) {
@@ -227,7 +259,9 @@ int train(const TrainArgs& a, std::ostream& out) {
       hold_se += e * e;
     }
     const auto& h = model.gps()[t].hyperparameters();
-    out << "  " << targets[t] << (a.sparse ? ": log ML bound = " : ": log ML = ") << std::setprecision(4)
+    out << "  " << targets[t] << (a.sparse ? ": log ML bound" : ": log ML")
+        << (a.hyper_points ? " (of the " + std::to_string(fitted_rows.size()) + " rows)" : "") << " = "
+        << std::setprecision(4)
         << results[t].log_marginal_likelihood
         << std::scientific << std::setprecision(3) << ", sf = " << sy * std::exp(h.log_signal_std)
         << ", sn = " << sy * std::exp(h.log_noise_std) << ", training MSE = " << train_se / static_cast<double>(X.rows())
@@ -453,6 +487,11 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_option("--inputs", args->inputs, "comma-separated input columns")->required();
                         c.add_option("--targets", args->targets, "comma-separated target columns")->required();
                         c.add_option("--points", args->points, "use N rows, evenly spread; the rest is held out")
+                            ->check(unsigned_in(1, 10'000'000));
+                        c.add_option("--hyper-points", args->hyper_points,
+                                     "fit the scaling and the hyperparameters on N rows, evenly spread, and "
+                                     "condition the GP on the --points rows: the noise estimate of many rows "
+                                     "for a model of few")
                             ->check(unsigned_in(1, 10'000'000));
                         c.add_option("--scale", args->scale, "none, standard or minmax")->capture_default_str();
                         c.add_option("--restarts", args->restarts, "optimiser starts per target")

@@ -81,6 +81,9 @@ class GpModel {
     int starts = 0, converged_starts = 0;
     /// The hyperparameters on a bound, as "l[NAME]=lower", "sf=upper", "sn=lower".
     std::vector<std::string> active_bounds;
+    /// The rows the evidence (and the scaling) were fitted on, when they are not the
+    /// rows the model is conditioned on (`train --hyper-points`); 0 when they are.
+    int evidence_rows = 0;
   };
   [[nodiscard]] const std::vector<TrainingReport>& training_reports() const noexcept { return training_reports_; }
   /// Throws bad_argument unless there is one report per target (or none).

@@ -97,6 +97,10 @@ GpModel::TrainingReport read_report(const Reader& r, xmlNode* n) {
   }
   std::istringstream in(r.attribute(n, "active_bounds"));
   for (std::string token; in >> token;) report.active_bounds.push_back(token);
+  if (xmlHasProp(n, X("evidence_rows")) != nullptr) {
+    report.evidence_rows = count("evidence_rows");
+    if (report.evidence_rows < 1) r.fail(n, "evidence_rows=\"0\": expected the rows the evidence was fitted on, at least 1");
+  }
   return report;
 }
 
@@ -139,6 +143,7 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
       std::string bounds;
       for (const auto& b : report.active_bounds) bounds += (bounds.empty() ? "" : " ") + b;
       set(t, "active_bounds", bounds);
+      if (report.evidence_rows > 0) set(t, "evidence_rows", std::to_string(report.evidence_rows));
     }
   }
   xmlNode* xi = xmlNewTextChild(root, nullptr, X("training_inputs"), X(rows_text(model.training_inputs()).c_str()));

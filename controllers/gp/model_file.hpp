@@ -21,6 +21,10 @@
 /// `kind` is "full" (also when absent) or "sparse", a VFE model on the inducing inputs.
 /// `<linear_mean>` holds W_a in scaled units: the scaled target's prior mean is
 /// W_a^T x_s (GpModel's linear_mean; zeros for a target without one).
+/// `<training>` (optional, in every target or none) is how its training ended
+/// (GpModel::TrainingReport); its `evidence_rows`, when present, is the number of rows
+/// the hyperparameters and the scaling were fitted on, other rows than the training
+/// rows the GP is conditioned on (`train --hyper-points`).
 /// Files are parsed without network access and with DOCTYPEs rejected.
 
 #include <filesystem>

@@ -1,34 +1,34 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
-  <input name="x_dot" offset="-0.365093762444193" scale="0.7726516695612718"/>
-  <input name="y_dot" offset="-0.7485801658292996" scale="1.3337888600965957"/>
-  <input name="z_dot" offset="-0.43317770856840554" scale="1.2209767195746568"/>
-  <input name="U1" offset="5.811593373613034" scale="1.137533131617876"/>
-  <input name="ux" offset="-0.10413400673486978" scale="0.20996280104555404"/>
-  <input name="uy" offset="-0.11738152730986426" scale="0.2371229600826722"/>
-  <target name="d_x" offset="-1.5974595147698803e-05" scale="0.0076792660401033" log_signal_std="-0.5953484903259467" log_noise_std="-5.678064145844956">
-    <log_lengthscale>0.6593192487488904 2.1137995781724834 2.2779250443552095 1.9909309681392917 2.438336317189143 2.3789077442864643</log_lengthscale>
-    <training log_evidence="686.1944792795551" gradient_norm="0.0012541578437071414" starts="3" converged_starts="2" active_bounds=""/>
+  <input name="x_dot" offset="-0.39272123456279057" scale="0.8226411362372216"/>
+  <input name="y_dot" offset="-0.7414971485292681" scale="1.3715509564688566"/>
+  <input name="z_dot" offset="-0.4398679851539613" scale="1.2413043977359244"/>
+  <input name="U1" offset="5.783707615453588" scale="1.4076339600438037"/>
+  <input name="ux" offset="-0.1273574431147375" scale="0.2924890687766077"/>
+  <input name="uy" offset="-0.1385408486506815" scale="0.2785433457052264"/>
+  <target name="d_x" offset="1.0465360956245894e-06" scale="0.00828927100061827" log_signal_std="-0.3278748969729874" log_noise_std="-5.780547724839182">
+    <log_lengthscale>1.0297253450985127 2.2360840587217066 2.4612144190972507 1.85970856620079 2.284483846974321 2.344540996558579</log_lengthscale>
+    <training log_evidence="2568.18752850605" gradient_norm="0.010653026483073957" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
   </target>
-  <target name="d_x_dot" offset="-8.59145531677151e-06" scale="0.036489714437091016" log_signal_std="-0.7098477678424217" log_noise_std="-1.928133008885733">
-    <log_lengthscale>1.8485438495302196 1.4061332910325846 1.8520463127189801 1.505653146743398 0.6328070770892967 1.7337005987965664</log_lengthscale>
-    <training log_evidence="79.43416690382439" gradient_norm="7.967087932544672e-06" starts="3" converged_starts="3" active_bounds=""/>
+  <target name="d_x_dot" offset="-0.0002768453782398401" scale="0.04737444660515638" log_signal_std="-1.362513798600068" log_noise_std="-2.230186923601243">
+    <log_lengthscale>1.8649029435497109 1.645951275428629 1.881207682286395 1.2863934964243335 -0.1275429313441446 1.7637607772153507</log_lengthscale>
+    <training log_evidence="477.76903546484783" gradient_norm="3.885535263803178e-05" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
-  <target name="d_y" offset="-2.7011038251735508e-06" scale="0.013364009140429678" log_signal_std="-0.46247905076035944" log_noise_std="-6.211604724939179">
-    <log_lengthscale>2.3619854558197795 0.8156313679509687 2.323245971707086 1.9670702648999476 2.4378011842439826 2.4246836831750294</log_lengthscale>
-    <training log_evidence="769.3325841929815" gradient_norm="0.00048695222592028044" starts="3" converged_starts="3" active_bounds=""/>
+  <target name="d_y" offset="7.638424261740869e-06" scale="0.013719636881951158" log_signal_std="-0.8255330711045369" log_noise_std="-6.285069640149043">
+    <log_lengthscale>2.3139624466735076 0.10331826182845977 2.433014078552892 1.9041880853263364 2.3232801576416326 2.242995858158813</log_lengthscale>
+    <training log_evidence="2861.0800153828536" gradient_norm="0.005482987575431668" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
   </target>
-  <target name="d_y_dot" offset="-0.0004705948635704432" scale="0.05221461568891583" log_signal_std="-1.061637340595531" log_noise_std="-2.2623851789446934">
-    <log_lengthscale>1.8028293012331496 1.6035015246850217 1.8179865364641308 1.4445627986315692 1.958689686154584 0.28526189349019143</log_lengthscale>
-    <training log_evidence="136.16407083040383" gradient_norm="0.00018742723504984636" starts="3" converged_starts="3" active_bounds=""/>
+  <target name="d_y_dot" offset="-0.00012210672781334876" scale="0.05483465866444527" log_signal_std="-1.105034652562421" log_noise_std="-2.372624704479871">
+    <log_lengthscale>1.9067254550719488 1.6579039350428495 1.843294627742478 1.23457921716611 1.57057239351392 0.2583059342169039</log_lengthscale>
+    <training log_evidence="561.3960285775742" gradient_norm="0.00017119276705247993" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
-  <target name="d_z" offset="1.3864354858311396e-05" scale="0.012167954930001335" log_signal_std="-0.406069779291747" log_noise_std="-6.203802737423318">
-    <log_lengthscale>2.404975479879891 2.227298671090286 0.9021454379638848 2.00985673807239 2.476275457585266 2.3964153435825657</log_lengthscale>
-    <training log_evidence="766.956992166858" gradient_norm="0.0008984123694014022" starts="3" converged_starts="3" active_bounds=""/>
+  <target name="d_z" offset="8.028737855129513e-06" scale="0.012394560166897328" log_signal_std="-0.9507867723033486" log_noise_std="-6.225875621681898">
+    <log_lengthscale>2.2415927924471712 2.1984505097180045 -0.05282334664965033 1.8461784257040648 2.190449741017401 2.354971285683096</log_lengthscale>
+    <training log_evidence="2823.685902862058" gradient_norm="0.0033939667087951966" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
   </target>
-  <target name="d_z_dot" offset="-2.3673141746079187e-05" scale="0.03946905957371603" log_signal_std="-0.816140467299977" log_noise_std="-2.0541631051439655">
-    <log_lengthscale>1.4277348468117492 1.1319984735393578 1.8614875340912127 0.6655216055249514 1.9753527463572274 1.8663142068645973</log_lengthscale>
-    <training log_evidence="100.92648281380481" gradient_norm="0.00011851146924582303" starts="3" converged_starts="3" active_bounds=""/>
+  <target name="d_z_dot" offset="-0.00012558543576251402" scale="0.04165246878135206" log_signal_std="-1.628205380432298" log_noise_std="-2.129074826755877">
+    <log_lengthscale>1.7857018672201697 1.5689609870472327 1.7113863008276846 -0.26981565604713825 1.5000318732522055 1.609458499200128</log_lengthscale>
+    <training log_evidence="418.97620051411656" gradient_norm="0.00011756661353757734" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <training_inputs rows="170">
 0 0 0 5.926842963710619 0.0007043683372400185 -0.0005471876004938616

@@ -700,8 +700,8 @@ TEST(GpCommands, HyperPointsFitOnManyRowsAndConditionOnFew) {
     se_few += std::pow(log_sn(a), 2);
     se_many += std::pow(log_sn(b), 2);
   }
-  testing::Test::RecordProperty("rms_log_noise_error_40_rows", std::to_string(std::sqrt(se_few / 6)));
-  testing::Test::RecordProperty("rms_log_noise_error_400_rows", std::to_string(std::sqrt(se_many / 6)));
+  RecordProperty("rms_log_noise_error_40_rows", std::to_string(std::sqrt(se_few / 6)));
+  RecordProperty("rms_log_noise_error_400_rows", std::to_string(std::sqrt(se_many / 6)));
   EXPECT_LT(se_many, 0.5 * se_few);
   // Bad input: fewer rows than --points, more than the file, with --sparse. No file.
   const auto bad = (dir / "bad.xml").string();

@@ -335,9 +335,10 @@ TEST(ClosedLoop, GpAndNominalMpcHoldHoverAndTrackAStep) {
     ASSERT_TRUE(f.report.completed) << f.report.failure;
     // Hover before the step (t < 1 s) and settled after it (the last second), each
     // axis's mean error within a bound: 2 cm for the nominal model (exact here, the
-    // error is the R term's); 4 cm for the GP models, whose bias (measured: ~2.5 cm in x
-    // after the step) is an acceleration error of the model over kp ~ 12 / s^2 plus the
-    // tr(Q Sigma) pull toward the data. Diverging is metres.
+    // error is the R term's); 4 cm for the GP models, whose bias (measured: 1.1 cm in x
+    // after the step; ~2.5 cm with the models of before --hyper-points) is an
+    // acceleration error of the model over kp ~ 12 / s^2 plus the tr(Q Sigma) pull
+    // toward the data. Diverging is metres.
     const double bound = v.rfind("gpmpc", 0) == 0 ? 0.04 : 0.02;
     const std::array<double, 3> before{-0.245, -0.187, 1.985}, after{-0.045, -0.187, 2.185};
     for (std::size_t axis = 0; axis < 3; ++axis) {
@@ -346,6 +347,8 @@ TEST(ClosedLoop, GpAndNominalMpcHoldHoverAndTrackAStep) {
       for (std::size_t k = 500; k < 600; ++k) settled += std::abs(f.watched[k][axis] - after[axis]) / 100;
       EXPECT_LT(hover, bound) << "axis " << axis;
       EXPECT_LT(settled, bound) << "axis " << axis;
+      RecordProperty(v.substr(0, v.find('/')) + "_" + v.substr(v.find('/') + 1) + "_settled_" + "xyz"[axis],
+                     format_real(settled));
     }
   }
 }
@@ -369,7 +372,9 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
     // The same flight shifted by 3 m: equal but for the rounding of the shifted
     // positions, which the closed loop carries along (measured: 4 digits); 1 %.
     EXPECT_NEAR(away.rms.at(axis), home.rms.at(axis), 0.01 * home.rms.at(axis));
-    // As good as the position model at home, within 50 % (measured 0.70-1.01 of it).
+    // As good as the position model at home, within 50 % (measured 0.70-1.08 of it).
+    RecordProperty(std::string("velocity_model_over_position_model_") + axis,
+                                  std::to_string(home.rms.at(axis) / shipped_home.rms.at(axis)));
     EXPECT_LT(home.rms.at(axis), 1.5 * shipped_home.rms.at(axis));
   }
   // The position model 3 m from its data flies another flight, not the same one shifted:
@@ -380,7 +385,7 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
   double largest_change = 0;
   for (const char* axis : {"x", "y", "z"}) {
     const double ratio = shipped_away.rms.at(axis) / shipped_home.rms.at(axis);
-    testing::Test::RecordProperty(std::string("position_model_away_over_home_") + axis, std::to_string(ratio));
+    RecordProperty(std::string("position_model_away_over_home_") + axis, std::to_string(ratio));
     largest_change = std::max(largest_change, std::abs(ratio - 1));
   }
   EXPECT_GT(largest_change, 0.02);
@@ -396,7 +401,8 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
 // one is, so that a line search can use it: over 12 directions its deviation from its
 // linearisation at a step of 1e-9 stays below 1e-10 of J. (Measured at H = 3, exact:
 // 3.2e-13 of J on speed/models/cascade.xml, 9e-12 on its model of before the lifted
-// lengthscale curb, 1.9e-13 on models/translation_velocity.xml. The textbook
+// lengthscale curb, 4.9e-13 on models/translation_velocity.xml (1.9e-13 on its model
+// of before --hyper-points). The textbook
 // E[f f] - E[f]^2 covariance left 7e-8 and 2.3e-10 here, and up to 6e-5 at other
 // states, which stopped lbfgs.)
 TEST(ClosedLoop, TheExactCostIsSmoothToRoundOffOnTheShippedModels) {

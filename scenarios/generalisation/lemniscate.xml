@@ -8,8 +8,8 @@
   reads only velocities and controls (drag does not depend on where the vehicle is);
   fly it with the run option set tctrl.model=../models/translation_velocity.xml.
   Measured (seed 1), RMS x / y / z:
-  shipped model 1.60 / 1.85 / 2.08 cm here and 1.23 / 1.49 / 1.02 cm centred at the
-  origin (ref.cx=0, plant.x_start=0); the velocity model 1.29 / 1.47 / 0.78 cm in both
+  shipped model 1.42 / 1.55 / 1.18 cm here and 1.30 / 1.52 / 1.02 cm centred at the
+  origin (ref.cx=0, plant.x_start=0); the velocity model 1.34 / 1.51 / 0.83 cm in both
   places, identical to the digit.
 -->
 <scenario name="lemniscate_gpmpc">

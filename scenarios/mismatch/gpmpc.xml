@@ -7,7 +7,7 @@
   controller's thrust trim is the data's hover thrust (m g of the real vehicle: a
   data-driven controller measures it); everything else is as lorenz_gpmpc.xml.
   Measured over 20 seeds (gpmpc run with 20 runs), position RMS x / y / z, mean over
-  the seeds: this flight 2.36 / 1.88 / 2.52 cm, against nmpc.xml's 1.13 / 1.29 / 28.1 cm
+  the seeds: this flight 2.26 / 1.87 / 2.77 cm, against nmpc.xml's 1.13 / 1.29 / 28.1 cm
   (the nominal model's thrust deficit: a steady sag) and cascade.xml's
   2.14 / 2.24 / 32.6 cm; the 3-axis position RMSE 4.0 cm against 28.2 and 32.7 cm.
   See README "Reproducing the paper".

@@ -684,6 +684,12 @@ TEST(GpCommands, HyperPointsFitOnManyRowsAndConditionOnFew) {
     const double variance = ys * ys * (h.signal_variance() - kx.dot(ldlt.solve(kx)) + h.noise_variance());
     EXPECT_NEAR(p.variance(0), variance, 1e-10 * variance);
   }
+  // A linear prior mean is fitted on the 400 rows too: the same plane.
+  ASSERT_EQ(train(csv, few, {"--points", "40", "--hyper-points", "400", "--mean", "linear"}).code, 0);
+  ASSERT_EQ(train(csv, all, {"--points", "400", "--mean", "linear"}).code, 0);
+  const auto planes = gp::read_model(few).linear_mean(), reference_planes = gp::read_model(all).linear_mean();
+  ASSERT_TRUE(planes.has_value() && reference_planes.has_value());
+  EXPECT_EQ(*planes, *reference_planes);
   // The noise estimate of 400 rows against that of 40, over 6 data sets of noise 0.1:
   // the spread of log sn shrinks as 1/sqrt(2N), from 0.11 to 0.035 (a GP that does not
   // follow the function adds a bias, at 40 rows most).

@@ -217,11 +217,13 @@ void BM_TrainAllTwelveGps(benchmark::State& state) {
   state.counters["sum_log_ML"] = log_ml;
   state.SetLabel("restarts = " + std::to_string(state.range(1)) + ", threads = " + std::to_string(state.range(2)));
 }
-// Args: points, restarts (3 is the default), threads (one target each).
+// Args: points, restarts (3 is the default), threads (one target each). 600: the rows
+// the shipped 170-point models take their hyperparameters from (train --hyper-points).
 BENCHMARK(BM_TrainAllTwelveGps)
     ->Args({170, 3, 1})
     ->Args({170, 3, 2})
     ->Args({170, 8, 2})
+    ->Args({600, 3, 2})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(3)
     ->UseRealTime();

@@ -5,6 +5,7 @@
 // NMPC), the fallback on a non-finite cost, determinism, and the references' preview.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -636,13 +637,14 @@ TEST(MpcComponent, AttitudeStatesAddInputsAndNeedACascadeModel) {
   }
   // On the cascade model, with Taylor propagation (exact would take seconds a solve
   // here) and Gauss-Newton; qvar on all four attitude variances.
-  const auto cascade_controller = [](const char* name, double qvar) {
+  const std::array<const char*, 4> variance_weights = {"Qvar_phi", "Qvar_phi_dot", "Qvar_theta", "Qvar_theta_dot"};
+  const auto cascade_controller = [&variance_weights](const char* name, double qvar) {
     auto k = registry().get("gpmpc_translation").create(name, {{"attitude_states", "1"}, {"horizon", "3"}});
     k->set_resource_directory(test::source_dir() / "scenarios" / "speed");
     k->set_string(k->value_reference("model"), "models/cascade.xml");
     k->set_string(k->value_reference("propagation"), "taylor");
     k->set_string(k->value_reference("solver"), "gauss_newton");
-    for (const char* v : {"Qvar_phi", "Qvar_phi_dot", "Qvar_theta", "Qvar_theta_dot"}) test::set(*k, v, qvar);
+    for (const char* v : variance_weights) test::set(*k, v, qvar);
     k->setup_experiment(0, std::nullopt, std::nullopt);
     k->enter_initialization_mode();
     k->exit_initialization_mode();
@@ -666,7 +668,7 @@ TEST(MpcComponent, AttitudeStatesAddInputsAndNeedACascadeModel) {
   }
   // The attitude states' variance weights exist with them, and only with them; they
   // must be >= 0, and a bad one is named.
-  for (const char* v : {"Qvar_phi", "Qvar_phi_dot", "Qvar_theta", "Qvar_theta_dot"}) {
+  for (const char* v : variance_weights) {
     EXPECT_TRUE(c->find_variable(v).has_value()) << v;
     EXPECT_FALSE(registry().get("gpmpc_translation").create("e")->find_variable(v).has_value()) << v;
   }

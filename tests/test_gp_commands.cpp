@@ -724,5 +724,47 @@ TEST(GpCommands, HyperPointsFitOnManyRowsAndConditionOnFew) {
   EXPECT_FALSE(std::filesystem::exists(bad));
 }
 
+// The model file records the options `train` was given (<trained_with>), by train's own
+// names, so that a model says how to make it again; the round trip keeps them, a file
+// without them loads with none, and a second element is refused.
+TEST(GpCommands, TheModelFileRecordsTheTrainingOptions) {
+  const auto dir = test::scratch_dir("gp_trained_with");
+  const auto out = (dir / "m.xml").string();
+  const auto r = cli({"train", data("good.csv"), "--inputs", "a,b", "--targets", "f,g", "--points", "40", "--hyper-points",
+                      "50", "--restarts", "4", "--lengthscale-prior", "1.4", "--mean", "linear", "--mean-targets", "f",
+                      "--period", "0.01", "-o", out});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto model = gp::read_model(out);
+  const gp::GpModel::TrainingOptionList expected = {
+      {"data-rows", "60"},  {"points", "40"},          {"hyper-points", "50"},          {"scale", "minmax"},
+      {"restarts", "4"},    {"seed", "1"},             {"noise-floor", "1e-06"},         {"lengthscale-prior", "1.4"},
+      {"max-lengthscale-ratio", "100"}, {"centre-targets", "true"}, {"mean", "linear"}, {"mean-targets", "f"},
+      {"period", "0.01"}};
+  EXPECT_EQ(model.training_options(), expected);
+  gp::write_model(model, dir / "again.xml");
+  EXPECT_EQ(test::read_text(out), test::read_text(dir / "again.xml"));
+  std::string text = test::read_text(out);
+  const auto at = text.find("<trained_with");
+  ASSERT_NE(at, std::string::npos);
+  const auto end = text.find("/>", at) + 2;
+  const std::string element = text.substr(at, end - at);
+  std::string without = text;
+  without.erase(at, end - at);
+  test::write_text(dir / "without.xml", without);
+  EXPECT_TRUE(gp::read_model(dir / "without.xml").training_options().empty());
+  EXPECT_EQ(gp::read_model(dir / "without.xml").predict((gp::Vector(2) << 0.3, -0.7).finished(), true).mean,
+            model.predict((gp::Vector(2) << 0.3, -0.7).finished(), true).mean);
+  std::string twice = text;
+  twice.insert(end, element);
+  test::write_text(dir / "twice.xml", twice);
+  try {
+    (void)gp::read_model(dir / "twice.xml");
+    ADD_FAILURE() << "accepted two <trained_with>";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("twice.xml:3: a model has one <trained_with> at most"), std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace gpmpc

@@ -140,8 +140,10 @@ TEST(StrictInput, ModelFileRowCountsAreWholeNumbersInRange) {
   const auto dir = test::scratch_dir("strict_model");
   const auto model = trained_model(dir);
   ASSERT_FALSE(model.empty());
-  const auto at = model.find("rows=\"12\"");
-  ASSERT_NE(at, std::string::npos);
+  // The count of <training_inputs>, not <trained_with data-rows=...>.
+  const auto element = model.find("<training_inputs rows=\"12\"");
+  ASSERT_NE(element, std::string::npos);
+  const auto at = model.find("rows=\"12\"", element);
   // "abc" printed "gpmpc: stol"; "40abc" was taken as 40; the huge count overflowed rows x D.
   for (const char* rows : {"abc", "40abc", "4611686018427387944", "-12", "0"}) {
     SCOPED_TRACE(rows);

@@ -224,6 +224,25 @@ int train(const TrainArgs& a, std::ostream& out) {
   }();
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   model.set_sample_period(period);
+  // What a user needs to train it again, by train's own option names (not --jobs: the
+  // model does not depend on it).
+  GpModel::TrainingOptionList given = {{"data-rows", std::to_string(total)}, {"points", std::to_string(n)}};
+  if (a.hyper_points) given.emplace_back("hyper-points", std::to_string(*a.hyper_points));
+  given.insert(given.end(), {{"scale", a.scale},
+                             {"restarts", std::to_string(a.restarts)},
+                             {"seed", std::to_string(a.seed)},
+                             {"noise-floor", format_real(a.noise_floor)},
+                             {"lengthscale-prior", format_real(a.lengthscale_prior)},
+                             {"max-lengthscale-ratio", format_real(a.max_lengthscale_ratio)},
+                             {"centre-targets", a.centre_targets ? "true" : "false"},
+                             {"mean", a.mean}});
+  if (!a.mean_targets.empty()) given.emplace_back("mean-targets", a.mean_targets);
+  if (a.sparse) {
+    given.emplace_back("sparse", std::to_string(*a.sparse));
+    given.emplace_back("inducing", a.inducing);
+  }
+  if (a.period) given.emplace_back("period", format_real(*a.period));
+  model.set_training_options(std::move(given));
 
   out << "trained " << targets.size() << (a.sparse ? " sparse" : "") << " GPs on " << n << " of " << total << " rows of "
       << a.data << " (" << inputs.size() << " inputs, scaling " << a.scale;

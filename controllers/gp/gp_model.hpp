@@ -6,6 +6,7 @@
 
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "controllers/gp/gaussian_process.hpp"
@@ -89,6 +90,13 @@ class GpModel {
   /// Throws bad_argument unless there is one report per target (or none).
   void set_training_reports(std::vector<TrainingReport> reports);
 
+  /// The options the model was trained with, as `train` names them ("points" = "170",
+  /// "restarts" = "3", ...), in its order; metadata that no prediction reads. Empty
+  /// when unknown (a model made in code, or a file from before they were recorded).
+  using TrainingOptionList = std::vector<std::pair<std::string, std::string>>;
+  [[nodiscard]] const TrainingOptionList& training_options() const noexcept { return training_options_; }
+  void set_training_options(TrainingOptionList options) { training_options_ = std::move(options); }
+
   struct PointPrediction {
     Vector mean;
     Vector variance;
@@ -124,6 +132,7 @@ class GpModel {
   std::optional<Matrix> linear_mean_;
   std::optional<double> sample_period_;
   std::vector<TrainingReport> training_reports_;
+  TrainingOptionList training_options_;
 };
 
 /// One step of state propagation through a model whose first E inputs are the state,

@@ -114,6 +114,10 @@ void write_model(const GpModel& model, const std::filesystem::path& path) {
   set(root, "scaling", std::string(to_string(model.scaling())));
   set(root, "kind", model.inducing_inputs() ? "sparse" : "full");
   if (model.sample_period()) set(root, "period", format_real(*model.sample_period()));
+  if (!model.training_options().empty()) {
+    xmlNode* n = xmlNewChild(root, nullptr, X("trained_with"), nullptr);
+    for (const auto& [name, value] : model.training_options()) set(n, name.c_str(), value);
+  }
   for (std::size_t j = 0; j < model.input_names().size(); ++j) {
     xmlNode* n = xmlNewChild(root, nullptr, X("input"), nullptr);
     set(n, "name", model.input_names()[j]);
@@ -216,8 +220,17 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
     return static_cast<long>(*v);
   };
   xmlNode* X_node = nullptr;
+  GpModel::TrainingOptionList training_options;
+  bool has_training_options = false;
   for (xmlNode* n = root->children; n != nullptr; n = n->next) {
-    if (named(n, "input")) {
+    if (named(n, "trained_with")) {
+      if (has_training_options) r.fail(n, "a model has one <trained_with> at most");
+      has_training_options = true;
+      for (xmlAttr* a = n->properties; a != nullptr; a = a->next) {
+        const std::string name = reinterpret_cast<const char*>(a->name);
+        training_options.emplace_back(name, r.attribute(n, name.c_str()));
+      }
+    } else if (named(n, "input")) {
       inputs.push_back(r.attribute(n, "name"));
       in_off.push_back(r.real(n, "offset"));
       in_scale.push_back(r.real(n, "scale"));
@@ -308,6 +321,7 @@ GpModel parse_model_xml(const std::string& text, const std::string& file) {
                                   period, std::move(Zm), std::move(linear_mean)},
                                  file);
   model.set_training_reports(std::move(reports));
+  model.set_training_options(std::move(training_options));
   return model;
 }
 

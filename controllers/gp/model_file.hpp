@@ -4,6 +4,7 @@
 /// round-trip form so that write -> read is bit-exact.
 ///
 ///   <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
+///     <trained_with points="170" restarts="3" .../>           optional: train's options
 ///     <input name="x" offset="..." scale="..."/>              one per input, in order
 ///     <target name="d_x" offset="..." scale="..."
 ///             log_signal_std="..." log_noise_std="...">       one per target, in order
@@ -21,6 +22,8 @@
 /// `kind` is "full" (also when absent) or "sparse", a VFE model on the inducing inputs.
 /// `<linear_mean>` holds W_a in scaled units: the scaled target's prior mean is
 /// W_a^T x_s (GpModel's linear_mean; zeros for a target without one).
+/// `<trained_with>` (optional, one at most) holds the options `train` was given, one
+/// attribute each, as metadata (GpModel::training_options).
 /// `<training>` (optional, in every target or none) is how its training ended
 /// (GpModel::TrainingReport); its `evidence_rows`, when present, is the number of rows
 /// the hyperparameters and the scaling were fitted on, other rows than the training

@@ -1,5 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
+  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="phi" offset="-0.1377988623289444" scale="0.27678918638278877"/>
   <input name="phi_dot" offset="-2.0915711909379606" scale="4.34448701474548"/>
   <input name="theta" offset="-0.1344610303391262" scale="0.30067192789745956"/>

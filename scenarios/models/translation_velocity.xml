@@ -1,5 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
+  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="x_dot" offset="-0.39272123456279057" scale="0.8226411362372216"/>
   <input name="y_dot" offset="-0.7414971485292681" scale="1.3715509564688566"/>
   <input name="z_dot" offset="-0.4398679851539613" scale="1.2413043977359244"/>

@@ -1,5 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
+  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="phi" offset="-0.1191863103268404" scale="0.24745849957693786"/>
   <input name="phi_dot" offset="-1.230590278130777" scale="2.3953995504061254"/>
   <input name="theta" offset="-0.11157418803237969" scale="0.22328195528311495"/>

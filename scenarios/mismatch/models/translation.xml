@@ -1,5 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
+  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="x" offset="-0.982886065064773" scale="2.0734170586043956"/>
   <input name="x_dot" offset="-0.4244489796821237" scale="0.8938946181150287"/>
   <input name="y" offset="-1.1918086809545523" scale="2.626440196556364"/>

@@ -1,5 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
+  <trained_with data-rows="10000" points="400" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="1.4" max-lengthscale-ratio="10000" centre-targets="true" mean="linear" mean-targets="d_x,d_y,d_z"/>
   <input name="x_dot" offset="-11.655002006054774" scale="23.34013341916485"/>
   <input name="y_dot" offset="-11.498709183079276" scale="22.98403091990787"/>
   <input name="z_dot" offset="-0.08018159809097497" scale="0.14964177215551439"/>

@@ -1,5 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
+  <trained_with data-rows="10000" points="170" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="phi" offset="-1.3280523453416855" scale="2.642598965010968"/>
   <input name="phi_dot" offset="-2.2707308169831864" scale="4.748746521106297"/>
   <input name="theta" offset="-1.3833934049854826" scale="2.72901327920013"/>

@@ -1,5 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="sparse" period="0.01">
+  <trained_with data-rows="10000" points="10000" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero" sparse="100" inducing="kmeans"/>
   <input name="x_dot" offset="-12.19570107921261" scale="24.590150668757822"/>
   <input name="y_dot" offset="-12.168394800168095" scale="24.409336442143584"/>
   <input name="z_dot" offset="-0.24215863678124278" scale="0.4754941991902939"/>

@@ -209,6 +209,11 @@ TEST(GpCommands, BadDataNameTheFileTheRowAndTheColumn) {
        "bad_constant.csv: column 'b' is constant (0.5); minmax scaling needs max > min"},
       {{"train", data("bad_duplicates.csv"), "--inputs", "a,b", "--targets", "f", "--noise-floor", "0", "-o", out},
        "bad_duplicates.csv:12: the inputs (a,b) repeat row 5; without noise (--noise-floor 0) the kernel matrix is singular"},
+      // The 5 rows the GP gets (lines 2, 4, 6, 8, 10) repeat nothing; the 11 the
+      // hyperparameters are fitted on do.
+      {{"train", data("bad_duplicates.csv"), "--inputs", "a,b", "--targets", "f", "--noise-floor", "0", "--points", "5",
+        "--hyper-points", "11", "-o", out},
+       "bad_duplicates.csv:12: the inputs (a,b) repeat row 5; without noise (--noise-floor 0) the kernel matrix is singular"},
       {{"train", data("good.csv"), "--inputs", "a,b", "--targets", "f", "--scale", "log", "-o", out},
        "scaling 'log' is not known; valid scalings are: none, standard, minmax"},
       {{"predict", trained_model(), data("points_wrong.csv"), "-o", out},

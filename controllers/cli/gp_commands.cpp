@@ -161,22 +161,24 @@ int train(const TrainArgs& a, std::ostream& out) {
   }
   const Matrix X = columns(table, inputs, chosen);
   const Matrix Y = columns(table, targets, chosen);
+  // The rows the hyperparameters are fitted on, when they are not the n.
+  const Matrix X_fitted = a.hyper_points ? columns(table, inputs, fitted_rows) : Matrix();
   if (a.noise_floor == 0) {
     // Without noise, identical inputs make K singular: name the rows.
-    for (const auto* rows : {&chosen, &fitted_rows}) {
-      const Matrix Xr = columns(table, inputs, *rows);
-      for (std::size_t i = 0; i < rows->size(); ++i) {
+    const auto refuse_repeats = [&](const std::vector<std::size_t>& rows, const Matrix& Xr) {
+      for (std::size_t i = 0; i < rows.size(); ++i) {
         for (std::size_t j = 0; j < i; ++j) {
           if (Xr.row(static_cast<Eigen::Index>(i)) == Xr.row(static_cast<Eigen::Index>(j))) {
             throw Error(ErrorCode::bad_model_file,
-                        a.data + ":" + std::to_string((*rows)[i] + 2) + ": the inputs (" + a.inputs +
-                            ") repeat row " + std::to_string((*rows)[j] + 2) +
+                        a.data + ":" + std::to_string(rows[i] + 2) + ": the inputs (" + a.inputs + ") repeat row " +
+                            std::to_string(rows[j] + 2) +
                             "; without noise (--noise-floor 0) the kernel matrix is singular");
           }
         }
       }
-      if (!a.hyper_points) break;
-    }
+    };
+    refuse_repeats(chosen, X);
+    if (a.hyper_points) refuse_repeats(fitted_rows, X_fitted);
   }
   TrainingOptions options;
   options.restarts = a.restarts;
@@ -208,8 +210,8 @@ int train(const TrainArgs& a, std::ostream& out) {
       if (!a.hyper_points) return GpModel::train(inputs, targets, X, Y, parse_scaling(a.scale), options, &results);
       // The scaling and the hyperparameters from the larger set of rows, the GP
       // conditioned on the n: the noise estimate of many rows for a model of few.
-      const GpModel fitted = GpModel::train(inputs, targets, columns(table, inputs, fitted_rows),
-                                            columns(table, targets, fitted_rows), parse_scaling(a.scale), options, &results);
+      const GpModel fitted = GpModel::train(inputs, targets, X_fitted, columns(table, targets, fitted_rows),
+                                            parse_scaling(a.scale), options, &results);
       std::vector<Hyperparameters> hyper;
       for (const auto& gp : fitted.gps()) hyper.push_back(gp.hyperparameters());
       GpModel conditioned(inputs, targets, fitted.scaling(), fitted.input_scaling(), fitted.target_scaling(), X, Y,

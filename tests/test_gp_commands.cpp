@@ -15,6 +15,7 @@
 #include "controllers/cli/gp_commands.hpp"
 #include "controllers/gp/model_file.hpp"
 #include "controllers/gp/model_text.hpp"
+#include "gp_test_support.hpp"
 #include "test_support.hpp"
 
 namespace gpmpc {
@@ -661,32 +662,23 @@ TEST(GpCommands, HyperPointsFitOnManyRowsAndConditionOnFew) {
   // Conditioned on the 40 rows evenly spread (every tenth), not on the 400.
   ASSERT_EQ(model.training_inputs().rows(), 40);
   EXPECT_EQ(model.training_inputs().row(3), reference.training_inputs().row(30));
-  // A plain GP on those 40 rows with those hyperparameters, in physical units.
-  const auto& h = model.gps()[0].hyperparameters();
-  const gp::Vector l = h.lengthscale();
+  // The plain dense GP's kernel (gp_test_support.hpp) on those 40 rows, scaled, with
+  // those hyperparameters, solved by LDLT (its explicit inverse loses 2e-11 of the
+  // variance to cancellation here).
   const auto& is = model.input_scaling();
   const double y0 = model.target_scaling().offset(0), ys = model.target_scaling().scale(0);
-  auto k = [&](const gp::Vector& p, const gp::Vector& q) {
-    const gp::Vector d = (p - q).cwiseQuotient(is.scale).cwiseQuotient(l);
-    return h.signal_variance() * std::exp(-0.5 * d.squaredNorm());
-  };
-  const gp::Matrix& X = model.training_inputs();
-  gp::Matrix K(40, 40);
-  gp::Vector y(40);
-  for (Eigen::Index i = 0; i < 40; ++i) {
-    y(i) = (model.training_targets()(i, 0) - y0) / ys;
-    for (Eigen::Index j = 0; j < 40; ++j) K(i, j) = k(X.row(i).transpose(), X.row(j).transpose());
-  }
-  K.diagonal().array() += h.noise_variance();
-  const Eigen::LDLT<gp::Matrix> ldlt(K);
+  const gp::fixtures::DenseGp plain{is.to_scaled(model.training_inputs()),
+                                    ((model.training_targets().col(0).array() - y0) / ys).matrix(),
+                                    model.gps()[0].hyperparameters()};
+  const Eigen::LDLT<gp::Matrix> ldlt(plain.K());
   for (const auto& [a, b] : {std::pair{0.3, -0.7}, std::pair{-0.9, 0.1}, std::pair{2.5, 2.5}}) {
     const gp::Vector x = (gp::Vector(2) << a, b).finished();
-    gp::Vector kx(40);
-    for (Eigen::Index i = 0; i < 40; ++i) kx(i) = k(x, X.row(i).transpose());
+    const gp::Vector kx = plain.kstar((x - is.offset).cwiseQuotient(is.scale));
     const auto p = model.predict(x, true);
     // 1e-10: the same sums, a Cholesky against an LDLT of a matrix of condition ~1e4.
-    EXPECT_NEAR(p.mean(0), y0 + ys * kx.dot(ldlt.solve(y)), 1e-10);
-    const double variance = ys * ys * (h.signal_variance() - kx.dot(ldlt.solve(kx)) + h.noise_variance());
+    EXPECT_NEAR(p.mean(0), y0 + ys * kx.dot(ldlt.solve(plain.y)), 1e-10);
+    const double sf2 = plain.h.signal_variance(), sn2 = plain.h.noise_variance();
+    const double variance = ys * ys * (sf2 - kx.dot(ldlt.solve(kx)) + sn2);
     EXPECT_NEAR(p.variance(0), variance, 1e-10 * variance);
   }
   // A linear prior mean is fitted on the 400 rows too: the same plane.

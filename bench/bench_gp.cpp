@@ -217,13 +217,15 @@ void BM_TrainAllTwelveGps(benchmark::State& state) {
   state.counters["sum_log_ML"] = log_ml;
   state.SetLabel("restarts = " + std::to_string(state.range(1)) + ", threads = " + std::to_string(state.range(2)));
 }
-// Args: points, restarts (3 is the default), threads (one target each). 600: the rows
-// the shipped 170-point models take their hyperparameters from (train --hyper-points).
+// Args: points, restarts (6 is the default, 3 the default of before), threads (each
+// runs one optimiser run at a time). 600: the rows the shipped 170-point models take
+// their hyperparameters from (train --hyper-points).
 BENCHMARK(BM_TrainAllTwelveGps)
-    ->Args({170, 3, 1})
+    ->Args({170, 6, 1})
+    ->Args({170, 6, 2})
     ->Args({170, 3, 2})
     ->Args({170, 8, 2})
-    ->Args({600, 3, 2})
+    ->Args({600, 6, 2})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(3)
     ->UseRealTime();
@@ -264,7 +266,7 @@ BENCHMARK(BM_SparseEvidence)
     ->Unit(benchmark::kMillisecond);
 
 // The case: 6 targets, 9 inputs, N = 10,000 Lorenz transitions, M = 100, the
-// default multi-start, one target per thread.
+// default multi-start, on two threads.
 void BM_TrainSparseModel(benchmark::State& state) {
   static const LorenzData data;
   const auto n = static_cast<std::size_t>(state.range(0));

@@ -264,51 +264,56 @@ TEST(GpCommands, CollectWritesConsistentTransitions) {
   EXPECT_NE(none.err.find("declares no <dataset>"), std::string::npos);
 }
 
-TEST(GpCommands, ShippedModelsAreWhatTheirCommandsRegenerate) {
+// The shipped model `name` against what the models README's command regenerates from
+// freshly collected data; `columns` is "states|controls". One test per subsystem, so
+// that each fits within the sanitizer build's timeout (the 600-row fits dominate).
+void expect_shipped_model_regenerates(const std::string& name, const std::string& columns) {
   const auto models = test::source_dir() / "scenarios" / "models";
-  const auto dir = test::scratch_dir("gp_shipped");
+  const auto dir = test::scratch_dir("gp_shipped_" + name);
   ASSERT_EQ(cli({"collect", (test::source_dir() / "scenarios" / "collect_lorenz.xml").string(), "-o", dir.string()}).code, 0);
-  const std::vector<std::pair<std::string, std::string>> subsystems = {
-      {"translation", "x,x_dot,y,y_dot,z,z_dot|U1,ux,uy"},
-      {"rotation", "phi,phi_dot,theta,theta_dot,psi,psi_dot|U2,U3,U4"}};
-  for (const auto& [name, columns] : subsystems) {
-    SCOPED_TRACE(name);
-    const auto states = columns.substr(0, columns.find('|'));
-    const auto controls = columns.substr(columns.find('|') + 1);
-    std::string targets;
-    std::stringstream in(states);
-    for (std::string s; std::getline(in, s, ',');) targets += (targets.empty() ? "d_" : ",d_") + s;
-    const auto out = (dir / (name + ".xml")).string();
-    const auto r = cli({"train", (dir / (name + ".csv")).string(), "--inputs", states + "," + controls, "--targets",
-                        targets, "--points", "170", "--hyper-points", "600", "--scale", "minmax", "-o", out});
-    ASSERT_EQ(r.code, 0) << r.err;
-    const auto shipped = gp::read_model(models / (name + ".xml"));
-    const auto again = gp::read_model(out);
-    EXPECT_EQ(shipped.input_names(), again.input_names());
-    EXPECT_EQ(shipped.target_names(), again.target_names());
-    // The period comes from the data's period column.
-    ASSERT_TRUE(shipped.sample_period().has_value());
-    EXPECT_EQ(*shipped.sample_period(), 0.01);
-    EXPECT_EQ(again.sample_period(), shipped.sample_period());
-    // The data and their selection are deterministic to the bit.
-    EXPECT_EQ(shipped.training_inputs(), again.training_inputs());
-    EXPECT_EQ(shipped.training_targets(), again.training_targets());
-    for (std::size_t a = 0; a < shipped.gps().size(); ++a) {
-      // Another build or kernel variant rounds differently, so the optimiser stops at a
-      // slightly different point of a flat optimum (measured: 3e-4 in log space between
-      // the -O3 and the sanitizer -O1 builds). What it controls is the evidence, allowed
-      // 1e-5 relative (1e-3 nats here, far below the 0.1 nats that tell optima apart):
-      // the sanitizer build on an AVX2 (x86-64-v3) machine stopped 1.03e-6 relative
-      // (1.0e-4 nats, d_z_dot) above the shipped model, measured; the hyperparameters
-      // themselves within 1e-2 in log space.
-      const double lml1 = shipped.gps()[a].log_marginal_likelihood();
-      const double lml2 = again.gps()[a].log_marginal_likelihood();
-      EXPECT_NEAR(lml1, lml2, 1e-5 * std::abs(lml1)) << shipped.target_names()[a];
-      const gp::Vector h1 = shipped.gps()[a].hyperparameters().pack();
-      const gp::Vector h2 = again.gps()[a].hyperparameters().pack();
-      EXPECT_LT((h1 - h2).cwiseAbs().maxCoeff(), 1e-2) << shipped.target_names()[a];
-    }
+  const auto states = columns.substr(0, columns.find('|'));
+  const auto controls = columns.substr(columns.find('|') + 1);
+  std::string targets;
+  std::stringstream in(states);
+  for (std::string s; std::getline(in, s, ',');) targets += (targets.empty() ? "d_" : ",d_") + s;
+  const auto out = (dir / (name + ".xml")).string();
+  const auto r = cli({"train", (dir / (name + ".csv")).string(), "--inputs", states + "," + controls, "--targets",
+                      targets, "--points", "170", "--hyper-points", "600", "--scale", "minmax", "-o", out});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto shipped = gp::read_model(models / (name + ".xml"));
+  const auto again = gp::read_model(out);
+  EXPECT_EQ(shipped.input_names(), again.input_names());
+  EXPECT_EQ(shipped.target_names(), again.target_names());
+  // The period comes from the data's period column.
+  ASSERT_TRUE(shipped.sample_period().has_value());
+  EXPECT_EQ(*shipped.sample_period(), 0.01);
+  EXPECT_EQ(again.sample_period(), shipped.sample_period());
+  // The data and their selection are deterministic to the bit.
+  EXPECT_EQ(shipped.training_inputs(), again.training_inputs());
+  EXPECT_EQ(shipped.training_targets(), again.training_targets());
+  for (std::size_t a = 0; a < shipped.gps().size(); ++a) {
+    // Another build or kernel variant rounds differently, so the optimiser stops at a
+    // slightly different point of a flat optimum (measured: 3e-4 in log space between
+    // the -O3 and the sanitizer -O1 builds). What it controls is the evidence, allowed
+    // 1e-5 relative (1e-3 nats here, far below the 0.1 nats that tell optima apart):
+    // the sanitizer build on an AVX2 (x86-64-v3) machine stopped 1.03e-6 relative
+    // (1.0e-4 nats, d_z_dot) above the shipped model, measured; the hyperparameters
+    // themselves within 1e-2 in log space.
+    const double lml1 = shipped.gps()[a].log_marginal_likelihood();
+    const double lml2 = again.gps()[a].log_marginal_likelihood();
+    EXPECT_NEAR(lml1, lml2, 1e-5 * std::abs(lml1)) << shipped.target_names()[a];
+    const gp::Vector h1 = shipped.gps()[a].hyperparameters().pack();
+    const gp::Vector h2 = again.gps()[a].hyperparameters().pack();
+    EXPECT_LT((h1 - h2).cwiseAbs().maxCoeff(), 1e-2) << shipped.target_names()[a];
   }
+}
+
+TEST(GpCommands, TheShippedTranslationModelIsWhatItsCommandRegenerates) {
+  expect_shipped_model_regenerates("translation", "x,x_dot,y,y_dot,z,z_dot|U1,ux,uy");
+}
+
+TEST(GpCommands, TheShippedRotationModelIsWhatItsCommandRegenerates) {
+  expect_shipped_model_regenerates("rotation", "phi,phi_dot,theta,theta_dot,psi,psi_dot|U2,U3,U4");
 }
 
 // Issue 12 §2: `train` centres the targets by default under every scaling (the offset

@@ -4,10 +4,12 @@
 // survives the model file.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <memory>
 
 #include "components/error.hpp"
 #include "components/random.hpp"
@@ -133,10 +135,10 @@ TEST(TrainingMultiStart, WithTheLengthscalePriorThePosteriorNeverFallsAsStartsAr
 }
 
 TEST(TrainingMultiStart, TheDefaultReachesTheEvidenceOfFiftyStarts) {
-  // 50 starts, all converged, is the reference. On this family the default misses it by
-  // more than 0.1 nats on 3 of 120 data sets (seeds 1-20, fast = 10, 15, 30, amp = 0.3,
-  // 0.5; README, "Training"); these are the first seeds of one frequency, not picked by
-  // outcome.
+  // 50 starts, all converged, is the reference. On this family the default of 6 starts
+  // reaches it within 0.1 nats on all 120 data sets, the 3 of before missed it on 3
+  // (seeds 1-20, fast = 10, 15, 30, amp = 0.3, 0.5; README, "Training"); these are the
+  // first seeds of one frequency, not picked by outcome.
   for (const auto& [name, d] : {std::pair{"smooth 3", smooth(3)}, std::pair{"smooth 4", smooth(4)},
                                 std::pair{"trap", two_scales(6, 30, 0.3)}, std::pair{"seed 1", two_scales(1, 15, 0.3)},
                                 std::pair{"seed 2", two_scales(2, 15, 0.3)}, std::pair{"seed 3", two_scales(3, 15, 0.3)}}) {
@@ -166,6 +168,69 @@ TEST(TrainingMultiStart, ThreadsDoNotChangeTheModel) {
     EXPECT_EQ(one[t].hyper.pack(), two[t].hyper.pack()) << t;
     EXPECT_EQ(one[t].hyper.pack(), many[t].hyper.pack()) << t;
     EXPECT_EQ(one[t].log_marginal_likelihood, two[t].log_marginal_likelihood) << t;
+    // The runs of a target run on several threads at once: every start's record and the
+    // evaluation count are the same too.
+    for (const auto* other : {&two, &many}) {
+      const auto& r = (*other)[t];
+      EXPECT_EQ(one[t].evaluations, r.evaluations) << t;
+      ASSERT_EQ(one[t].starts.size(), r.starts.size()) << t;
+      for (std::size_t k = 0; k < r.starts.size(); ++k) {
+        EXPECT_EQ(one[t].starts[k].screened_objective, r.starts[k].screened_objective) << t << " start " << k;
+        EXPECT_EQ(one[t].starts[k].converged, r.starts[k].converged) << t << " start " << k;
+        EXPECT_EQ(one[t].starts[k].final_objective, r.starts[k].final_objective) << t << " start " << k;
+        EXPECT_EQ(one[t].starts[k].log_evidence, r.starts[k].log_evidence) << t << " start " << k;
+      }
+    }
+  }
+}
+
+TEST(TrainingMultiStart, AFailingTargetsErrorComesBackWhateverTheThreads) {
+  const Data a = two_scales(2, 15, 0.3), b = smooth(5, 120);
+  const Matrix X = a.X;
+  const Vector ya = a.y, yb = b.y;
+  auto full = [&X](const Vector& y) {
+    return [&X, &y] {
+      auto d = std::make_shared<PairwiseDifferences>(X);
+      auto w = std::make_shared<EvidenceWorkspace>(X.rows());
+      return NegativeEvidence([d, w, &y](const Vector& theta, Vector* g) { return w->evaluate(*d, y, theta, g); });
+    };
+  };
+  // Target 1 throws from its 30th evaluation on: after its screening, inside a run.
+  auto calls = std::make_shared<std::atomic<int>>(0);
+  auto failing = [&X, &yb, calls] {
+    auto w = std::make_shared<EvidenceWorkspace>(X.rows());
+    auto d = std::make_shared<PairwiseDifferences>(X);
+    return NegativeEvidence([d, w, &yb, calls](const Vector& theta, Vector* g) {
+      if (++*calls >= 30) throw Error(ErrorCode::solver_error, "evidence failed on purpose");
+      return w->evaluate(*d, yb, theta, g);
+    });
+  };
+  for (const int threads : {1, 2, 5}) {
+    calls->store(0);
+    const std::vector<TrainingProblem> problems = {{full(ya), &X, &ya, TrainingOptions{}},
+                                                   {failing, &X, &yb, TrainingOptions{}},
+                                                   {full(ya), &X, &ya, TrainingOptions{}}};
+    try {
+      (void)train_hyperparameters(problems, threads);
+      ADD_FAILURE() << "no error with " << threads << " threads";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("evidence failed on purpose"), std::string::npos) << e.what();
+    }
+  }
+  // An objective that is never finite fails every start, with one message.
+  const std::vector<TrainingProblem> hopeless = {
+      {[] {
+         return NegativeEvidence([](const Vector& theta, Vector* g) {
+           if (g != nullptr) *g = Vector::Zero(theta.size());
+           return std::numeric_limits<double>::quiet_NaN();
+         });
+       },
+       &X, &ya, TrainingOptions{}}};
+  try {
+    (void)train_hyperparameters(hopeless, 2);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("failed from every start"), std::string::npos) << e.what();
   }
 }
 

@@ -518,7 +518,7 @@ std::vector<CommandExtension> gp_commands() {
                         c.add_option("--restarts", args->restarts, "optimiser starts per target")
                             ->capture_default_str()
                             ->check(unsigned_in(1, 1000));
-                        c.add_option("--jobs", args->jobs, "threads, one target each (default: the number of cores); "
+                        c.add_option("--jobs", args->jobs, "threads, one optimiser run each (default: the number of cores); "
                                                            "the model does not depend on it")
                             ->check(unsigned_in(1, 4096));
                         c.add_option("--seed", args->seed, "seed of the spread starts")->capture_default_str()->check(seed_check());

@@ -3,6 +3,8 @@
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
+#include <memory>
+#include <optional>
 
 #include "components/error.hpp"
 
@@ -182,21 +184,36 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
       sparse ? std::nullopt : std::optional<PairwiseDifferences>(std::in_place, Xs);
   Matrix Zs = sparse ? select_inducing_inputs(Xs, options.sparse_points, options.inducing, options.seed) : Matrix();
   const auto E = static_cast<std::size_t>(Y.cols());
-  std::vector<TrainingResult> trained(E);
-  // The targets are independent (each has its own seed, workspace and optimiser), so
-  // the result does not depend on the thread count.
-  for_each_target(E, options.threads, [&](std::size_t a) {
-    TrainingOptions o = options;
-    o.seed = options.seed + static_cast<std::uint64_t>(a);
-    const Vector y = Ys.col(static_cast<Eigen::Index>(a));
+  // The targets are independent: each has its own seed and, for every optimiser run, its
+  // own workspace, so the result does not depend on the thread count.
+  std::vector<Vector> ys(E);
+  std::vector<std::optional<SparseEvidence>> bounds(E);
+  std::vector<TrainingProblem> problems(E);
+  for (std::size_t a = 0; a < E; ++a) {
+    ys[a] = Ys.col(static_cast<Eigen::Index>(a));
+    TrainingProblem& p = problems[a];
+    p.X = &Xs;
+    p.y = &ys[a];
+    p.options = options;
+    p.options.seed = options.seed + static_cast<std::uint64_t>(a);
     if (sparse) {
-      const SparseEvidence bound(Xs, y, Zs);
-      trained[a] = train_hyperparameters(
-          [&](const Vector& theta, Vector* gradient) { return bound.evaluate(theta, gradient); }, Xs, y, o);
+      // The bound reads its data only and allocates per call: one serves every run.
+      const SparseEvidence& bound = bounds[a].emplace(Xs, ys[a], Zs);
+      p.make_evidence = [&bound] {
+        return NegativeEvidence([&bound](const Vector& theta, Vector* gradient) { return bound.evaluate(theta, gradient); });
+      };
     } else {
-      trained[a] = train_hyperparameters(*differences, Xs, y, o);
+      const Vector& y = ys[a];
+      const PairwiseDifferences& d = *differences;
+      p.make_evidence = [&d, &y] {
+        auto workspace = std::make_shared<EvidenceWorkspace>(d.size());
+        return NegativeEvidence([workspace, &d, &y](const Vector& theta, Vector* gradient) {
+          return workspace->evaluate(d, y, theta, gradient);
+        });
+      };
     }
-  });
+  }
+  std::vector<TrainingResult> trained = train_hyperparameters(problems, options.threads);
   if (sparse && options.inducing == InducingSelection::optimised) {
     optimise_inducing_inputs(Xs, Ys, Zs, trained, options);
   }

@@ -4,7 +4,7 @@
 /// round-trip form so that write -> read is bit-exact.
 ///
 ///   <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
-///     <trained_with points="170" restarts="3" .../>           optional: train's options
+///     <trained_with points="170" restarts="6" .../>           optional: train's options
 ///     <input name="x" offset="..." scale="..."/>              one per input, in order
 ///     <target name="d_x" offset="..." scale="..."
 ///             log_signal_std="..." log_noise_std="...">       one per target, in order

@@ -3,8 +3,11 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
 #include <exception>
 #include <limits>
+#include <mutex>
 #include <nlopt.hpp>
 #include <numbers>
 #include <thread>
@@ -186,128 +189,291 @@ std::vector<double> to_std(const Vector& v) { return {v.data(), v.data() + v.siz
 
 }  // namespace
 
-TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Matrix& X, const Vector& y,
-                                     const TrainingOptions& options) {
-  const Eigen::Index D = X.cols();
-  const auto P = static_cast<unsigned>(D + 2);
-  const HyperparameterBox box = hyperparameter_box(X, y, options);
-  const std::vector<double> lower = to_std(box.lower), upper = to_std(box.upper), guess = to_std(box.guess);
-  const Vector& log_spread = box.log_input_spread;
+namespace {
 
-  Objective data{&evidence, &log_spread, &options, 0, nullptr, 0, 0, std::numeric_limits<double>::infinity()};
+/// One target's multi-start, shared by the tasks that run its starts. The start points
+/// are drawn up front, in start order, so the draws do not depend on the schedule; each
+/// run writes only its own start's slots, and the decisions read them only after the
+/// runs they depend on have finished (see train_hyperparameters).
+struct MultiStart {
+  const TrainingProblem* problem = nullptr;
+  HyperparameterBox box;
+  std::vector<double> lower, upper;
+  std::vector<std::vector<double>> x;  ///< per start: its start point, then its end point
+  std::vector<StartRecord> records;
+  std::vector<int> evaluations;        ///< per start, over its runs
+  std::atomic<int> pending{0};         ///< runs of the current phase still to finish
+  std::atomic<bool> failed{false};
+  std::exception_ptr error;            ///< written by the one task that sets `failed`
+  TrainingResult result;
+};
+
+/// The start points of train_hyperparameters: the data-driven guess, the short start,
+/// the long start, then spread starts deterministic from the seed.
+std::vector<std::vector<double>> start_points(const HyperparameterBox& box, const TrainingOptions& options,
+                                              int starts) {
+  const Eigen::Index D = box.log_input_spread.size();
+  const auto P = static_cast<unsigned>(D + 2);
+  const std::vector<double> lower = to_std(box.lower), upper = to_std(box.upper), guess = to_std(box.guess);
   Random random(options.seed);
-  // One L-BFGS run from x, at most `evaluations` objective calls; returns the value
-  // reached (x is updated), +inf when the start failed outright.
-  auto run = [&](std::vector<double>& x, int evaluations) {
-    nlopt::opt opt(nlopt::LD_LBFGS, P);
-    opt.set_lower_bounds(lower);
-    opt.set_upper_bounds(upper);
-    opt.set_min_objective(objective, &data);
-    opt.set_maxeval(evaluations);
-    // Measured on the quadrotor data: tighter tolerances change log ML by < 1e-3.
-    opt.set_ftol_rel(1e-8);
-    opt.set_xtol_rel(1e-6);
-    data.run_evaluations = 0;
-    data.best_by_checkpoint = std::numeric_limits<double>::infinity();
-    double value = std::numeric_limits<double>::infinity();
-    try {
-      opt.optimize(x, value);
-    } catch (const nlopt::forced_stop&) {
-      if (data.error) std::rethrow_exception(data.error);
-    } catch (const std::runtime_error&) {
-      // L-BFGS ends with "roundoff limited" or a generic failure when its line search
-      // cannot progress near an optimum. NLopt has already stored the best point in x
-      // and its value; keep it if it is finite.
-      value = opt.last_optimum_value();
-    }
-    return std::isfinite(value) ? value : std::numeric_limits<double>::infinity();
-  };
-  // The multi-start (see TrainingOptions::converged_candidates). Start 0 is the
-  // data-driven guess, run straight to convergence; its best value within the first
-  // `screening_evaluations` is what a capped run of it would have returned, and ranks
-  // it beside the other starts' screened values.
-  TrainingResult best;
-  const int starts = std::max(1, options.restarts);
-  const int screen = std::max(1, options.screening_evaluations);
-  const auto keep = static_cast<std::size_t>(std::max(1, options.converged_candidates));
-  double best_value = std::numeric_limits<double>::infinity();
-  double best_evidence = -std::numeric_limits<double>::infinity();
-  std::vector<double> best_x;
-  std::vector<double> screened;  // the screened values so far, for the ranking
+  std::vector<std::vector<double>> points;
   for (int start = 0; start < starts; ++start) {
     std::vector<double> x = guess;
-    StartRecord record;
-    if (start == 0) {
-      data.checkpoint = screen;
-      record.final_objective = run(x, options.max_evaluations);
-      record.screened_objective = std::min(data.best_by_checkpoint, record.final_objective);
-      record.converged = true;
-      data.checkpoint = 0;
-    } else {
-      if (start == 1) {
-        // The short start: every lengthscale at 1/10 of its input's spread. Evidence
-        // landscapes have two typical basins, smooth-and-noisy (where the data-driven
-        // guess leads) and wiggly-and-precise; this start aims at the second.
-        for (Eigen::Index d = 0; d < D; ++d) x[static_cast<std::size_t>(d)] = std::max(guess[d] + std::log(0.1), lower[d]);
-      } else if (start == 2) {
-        // The long start: every lengthscale at 10 times its input's spread and sf at
-        // 5 std(y), half its bound: the near-linear fit of a target that is almost a
-        // linear function of its inputs (d_z = z_dot dt + ...). With centred targets
-        // and the lengthscale prior, the guess and the short start both missed it on
-        // d_z of the speed study's data, 400 points (9 % worse hold-out RMSE).
-        for (Eigen::Index d = 0; d < D; ++d) x[static_cast<std::size_t>(d)] = std::min(guess[d] + std::log(10.0), upper[d]);
-        x[static_cast<std::size_t>(D)] = upper[D] - std::log(2.0);
-      } else {
-        // Spread starts, deterministic from the seed: each lengthscale log-uniform over
-        // its whole box (the basins of an evidence landscape differ mostly in the
-        // lengthscales), sf and sn within +-1.5 of the guess in log space, clipped.
-        for (unsigned i = 0; i < P; ++i) {
-          const double u = random.uniform();
-          x[i] = i < static_cast<unsigned>(D) ? lower[i] + (upper[i] - lower[i]) * u
-                                              : std::clamp(guess[i] + 3.0 * (u - 0.5), lower[i], upper[i]);
-        }
-      }
-      record.screened_objective = run(x, screen);
-      record.final_objective = record.screened_objective;
-      // Converged when fewer than `keep` earlier starts screened as well or better
-      // (a tie goes to the earlier start).
-      const auto better = static_cast<std::size_t>(std::count_if(
-          screened.begin(), screened.end(), [&](double v) { return v <= record.screened_objective; }));
-      if (better < keep && std::isfinite(record.screened_objective)) {
-        record.final_objective = std::min(record.final_objective, run(x, options.max_evaluations));
-        record.converged = true;
+    if (start == 1) {
+      // The short start: every lengthscale at 1/10 of its input's spread. Evidence
+      // landscapes have two typical basins, smooth-and-noisy (where the data-driven
+      // guess leads) and wiggly-and-precise; this start aims at the second.
+      for (Eigen::Index d = 0; d < D; ++d) x[static_cast<std::size_t>(d)] = std::max(guess[d] + std::log(0.1), lower[d]);
+    } else if (start == 2) {
+      // The long start: every lengthscale at 10 times its input's spread and sf at
+      // 5 std(y), half its bound: the near-linear fit of a target that is almost a
+      // linear function of its inputs (d_z = z_dot dt + ...). With centred targets
+      // and the lengthscale prior, the guess and the short start both missed it on
+      // d_z of the speed study's data, 400 points (9 % worse hold-out RMSE).
+      for (Eigen::Index d = 0; d < D; ++d) x[static_cast<std::size_t>(d)] = std::min(guess[d] + std::log(10.0), upper[d]);
+      x[static_cast<std::size_t>(D)] = upper[D] - std::log(2.0);
+    } else if (start > 2) {
+      // Spread starts: each lengthscale log-uniform over its whole box (the basins of
+      // an evidence landscape differ mostly in the lengthscales), sf and sn within
+      // +-1.5 of the guess in log space, clipped.
+      for (unsigned i = 0; i < P; ++i) {
+        const double u = random.uniform();
+        x[i] = i < static_cast<unsigned>(D) ? lower[i] + (upper[i] - lower[i]) * u
+                                            : std::clamp(guess[i] + 3.0 * (u - 0.5), lower[i], upper[i]);
       }
     }
-    screened.push_back(record.screened_objective);
-    // The result is the converged start of highest evidence. Each converged start is an
-    // optimum of the penalised objective, so each respects the curbs; choosing by the
-    // evidence itself makes the reported evidence, not just the objective, monotone in R.
-    // With the lengthscale prior the objective is the log posterior, and the start of
-    // the highest posterior is chosen: the evidence alone would pick the very optimum
-    // the prior is there to avoid. The posterior is then what is monotone in R.
-    if (record.converged && std::isfinite(record.final_objective)) {
-      record.log_evidence = -evidence(Eigen::Map<const Vector>(x.data(), P), nullptr);
-      const bool better = options.lengthscale_prior_sd > 0 ? record.final_objective < best_value
-                                                           : record.log_evidence > best_evidence;
-      if (best_x.empty() || better) {
-        best_evidence = record.log_evidence;
-        best_value = record.final_objective;
-        best_x = x;
-      }
-    }
-    best.starts.push_back(record);
+    points.push_back(std::move(x));
   }
-  require(std::isfinite(best_value) && !best_x.empty(), ErrorCode::solver_error,
+  return points;
+}
+
+/// One L-BFGS run of start `start` from its point (updated in place), at most
+/// `evaluations` objective calls, on an objective of its own. Returns the value reached,
+/// +inf when the start failed outright; `best_by_checkpoint`, when given, receives the
+/// best value among the first `checkpoint` evaluations.
+double run_start(MultiStart& m, std::size_t start, int evaluations, int checkpoint = 0,
+                 double* best_by_checkpoint = nullptr) {
+  const TrainingProblem& p = *m.problem;
+  const NegativeEvidence evidence = p.make_evidence();
+  Objective data{&evidence, &m.box.log_input_spread, &p.options, 0, nullptr, 0, checkpoint,
+                 std::numeric_limits<double>::infinity()};
+  std::vector<double>& x = m.x[start];
+  nlopt::opt opt(nlopt::LD_LBFGS, static_cast<unsigned>(x.size()));
+  opt.set_lower_bounds(m.lower);
+  opt.set_upper_bounds(m.upper);
+  opt.set_min_objective(objective, &data);
+  opt.set_maxeval(evaluations);
+  // Measured on the quadrotor data: tighter tolerances change log ML by < 1e-3.
+  opt.set_ftol_rel(1e-8);
+  opt.set_xtol_rel(1e-6);
+  double value = std::numeric_limits<double>::infinity();
+  try {
+    opt.optimize(x, value);
+  } catch (const nlopt::forced_stop&) {
+    if (data.error) std::rethrow_exception(data.error);
+  } catch (const std::runtime_error&) {
+    // L-BFGS ends with "roundoff limited" or a generic failure when its line search
+    // cannot progress near an optimum. NLopt has already stored the best point in x
+    // and its value; keep it if it is finite.
+    value = opt.last_optimum_value();
+  }
+  m.evaluations[start] += data.evaluations;
+  if (best_by_checkpoint != nullptr) *best_by_checkpoint = data.best_by_checkpoint;
+  return std::isfinite(value) ? value : std::numeric_limits<double>::infinity();
+}
+
+/// The result: the converged start of highest evidence (with the lengthscale prior, of
+/// highest posterior), a tie going to the earlier start. Each converged start is an
+/// optimum of the penalised objective, so each respects the curbs; choosing by the
+/// evidence itself makes the reported evidence, not just the objective, monotone in R.
+/// With the prior the evidence alone would pick the very optimum the prior is there to
+/// avoid; the posterior is then what is monotone in R.
+void finish(MultiStart& m) {
+  const TrainingProblem& p = *m.problem;
+  const NegativeEvidence evidence = p.make_evidence();
+  const auto P = static_cast<Eigen::Index>(m.lower.size());
+  double best_value = std::numeric_limits<double>::infinity();
+  double best_evidence = -std::numeric_limits<double>::infinity();
+  const std::vector<double>* best_x = nullptr;
+  for (std::size_t start = 0; start < m.records.size(); ++start) {
+    StartRecord& record = m.records[start];
+    if (!record.converged || !std::isfinite(record.final_objective)) continue;
+    record.log_evidence = -evidence(Eigen::Map<const Vector>(m.x[start].data(), P), nullptr);
+    const bool better = p.options.lengthscale_prior_sd > 0 ? record.final_objective < best_value
+                                                           : record.log_evidence > best_evidence;
+    if (best_x == nullptr || better) {
+      best_evidence = record.log_evidence;
+      best_value = record.final_objective;
+      best_x = &m.x[start];
+    }
+  }
+  require(std::isfinite(best_value) && best_x != nullptr, ErrorCode::solver_error,
           "hyperparameter optimisation failed from every start");
-  best.hyper = Hyperparameters::unpack(Eigen::Map<const Vector>(best_x.data(), P));
+  TrainingResult& best = m.result;
+  best.hyper = Hyperparameters::unpack(Eigen::Map<const Vector>(best_x->data(), P));
   best.log_marginal_likelihood = best_evidence;
   best.objective = best_value;
-  best.evaluations = data.evaluations;
+  best.evaluations = 0;
+  for (const int e : m.evaluations) best.evaluations += e;
+  best.starts = m.records;
   // The end point's gradient, projected onto the box.
+  Objective data{&evidence, &m.box.log_input_spread, &p.options, 0, nullptr, 0, 0,
+                 std::numeric_limits<double>::infinity()};
   Vector g;
   (void)penalised(data, best.hyper.pack(), &g);
-  record_end(Eigen::Map<const Vector>(best_x.data(), P), g, box, best);
-  return best;
+  record_end(Eigen::Map<const Vector>(best_x->data(), P), g, m.box, best);
+}
+
+/// A queue of tasks run by a fixed pool; a task may queue more. run() returns when the
+/// queue is empty and no task is running.
+class TaskPool {
+ public:
+  using Task = std::function<void()>;
+  void push(Task task) {
+    {
+      const std::lock_guard lock(mutex_);
+      tasks_.push_back(std::move(task));
+    }
+    ready_.notify_one();
+  }
+  void run(int threads) {
+    auto work = [this] {
+      std::unique_lock lock(mutex_);
+      for (;;) {
+        ready_.wait(lock, [this] { return !tasks_.empty() || running_ == 0; });
+        if (tasks_.empty()) break;
+        Task task = std::move(tasks_.front());
+        tasks_.pop_front();
+        ++running_;
+        lock.unlock();
+        task();  // tasks do not throw (they keep their errors)
+        lock.lock();
+        --running_;
+        ready_.notify_all();
+      }
+    };
+    std::vector<std::jthread> pool;
+    for (int t = 1; t < std::max(1, threads); ++t) pool.emplace_back(work);
+    work();
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable ready_;
+  std::deque<Task> tasks_;
+  int running_ = 0;
+};
+
+}  // namespace
+
+std::vector<TrainingResult> train_hyperparameters(const std::vector<TrainingProblem>& problems, int threads) {
+  std::vector<MultiStart> targets(problems.size());
+  TaskPool pool;
+  // A task of target m: runs `body`, keeps its first error, and calls `then` after the
+  // last run of the phase (pending reaching 0) unless the target has failed.
+  auto task = [&pool](MultiStart& m, std::function<void()> body, std::function<void()> then) {
+    pool.push([&m, body = std::move(body), then = std::move(then)] {
+      if (!m.failed.load()) {
+        try {
+          body();
+        } catch (...) {
+          if (!m.failed.exchange(true)) m.error = std::current_exception();
+        }
+      }
+      if (m.pending.fetch_sub(1) == 1 && !m.failed.load()) {
+        try {
+          then();
+        } catch (...) {
+          if (!m.failed.exchange(true)) m.error = std::current_exception();
+        }
+      }
+    });
+  };
+  for (std::size_t t = 0; t < problems.size(); ++t) {
+    MultiStart& m = targets[t];
+    const TrainingProblem& p = problems[t];
+    m.problem = &p;
+    m.box = hyperparameter_box(*p.X, *p.y, p.options);
+    m.lower = to_std(m.box.lower);
+    m.upper = to_std(m.box.upper);
+    const int starts = std::max(1, p.options.restarts);
+    m.x = start_points(m.box, p.options, starts);
+    m.records.assign(static_cast<std::size_t>(starts), StartRecord{});
+    m.evaluations.assign(static_cast<std::size_t>(starts), 0);
+    const int screen = std::max(1, p.options.screening_evaluations);
+    const auto keep = static_cast<std::size_t>(std::max(1, p.options.converged_candidates));
+    // The multi-start (see TrainingOptions::converged_candidates), in two phases.
+    // Phase 1, every start at once: start 0, the data-driven guess, runs straight to
+    // convergence, and its best value within the first `screening_evaluations` (what a
+    // capped run of it would have returned) ranks it beside the others; every other
+    // start is screened.
+    // Phase 2, after the last of them: in start order, a start is converged when fewer
+    // than `keep` earlier starts screened as well or better (a tie goes to the earlier
+    // start). The decision for start r reads starts 0..r only, so R restarts converge
+    // every start R - 1 did, and the result never falls as R grows. Every run is
+    // deterministic from its start point, so neither the thread count nor the order in
+    // which the runs finish changes the result.
+    auto phase2 = [&m, &task, keep] {
+      std::vector<std::size_t> chosen;
+      for (std::size_t r = 1; r < m.records.size(); ++r) {
+        const double s = m.records[r].screened_objective;
+        const auto better = static_cast<std::size_t>(
+            std::count_if(m.records.begin(), m.records.begin() + static_cast<std::ptrdiff_t>(r),
+                          [s](const StartRecord& e) { return e.screened_objective <= s; }));
+        if (better < keep && std::isfinite(s)) chosen.push_back(r);
+      }
+      if (chosen.empty()) {
+        finish(m);
+        return;
+      }
+      m.pending.store(static_cast<int>(chosen.size()));
+      for (const std::size_t r : chosen) {
+        task(
+            m,
+            [&m, r] {
+              StartRecord& record = m.records[r];
+              record.final_objective =
+                  std::min(record.final_objective, run_start(m, r, m.problem->options.max_evaluations));
+              record.converged = true;
+            },
+            [&m] { finish(m); });
+      }
+    };
+    m.pending.store(starts);
+    task(
+        m,
+        [&m, screen] {
+          StartRecord& record = m.records[0];
+          double screened = std::numeric_limits<double>::infinity();
+          record.final_objective = run_start(m, 0, m.problem->options.max_evaluations, screen, &screened);
+          record.screened_objective = std::min(screened, record.final_objective);
+          record.converged = true;
+        },
+        phase2);
+    for (int r = 1; r < starts; ++r) {
+      task(
+          m,
+          [&m, r, screen] {
+            StartRecord& record = m.records[static_cast<std::size_t>(r)];
+            record.screened_objective = run_start(m, static_cast<std::size_t>(r), screen);
+            record.final_objective = record.screened_objective;
+          },
+          phase2);
+    }
+  }
+  pool.run(threads);
+  std::vector<TrainingResult> results;
+  for (auto& m : targets) {
+    if (m.error) std::rethrow_exception(m.error);
+    results.push_back(std::move(m.result));
+  }
+  return results;
+}
+
+TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Matrix& X, const Vector& y,
+                                     const TrainingOptions& options) {
+  // One thread: the runs share `evidence`, which may hold one workspace.
+  return std::move(train_hyperparameters({TrainingProblem{[&evidence] { return evidence; }, &X, &y, options}}, 1).front());
 }
 
 void for_each_target(std::size_t count, int threads, const std::function<void(std::size_t)>& body) {

@@ -46,8 +46,10 @@ class EvidenceWorkspace {
 struct TrainingOptions {
   /// Optimiser starts: the data-driven guess, a short-lengthscale start, a
   /// long-lengthscale start, then starts spread over the lengthscale box (see
-  /// train_hyperparameters).
-  int restarts = 3;
+  /// train_hyperparameters). 6, not 3: with 3, one shipped target (the Lorenz velocity
+  /// model's d_z, on its 600 hyperparameter rows) ended 0.124 nats of log posterior
+  /// below 50 starts, and its sixth start reaches it (README, "Training").
+  int restarts = 6;
   std::uint64_t seed = 1;       ///< for the spread starts
   double noise_floor = 1e-6;    ///< smallest sn, relative to the target's standard deviation
   int max_evaluations = 400;    ///< for each start that is run to convergence
@@ -59,8 +61,9 @@ struct TrainingOptions {
   /// restarts include those converged with R - 1, so the evidence never falls as R grows.
   int screening_evaluations = 25;
   int converged_candidates = 2;
-  /// Threads for GpModel::train, one target each at a time. The targets are independent
-  /// (each has its own seed, workspace and optimiser), so the result does not depend on it.
+  /// Threads for GpModel::train, one optimiser run (a start's screening or convergence)
+  /// each at a time. The runs are independent (each has its own seed, workspace and
+  /// optimiser), so the result does not depend on it.
   int threads = 1;
   /// Soft limits, as smooth penalties ((log ratio) / log limit)^30 added to the
   /// objective (PILCO's curb): sf / sn beyond max_signal_to_noise makes beta and the
@@ -154,6 +157,24 @@ using NegativeEvidence = std::function<double(const Vector& theta, Vector* gradi
 /// `log_marginal_likelihood` and the start records then report -evidence(theta).
 TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Matrix& X, const Vector& y,
                                      const TrainingOptions& options);
+
+/// One target's problem for the many-target train_hyperparameters below.
+/// `make_evidence` returns a new objective each call, one per optimiser run, so that
+/// several runs can evaluate at once: each must own its workspace (or share only what
+/// is read-only). X, y and the options are those of the one-target form.
+struct TrainingProblem {
+  std::function<NegativeEvidence()> make_evidence;
+  const Matrix* X = nullptr;
+  const Vector* y = nullptr;
+  TrainingOptions options;
+};
+/// The multi-start of every problem at once, on `threads` threads. Each optimiser run
+/// (a start's screening, the guess's run, a convergence) is one task, so the threads
+/// stay busy until the last run rather than the last target. The result, one per
+/// problem in order, is the same bit for bit whatever the thread count: every run is
+/// deterministic from its start point, and every decision waits for the runs it reads.
+/// The first failing problem's exception is rethrown once all have run.
+std::vector<TrainingResult> train_hyperparameters(const std::vector<TrainingProblem>& problems, int threads);
 
 /// Calls body(0) .. body(count - 1), at most `threads` at a time, one index per call:
 /// the targets of a model are independent. The first failing index's exception is

@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
-  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
+  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="6" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="phi" offset="-0.1377988623289444" scale="0.27678918638278877"/>
   <input name="phi_dot" offset="-2.0915711909379606" scale="4.34448701474548"/>
   <input name="theta" offset="-0.1344610303391262" scale="0.30067192789745956"/>
@@ -12,27 +12,27 @@
   <input name="U4" offset="-0.1606784157154577" scale="0.29181646498868036"/>
   <target name="d_phi" offset="2.6126284247845825e-05" scale="0.0463279797662608" log_signal_std="-0.5410098071291266" log_noise_std="-6.222084158304149">
     <log_lengthscale>2.420578210638024 1.0431306921883785 2.4430807234441643 1.9625407453148234 2.4561687481040435 2.361657309660656 1.6714427783654116 2.522460277830657 1.9502208289023044</log_lengthscale>
-    <training log_evidence="2798.4788340600658" gradient_norm="0.0009449752122869151" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2798.4788340600658" gradient_norm="0.0009449752122869151" starts="6" converged_starts="2" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_phi_dot" offset="-0.002107101780462992" scale="2.9427619958189313" log_signal_std="-0.4541891368101121" log_noise_std="-5.097457891311734">
     <log_lengthscale>2.283612247282011 1.69411562176547 2.307195228092823 1.4330324287285594 2.2862679335123506 2.2458444674460276 0.9166813852381894 2.348889338864643 1.551909383340689</log_lengthscale>
-    <training log_evidence="2147.527472735661" gradient_norm="0.0011798083025200095" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2147.527472735661" gradient_norm="0.0011798083025200095" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_theta" offset="-2.3442443335756375e-05" scale="0.03406567870148353" log_signal_std="-0.29992575003767863" log_noise_std="-5.892313196160351">
     <log_lengthscale>2.373347415959943 1.9939143071315044 2.3252170881641354 1.0726604651387428 2.4427972993715685 2.2370941061281298 2.1643323095283886 1.8009774226173985 2.325494063625758</log_lengthscale>
-    <training log_evidence="2603.806137892068" gradient_norm="0.0005543741702895918" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2603.806137892068" gradient_norm="0.0005543741702895918" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_theta_dot" offset="-0.015242208032776245" scale="2.286103232010063" log_signal_std="-0.2723617877884647" log_noise_std="-4.822646592358061">
     <log_lengthscale>2.1572699050364283 1.525772464218707 2.207762623526918 1.849481687990212 2.3252062580660753 2.052870459334851 1.8128747964362448 1.000555760994122 1.7493805431581375</log_lengthscale>
-    <training log_evidence="1984.3800451082436" gradient_norm="0.00046237540556502574" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="1984.3800451082436" gradient_norm="0.00046237540556502574" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_psi" offset="4.357615447813273e-06" scale="0.005383535915835055" log_signal_std="-0.6490972890231577" log_noise_std="-3.965444311527986">
     <log_lengthscale>2.082165671528686 2.0285809685547744 2.112917423436769 1.980806635008637 2.1487541536252475 0.4646270878401735 1.978691337634118 2.2016970108462197 1.409704633539759</log_lengthscale>
-    <training log_evidence="1493.512446250403" gradient_norm="0.007985863552914812" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="1493.512446250403" gradient_norm="0.007985863552914812" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_psi_dot" offset="-0.0010222685622266624" scale="0.3025345027548605" log_signal_std="-0.9937420661165363" log_noise_std="-2.7098444387969436">
     <log_lengthscale>1.9626898764289689 1.7619285456583467 1.9872422003003027 1.9609307658748 2.0254751234219266 1.2047567122102787 1.8634707172524487 2.077346085767492 0.26437572948119803</log_lengthscale>
-    <training log_evidence="757.8798697666101" gradient_norm="0.0019783228509435515" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="757.8798697666101" gradient_norm="0.0019783228509435515" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <training_inputs rows="170">
 0 0 0 0 0 0 0.37914524090911184 0.5404915373304017 0.008783394147759199

@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
-  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
+  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="6" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="x" offset="-0.9691652303316526" scale="2.043101731737552"/>
   <input name="x_dot" offset="-0.39272123456279057" scale="0.8226411362372216"/>
   <input name="y" offset="-1.1795879053207818" scale="2.5980518177732175"/>
@@ -12,27 +12,27 @@
   <input name="uy" offset="-0.1385408486506815" scale="0.2785433457052264"/>
   <target name="d_x" offset="1.0465360956245894e-06" scale="0.00828927100061827" log_signal_std="-0.5594833247797051" log_noise_std="-5.7853926460212035">
     <log_lengthscale>2.473893278691222 0.8848646002114074 2.3867719866696717 2.2048692318775918 2.4835607821714896 2.3839303200790827 1.8555350176096324 2.3196146786085254 2.3674198863203646</log_lengthscale>
-    <training log_evidence="2559.5423298504156" gradient_norm="0.01292226870717629" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2559.5423298504156" gradient_norm="0.01292226870717629" starts="6" converged_starts="2" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_x_dot" offset="-0.0002768453782398401" scale="0.04737444660515638" log_signal_std="-1.4030947611727267" log_noise_std="-2.2304880781927268">
     <log_lengthscale>2.0172887613873804 1.9894461906021004 1.9272789631848568 1.7803146975010407 2.129421375280113 2.0172191990799013 1.4266844107225618 -0.1281435489641269 1.893135862807582</log_lengthscale>
-    <training log_evidence="477.5178656012475" gradient_norm="0.00030977543924849064" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="477.5178656012475" gradient_norm="0.00030977543924849064" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_y" offset="7.638424261740869e-06" scale="0.013719636881951158" log_signal_std="-1.1579777124308397" log_noise_std="-6.282602074614262">
     <log_lengthscale>2.4790471985617653 2.350046324951535 2.4136130640012023 -0.10978351628790088 2.588985703927706 2.3689039347943037 1.9094481487621655 2.3483327353856738 2.2329256900473977</log_lengthscale>
-    <training log_evidence="2848.4285315237144" gradient_norm="0.00152461765214757" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2848.4285315237144" gradient_norm="0.00152461765214757" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_y_dot" offset="-0.00012210672781334876" scale="0.05483465866444527" log_signal_std="-1.1702847815775141" log_noise_std="-2.3726415063560014">
     <log_lengthscale>2.0609912342046655 2.017473395267188 1.9993266105513559 1.8083457749582197 2.2215891536742984 1.9785447162273908 1.2702788441584367 1.6669779069118795 0.242871107833035</log_lengthscale>
-    <training log_evidence="560.772651703294" gradient_norm="9.469523619771861e-05" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="560.772651703294" gradient_norm="9.469523619771861e-05" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_z" offset="8.028737855129513e-06" scale="0.012394560166897328" log_signal_std="-0.6822265494919229" log_noise_std="-6.225564474776142">
     <log_lengthscale>2.394723130969119 2.4179672896392193 2.338393297034358 2.176105151371176 2.420834824223312 0.7555193582690142 1.8715714349382147 2.1600020726052036 2.3996490415774177</log_lengthscale>
-    <training log_evidence="2812.1763585501903" gradient_norm="0.0025084082599639095" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2812.1763585501903" gradient_norm="0.0025084082599639095" starts="6" converged_starts="2" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_z_dot" offset="-0.00012558543576251402" scale="0.04165246878135206" log_signal_std="-1.563249800440685" log_noise_std="-2.1294133938087216">
     <log_lengthscale>1.9597096003291115 1.9470111487630721 1.7974912530921803 1.7210535025324936 2.1480650876656644 1.84699110337493 -0.14018956921364206 1.6841871333890324 1.7951682556150366</log_lengthscale>
-    <training log_evidence="418.7161145058854" gradient_norm="0.0001509241370373845" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="418.7161145058854" gradient_norm="0.0001509241370373845" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <training_inputs rows="170">
 -0.24513437709485483 0 -0.18719364353772783 0 1.9845429090893376 0 5.926842963710619 0.0007043683372400185 -0.0005471876004938616

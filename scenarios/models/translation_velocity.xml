@@ -1,35 +1,35 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
-  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
+  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="6" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="x_dot" offset="-0.39272123456279057" scale="0.8226411362372216"/>
   <input name="y_dot" offset="-0.7414971485292681" scale="1.3715509564688566"/>
   <input name="z_dot" offset="-0.4398679851539613" scale="1.2413043977359244"/>
   <input name="U1" offset="5.783707615453588" scale="1.4076339600438037"/>
   <input name="ux" offset="-0.1273574431147375" scale="0.2924890687766077"/>
   <input name="uy" offset="-0.1385408486506815" scale="0.2785433457052264"/>
-  <target name="d_x" offset="1.0465360956245894e-06" scale="0.00828927100061827" log_signal_std="-0.3278748969729874" log_noise_std="-5.780547724839182">
-    <log_lengthscale>1.0297253450985127 2.2360840587217066 2.4612144190972507 1.85970856620079 2.284483846974321 2.344540996558579</log_lengthscale>
-    <training log_evidence="2568.18752850605" gradient_norm="0.010653026483073957" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
+  <target name="d_x" offset="1.0465360956245894e-06" scale="0.00828927100061827" log_signal_std="-0.32806894758670074" log_noise_std="-5.780544956307699">
+    <log_lengthscale>1.0294892269029206 2.2359782621040827 2.4611772755597117 1.8595567136604247 2.2844401209576444 2.3444441616615292</log_lengthscale>
+    <training log_evidence="2568.186291701034" gradient_norm="0.007483459084378818" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_x_dot" offset="-0.0002768453782398401" scale="0.04737444660515638" log_signal_std="-1.362513798600068" log_noise_std="-2.230186923601243">
     <log_lengthscale>1.8649029435497109 1.645951275428629 1.881207682286395 1.2863934964243335 -0.1275429313441446 1.7637607772153507</log_lengthscale>
-    <training log_evidence="477.76903546484783" gradient_norm="3.885535263803178e-05" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="477.76903546484783" gradient_norm="3.885535263803178e-05" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_y" offset="7.638424261740869e-06" scale="0.013719636881951158" log_signal_std="-0.8255330711045369" log_noise_std="-6.285069640149043">
     <log_lengthscale>2.3139624466735076 0.10331826182845977 2.433014078552892 1.9041880853263364 2.3232801576416326 2.242995858158813</log_lengthscale>
-    <training log_evidence="2861.0800153828536" gradient_norm="0.005482987575431668" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2861.0800153828536" gradient_norm="0.005482987575431668" starts="6" converged_starts="2" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_y_dot" offset="-0.00012210672781334876" scale="0.05483465866444527" log_signal_std="-1.105034652562421" log_noise_std="-2.372624704479871">
     <log_lengthscale>1.9067254550719488 1.6579039350428495 1.843294627742478 1.23457921716611 1.57057239351392 0.2583059342169039</log_lengthscale>
-    <training log_evidence="561.3960285775742" gradient_norm="0.00017119276705247993" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="561.3960285775742" gradient_norm="0.00017119276705247993" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
-  <target name="d_z" offset="8.028737855129513e-06" scale="0.012394560166897328" log_signal_std="-0.9507867723033486" log_noise_std="-6.225875621681898">
-    <log_lengthscale>2.2415927924471712 2.1984505097180045 -0.05282334664965033 1.8461784257040648 2.190449741017401 2.354971285683096</log_lengthscale>
-    <training log_evidence="2823.685902862058" gradient_norm="0.0033939667087951966" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
+  <target name="d_z" offset="8.028737855129513e-06" scale="0.012394560166897328" log_signal_std="-0.38111364049446644" log_noise_std="-6.2185686719284945">
+    <log_lengthscale>2.292015091417727 2.2478784676441177 0.9889141794063572 1.9259195356039738 2.3829354571196135 2.3902325956838206</log_lengthscale>
+    <training log_evidence="2822.7820138067827" gradient_norm="0.0033235039660675877" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_z_dot" offset="-0.00012558543576251402" scale="0.04165246878135206" log_signal_std="-1.628205380432298" log_noise_std="-2.129074826755877">
     <log_lengthscale>1.7857018672201697 1.5689609870472327 1.7113863008276846 -0.26981565604713825 1.5000318732522055 1.609458499200128</log_lengthscale>
-    <training log_evidence="418.97620051411656" gradient_norm="0.00011756661353757734" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="418.97620051411656" gradient_norm="0.00011756661353757734" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <training_inputs rows="170">
 0 0 0 5.926842963710619 0.0007043683372400185 -0.0005471876004938616

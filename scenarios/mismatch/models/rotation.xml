@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
-  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
+  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="6" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="phi" offset="-0.1191863103268404" scale="0.24745849957693786"/>
   <input name="phi_dot" offset="-1.230590278130777" scale="2.3953995504061254"/>
   <input name="theta" offset="-0.11157418803237969" scale="0.22328195528311495"/>
@@ -12,27 +12,27 @@
   <input name="U4" offset="-0.15996178571842234" scale="0.2917998595251824"/>
   <target name="d_phi" offset="2.9844210386013525e-07" scale="0.022005979909492282" log_signal_std="-0.47218867327569086" log_noise_std="-5.548880171217008">
     <log_lengthscale>2.2209619468079915 0.9133767333529175 2.2407065983509002 1.956457218419867 2.4526883056915083 2.2769603999128876 1.2693742033237294 2.424400590123419 2.0335183216230206</log_lengthscale>
-    <training log_evidence="2408.5418407588963" gradient_norm="0.0024561866157910553" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2408.5418407588963" gradient_norm="0.0024561866157910553" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_phi_dot" offset="-0.0005817048704819561" scale="2.279563441554731" log_signal_std="-0.4346492456879607" log_noise_std="-4.942759249715862">
     <log_lengthscale>2.100773639131852 1.5078005471038074 2.1494672211234476 1.7306263770675938 2.3505669366413153 2.19649792777859 0.9202812079132681 2.340391344360874 1.8286839806934214</log_lengthscale>
-    <training log_evidence="2059.593858331098" gradient_norm="0.0017490203276467348" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2059.593858331098" gradient_norm="0.0017490203276467348" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_theta" offset="-1.71102260634492e-05" scale="0.018789860193422554" log_signal_std="-0.23151176661166767" log_noise_std="-5.370850162905965">
     <log_lengthscale>2.1909973731012427 2.1474258693256747 2.0412832721502543 1.0496411559453152 2.3970944961553884 2.0763107508373535 2.077967714147146 1.4811563149822111 2.4236785880484435</log_lengthscale>
-    <training log_evidence="2301.311054356362" gradient_norm="0.0020471733688676406" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2301.311054356362" gradient_norm="0.0020471733688676406" starts="6" converged_starts="4" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_theta_dot" offset="-0.012240567234583496" scale="1.8906660317617323" log_signal_std="-0.2525378747631428" log_noise_std="-4.734383530811947">
     <log_lengthscale>2.107169520761917 2.106910272961255 1.7346012214691549 1.582232431939907 2.298056660336427 1.8856341830413959 1.8574923261929568 1.020083327840968 2.234512703504881</log_lengthscale>
-    <training log_evidence="1934.514713083747" gradient_norm="0.003004590889707053" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="1934.514713083747" gradient_norm="0.003004590889707053" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_psi" offset="5.3229492216970124e-06" scale="0.0036068420087131937" log_signal_std="-0.6815000812729267" log_noise_std="-3.604168672723999">
     <log_lengthscale>1.9093328885766558 2.041509061133904 2.016674174490648 2.0714413637283853 2.1726444879624167 0.35668653657996247 1.9746663849634754 2.1179221864672537 1.2624827758505208</log_lengthscale>
-    <training log_evidence="1281.3786952980547" gradient_norm="0.004510515222465235" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="1281.3786952980547" gradient_norm="0.004510515222465235" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_psi_dot" offset="-0.001019587005301552" scale="0.2751152542168757" log_signal_std="-0.937878296626703" log_noise_std="-2.6727950770443085">
     <log_lengthscale>1.833213979425428 1.8949124476524066 1.8592001254642785 2.030832366149231 2.110804391491891 0.8399321507705001 1.8851211896848983 2.02253535768722 0.3946299851854299</log_lengthscale>
-    <training log_evidence="735.3028129920641" gradient_norm="0.0024299683434267495" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="735.3028129920641" gradient_norm="0.0024299683434267495" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <training_inputs rows="170">
 0 0 0 0 0 0 0.37914524090911184 0.5404915373304017 0.008783394147759199

@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
-  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
+  <trained_with data-rows="10000" points="170" hyper-points="600" scale="minmax" restarts="6" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="x" offset="-0.982886065064773" scale="2.0734170586043956"/>
   <input name="x_dot" offset="-0.4244489796821237" scale="0.8938946181150287"/>
   <input name="y" offset="-1.1918086809545523" scale="2.626440196556364"/>
@@ -12,27 +12,27 @@
   <input name="uy" offset="-0.12895845670900374" scale="0.24580228239185825"/>
   <target name="d_x" offset="-3.1274248414611655e-06" scale="0.008985564709948976" log_signal_std="-0.6278325687077325" log_noise_std="-5.867844024133074">
     <log_lengthscale>2.464674967572397 0.8392373717647749 2.381301108524151 2.2140564791211363 2.4914885496993033 2.3397197794853497 1.3920381361461918 2.2575906092315527 2.2496155089486725</log_lengthscale>
-    <training log_evidence="2608.894933031106" gradient_norm="0.0056718587108046375" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2608.894933031106" gradient_norm="0.0056718587108046375" starts="6" converged_starts="2" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_x_dot" offset="-0.00027772157365620433" scale="0.041773175897435295" log_signal_std="-1.2590888901032917" log_noise_std="-2.1068483753703857">
     <log_lengthscale>2.000154750122827 1.803880117494606 1.9109390790960348 1.7798944839950086 2.145559126676354 1.9240839096611233 0.8274728458079113 0.11535821526475797 1.7577359551756027</log_lengthscale>
-    <training log_evidence="403.61252882034506" gradient_norm="0.00035307565159053945" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="403.61252882034506" gradient_norm="0.00035307565159053945" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_y" offset="7.724358038742405e-06" scale="0.01400380131887903" log_signal_std="-1.0917662915410529" log_noise_std="-6.307813421686374">
     <log_lengthscale>2.4591281488990706 2.3514955406363054 2.3948369392526425 -0.022261850775861007 2.6318463869450115 2.2587239509205403 1.3616056968010728 2.2014139142230036 2.147214566407398</log_lengthscale>
-    <training log_evidence="2862.5352962706033" gradient_norm="0.0021728132869827336" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2862.5352962706033" gradient_norm="0.0021728132869827336" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_y_dot" offset="-0.00011546891299223798" scale="0.0427364809463868" log_signal_std="-0.9556568640684371" log_noise_std="-2.1232261194644657">
     <log_lengthscale>2.052634203472265 1.725369712801149 1.9506212802590617 1.5828724962236609 2.2727385736422607 1.8386469198262407 0.932536265846791 1.6350236230164528 0.3011827679621124</log_lengthscale>
-    <training log_evidence="411.4780193320816" gradient_norm="0.0006287278784900789" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="411.4780193320816" gradient_norm="0.0006287278784900789" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_z" offset="-2.3240436854265098e-05" scale="0.013999249953497994" log_signal_std="-0.6602212360784941" log_noise_std="-6.344516163324651">
     <log_lengthscale>2.443438623328436 2.3262380991687723 2.363167564207766 2.2676826299999435 2.46257304051982 0.806688228230047 1.4662673825604828 2.228577018874901 2.273368927558416</log_lengthscale>
-    <training log_evidence="2882.886226028259" gradient_norm="0.013645725804869557" starts="3" converged_starts="2" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="2882.886226028259" gradient_norm="0.013645725804869557" starts="6" converged_starts="2" active_bounds="" evidence_rows="600"/>
   </target>
   <target name="d_z_dot" offset="-0.00013690390391845675" scale="0.056332878527581995" log_signal_std="-1.22261710221266" log_noise_std="-2.429482912085945">
     <log_lengthscale>2.0170151997178896 1.9828883272356739 1.916608701103004 1.7785443972714787 2.27738470991755 1.4298210392834836 -0.13191871581023795 1.7134707983042812 1.8266809607143153</log_lengthscale>
-    <training log_evidence="595.3492060126463" gradient_norm="0.0034760856678203405" starts="3" converged_starts="3" active_bounds="" evidence_rows="600"/>
+    <training log_evidence="595.3492060126463" gradient_norm="0.0034760856678203405" starts="6" converged_starts="3" active_bounds="" evidence_rows="600"/>
   </target>
   <training_inputs rows="170">
 -0.24513437709485483 0 -0.18719364353772783 0 1.9845429090893376 0 5.926842963710619 0.0005367763953250031 -0.0004260593980416124

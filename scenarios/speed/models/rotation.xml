@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="full" period="0.01">
-  <trained_with data-rows="10000" points="170" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
+  <trained_with data-rows="10000" points="170" scale="minmax" restarts="6" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero"/>
   <input name="phi" offset="-1.3280523453416855" scale="2.642598965010968"/>
   <input name="phi_dot" offset="-2.2707308169831864" scale="4.748746521106297"/>
   <input name="theta" offset="-1.3833934049854826" scale="2.72901327920013"/>
@@ -12,27 +12,27 @@
   <input name="U4" offset="-0.1560303368747194" scale="0.30844120686210075"/>
   <target name="d_phi" offset="-4.1452652162724833e-05" scale="0.045482812404429654" log_signal_std="-0.19005156679360144" log_noise_std="-6.176025966411867">
     <log_lengthscale>2.590526237400824 1.199283283117113 2.5903683801209594 1.6222604137989682 2.5172276065267436 2.4446626561541254 1.680817354274062 2.124221208651931 1.9943807869394146</log_lengthscale>
-    <training log_evidence="736.5960849577926" gradient_norm="0.0009419713166331945" starts="3" converged_starts="3" active_bounds=""/>
+    <training log_evidence="736.5960849577926" gradient_norm="0.0009419713166331945" starts="6" converged_starts="3" active_bounds=""/>
   </target>
   <target name="d_phi_dot" offset="0.009667824373720357" scale="2.9377616459841027" log_signal_std="-0.16823591236536417" log_noise_std="-5.076253137960754">
     <log_lengthscale>2.4685758524963166 1.812876781114299 2.388117550763214 1.3309129846664407 2.378533506917392 2.303237659972232 0.8612268239020826 1.4555194068258068 1.3314437418017733</log_lengthscale>
-    <training log_evidence="567.6412008823904" gradient_norm="0.0003255332211573689" starts="3" converged_starts="3" active_bounds=""/>
+    <training log_evidence="567.6412008823904" gradient_norm="0.0003255332211573689" starts="6" converged_starts="3" active_bounds=""/>
   </target>
   <target name="d_theta" offset="-3.9486803746264085e-05" scale="0.07691654995658634" log_signal_std="-0.8006696759174827" log_noise_std="-6.629736452244022">
     <log_lengthscale>2.464480013968863 2.4501391665716494 2.570183169253756 0.22642426186990738 2.443814258650788 2.369409736517466 2.1945900169055492 1.7045601545199378 2.200308112803314</log_lengthscale>
-    <training log_evidence="813.451930518644" gradient_norm="0.0006670218070405004" starts="3" converged_starts="3" active_bounds=""/>
+    <training log_evidence="813.451930518644" gradient_norm="0.0006670218070405004" starts="6" converged_starts="3" active_bounds=""/>
   </target>
   <target name="d_theta_dot" offset="0.03924652335906303" scale="2.490070411288209" log_signal_std="-0.3840283682491645" log_noise_std="-4.815056201631304">
     <log_lengthscale>2.407808908713386 2.285559403953091 2.1992277803214977 1.314297036572972 2.293607708141053 2.178719510871428 1.9822978377739704 0.7481174681935953 2.028322580260811</log_lengthscale>
-    <training log_evidence="537.3226637365468" gradient_norm="0.00015543738304227506" starts="3" converged_starts="3" active_bounds=""/>
+    <training log_evidence="537.3226637365468" gradient_norm="0.00015543738304227506" starts="6" converged_starts="3" active_bounds=""/>
   </target>
   <target name="d_psi" offset="-5.4727538954904644e-05" scale="0.005202687703846798" log_signal_std="-0.6403055280735676" log_noise_std="-3.9939407502645783">
     <log_lengthscale>2.2646061460435503 2.361406193255178 2.4190090076541755 1.939601587296806 2.1881834884956066 0.5045732624725157 1.934835009772606 2.1288491725359293 1.2594294128827224</log_lengthscale>
-    <training log_evidence="412.1404521106423" gradient_norm="0.0012334733311513272" starts="3" converged_starts="3" active_bounds=""/>
+    <training log_evidence="412.1404521106423" gradient_norm="0.0012334733311513272" starts="6" converged_starts="3" active_bounds=""/>
   </target>
   <target name="d_psi_dot" offset="-0.0008163517837368096" scale="0.23418675713972242" log_signal_std="-0.6537665127818562" log_noise_std="-2.5213857607352024">
     <log_lengthscale>2.0057000417673554 2.133977020671629 2.161255946756752 1.6638170458660848 2.0911296464757045 1.5480507785502007 1.776487094824888 1.946962947804154 0.078346551866244</log_lengthscale>
-    <training log_evidence="175.12181419278687" gradient_norm="0.0006601984894727107" starts="3" converged_starts="3" active_bounds=""/>
+    <training log_evidence="175.12181419278687" gradient_norm="0.0006601984894727107" starts="6" converged_starts="4" active_bounds=""/>
   </target>
   <training_inputs rows="170">
 0 0 0 0 0 0 0.23530822690308936 0.4481244187742319 0.008783394147759215

@@ -284,6 +284,7 @@ void BM_TrainSparseModel(benchmark::State& state) {
 }
 BENCHMARK(BM_TrainSparseModel)
     ->Args({10000, 100, 2, 0})
+    ->Args({10000, 100, 1, 0})
     ->Args({1000, 100, 2, 0})
     ->Args({10000, 50, 2, 0})
     ->Args({1000, 100, 2, 1})

@@ -373,7 +373,7 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
     // The same flight shifted by 3 m: equal but for the rounding of the shifted
     // positions, which the closed loop carries along (measured: 4 digits); 1 %.
     EXPECT_NEAR(away.rms.at(axis), home.rms.at(axis), 0.01 * home.rms.at(axis));
-    // As good as the position model at home, within 50 % (measured 0.70-1.08 of it).
+    // As good as the position model at home, within 50 % (measured 0.71-1.08 of it).
     RecordProperty(std::string("velocity_model_over_position_model_") + axis,
                                   std::to_string(home.rms.at(axis) / shipped_home.rms.at(axis)));
     EXPECT_LT(home.rms.at(axis), 1.5 * shipped_home.rms.at(axis));
@@ -402,8 +402,8 @@ TEST(ClosedLoop, APositionFreeModelFliesTheSameEverywhere) {
 // one is, so that a line search can use it: over 12 directions its deviation from its
 // linearisation at a step of 1e-9 stays below 1e-10 of J. (Measured at H = 3, exact:
 // 3.2e-13 of J on speed/models/cascade.xml, 9e-12 on its model of before the lifted
-// lengthscale curb, 4.9e-13 on models/translation_velocity.xml (1.9e-13 on its model
-// of before --hyper-points). The textbook
+// lengthscale curb, 2.4e-13 on models/translation_velocity.xml (4.9e-13 with its d_z
+// from 3 starts, 1.9e-13 on its model of before --hyper-points). The textbook
 // E[f f] - E[f]^2 covariance left 7e-8 and 2.3e-10 here, and up to 6e-5 at other
 // states, which stopped lbfgs.)
 TEST(ClosedLoop, TheExactCostIsSmoothToRoundOffOnTheShippedModels) {

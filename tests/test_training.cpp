@@ -83,7 +83,7 @@ TEST(TrainingMultiStart, TheScreeningTrapExistsAndDoesNotDecide) {
   EXPECT_GT(trap - best_objective(all), 10.0) << "the data set must hold a trap (start " << screened_best << ")";
   // Converging only the best screened start (the old rule) would return `trap`; the
   // default setting does not.
-  const auto standard = train(d, TrainingOptions{}.restarts);
+  const auto standard = train(d, kDefaultRestarts);
   EXPECT_LT(best_objective(standard), trap - 10.0);
 }
 
@@ -143,7 +143,7 @@ TEST(TrainingMultiStart, TheDefaultReachesTheEvidenceOfFiftyStarts) {
                                 std::pair{"trap", two_scales(6, 30, 0.3)}, std::pair{"seed 1", two_scales(1, 15, 0.3)},
                                 std::pair{"seed 2", two_scales(2, 15, 0.3)}, std::pair{"seed 3", two_scales(3, 15, 0.3)}}) {
     const auto reference = train(d, 50, 50);
-    const auto standard = train(d, TrainingOptions{}.restarts);
+    const auto standard = train(d, kDefaultRestarts);
     // 0.1 nats: the bound; the optimiser's own tolerances move log ML by < 1e-3.
     EXPECT_GE(standard.log_marginal_likelihood, reference.log_marginal_likelihood - 0.1) << name;
   }
@@ -264,7 +264,7 @@ TEST(TrainingReport, NamesTheActiveBoundAndProjectsTheGradient) {
   const auto& report = model.training_reports().at(0);
   EXPECT_EQ(report.active_bounds, std::vector<std::string>{"sn=lower"});
   EXPECT_EQ(report.log_evidence, t.log_marginal_likelihood);
-  EXPECT_EQ(report.starts, TrainingOptions{}.restarts);
+  EXPECT_EQ(report.starts, kDefaultRestarts);
   EXPECT_GE(report.converged_starts, 1);
 }
 

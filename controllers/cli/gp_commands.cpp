@@ -48,7 +48,7 @@ struct TrainArgs {
   std::string data, output, inputs, targets, scale = "minmax";
   std::optional<std::size_t> points;
   std::optional<std::size_t> hyper_points;  ///< rows the hyperparameters are fitted on, if not `points`
-  int restarts = TrainingOptions{}.restarts;
+  int restarts = 0;  ///< 0: the default for the model's kind
   int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::uint64_t seed = 1;
   double noise_floor = 1e-6;
@@ -231,7 +231,7 @@ int train(const TrainArgs& a, std::ostream& out) {
   GpModel::TrainingOptionList given = {{"data-rows", std::to_string(total)}, {"points", std::to_string(n)}};
   if (a.hyper_points) given.emplace_back("hyper-points", std::to_string(*a.hyper_points));
   given.insert(given.end(), {{"scale", a.scale},
-                             {"restarts", std::to_string(a.restarts)},
+                             {"restarts", std::to_string(effective_restarts(options))},
                              {"seed", std::to_string(a.seed)},
                              {"noise-floor", format_real(a.noise_floor)},
                              {"lengthscale-prior", format_real(a.lengthscale_prior)},
@@ -515,8 +515,9 @@ std::vector<CommandExtension> gp_commands() {
                                      "for a model of few")
                             ->check(unsigned_in(1, 10'000'000));
                         c.add_option("--scale", args->scale, "none, standard or minmax")->capture_default_str();
-                        c.add_option("--restarts", args->restarts, "optimiser starts per target")
-                            ->capture_default_str()
+                        c.add_option("--restarts", args->restarts,
+                                     "optimiser starts per target (default: " + std::to_string(kDefaultRestarts) + "; " +
+                                         std::to_string(kDefaultSparseRestarts) + " with --sparse)")
                             ->check(unsigned_in(1, 1000));
                         c.add_option("--jobs", args->jobs, "threads, one optimiser run each (default: the number of cores); "
                                                            "the model does not depend on it")

@@ -196,6 +196,7 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
     p.y = &ys[a];
     p.options = options;
     p.options.seed = options.seed + static_cast<std::uint64_t>(a);
+    p.options.restarts = effective_restarts(options);
     if (sparse) {
       // The bound reads its data only and allocates per call: one serves every run.
       const SparseEvidence& bound = bounds[a].emplace(Xs, ys[a], Zs);

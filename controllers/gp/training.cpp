@@ -396,7 +396,7 @@ std::vector<TrainingResult> train_hyperparameters(const std::vector<TrainingProb
     m.box = hyperparameter_box(*p.X, *p.y, p.options);
     m.lower = to_std(m.box.lower);
     m.upper = to_std(m.box.upper);
-    const int starts = std::max(1, p.options.restarts);
+    const int starts = p.options.restarts > 0 ? p.options.restarts : kDefaultRestarts;
     m.x = start_points(m.box, p.options, starts);
     m.records.assign(static_cast<std::size_t>(starts), StartRecord{});
     m.evaluations.assign(static_cast<std::size_t>(starts), 0);

@@ -43,13 +43,21 @@ class EvidenceWorkspace {
   Vector alpha_;
 };
 
+/// The default optimiser starts of a full GP. 6, not 3: with 3, one shipped target (the
+/// Lorenz velocity model's d_z, on its 600 hyperparameter rows) ended 0.124 nats of log
+/// posterior below 50 starts, and its sixth start reaches it (README, "Training").
+inline constexpr int kDefaultRestarts = 6;
+/// The default of a sparse GP, whose every evaluation costs O(N M^2) on all N rows (13 ms
+/// at N = 10,000, M = 100, 9 inputs): on the shipped sparse model 3 starts reach the
+/// bound of 50 on every target, and 6 would take its training past 10 s.
+inline constexpr int kDefaultSparseRestarts = 3;
+
 struct TrainingOptions {
   /// Optimiser starts: the data-driven guess, a short-lengthscale start, a
   /// long-lengthscale start, then starts spread over the lengthscale box (see
-  /// train_hyperparameters). 6, not 3: with 3, one shipped target (the Lorenz velocity
-  /// model's d_z, on its 600 hyperparameter rows) ended 0.124 nats of log posterior
-  /// below 50 starts, and its sixth start reaches it (README, "Training").
-  int restarts = 6;
+  /// train_hyperparameters). 0: the default, kDefaultRestarts, or kDefaultSparseRestarts
+  /// for a sparse model (GpModel::train).
+  int restarts = 0;
   std::uint64_t seed = 1;       ///< for the spread starts
   double noise_floor = 1e-6;    ///< smallest sn, relative to the target's standard deviation
   int max_evaluations = 400;    ///< for each start that is run to convergence
@@ -101,6 +109,13 @@ struct TrainingOptions {
   Eigen::Index sparse_points = 0;
   InducingSelection inducing = InducingSelection::kmeans;
 };
+
+/// The starts GpModel::train runs for a target under `options`: `restarts`, or the
+/// default for the model's kind when it is 0.
+inline int effective_restarts(const TrainingOptions& options) {
+  if (options.restarts > 0) return options.restarts;
+  return options.sparse_points > 0 ? kDefaultSparseRestarts : kDefaultRestarts;
+}
 
 /// The penalty above plus the negative log lengthscale prior (without its constant),
 /// with its gradient added into `gradient` when given.

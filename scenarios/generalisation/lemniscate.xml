@@ -9,7 +9,7 @@
   fly it with the run option set tctrl.model=../models/translation_velocity.xml.
   Measured (seed 1), RMS x / y / z:
   shipped model 1.42 / 1.55 / 1.18 cm here and 1.30 / 1.52 / 1.02 cm centred at the
-  origin (ref.cx=0, plant.x_start=0); the velocity model 1.34 / 1.51 / 0.83 cm in both
+  origin (ref.cx=0, plant.x_start=0); the velocity model 1.34 / 1.51 / 0.86 cm in both
   places, identical to the digit.
 -->
 <scenario name="lemniscate_gpmpc">

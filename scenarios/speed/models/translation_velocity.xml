@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <gp_model format="gpmpc-gp/1" scaling="minmax" kind="sparse" period="0.01">
-  <trained_with data-rows="10000" points="10000" scale="minmax" restarts="6" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero" sparse="100" inducing="kmeans"/>
+  <trained_with data-rows="10000" points="10000" scale="minmax" restarts="3" seed="1" noise-floor="1e-06" lengthscale-prior="0.7" max-lengthscale-ratio="100" centre-targets="true" mean="zero" sparse="100" inducing="kmeans"/>
   <input name="x_dot" offset="-12.19570107921261" scale="24.590150668757822"/>
   <input name="y_dot" offset="-12.168394800168095" scale="24.409336442143584"/>
   <input name="z_dot" offset="-0.24215863678124278" scale="0.4754941991902939"/>
@@ -9,27 +9,27 @@
   <input name="uy" offset="-1.10785892205497" scale="2.2159825051947655"/>
   <target name="d_x" offset="-0.00048278698810877804" scale="0.24590847750540623" log_signal_std="-2.6769589812663974" log_noise_std="-9.178947622599834">
     <log_lengthscale>-0.9655545769827999 2.849368107057038 2.2338804262250584 1.8889231599319294 2.2195772038188757 2.8696590175950023</log_lengthscale>
-    <training log_evidence="77283.27305746078" gradient_norm="0.019190875450231515" starts="6" converged_starts="3" active_bounds="l[y_dot]=upper l[z_dot]=upper l[uy]=upper"/>
+    <training log_evidence="77283.27305746078" gradient_norm="0.019190875450231515" starts="3" converged_starts="3" active_bounds="l[y_dot]=upper l[z_dot]=upper l[uy]=upper"/>
   </target>
   <target name="d_x_dot" offset="0.0009937022551563298" scale="0.47261338385790114" log_signal_std="-0.13738449522334925" log_noise_std="-4.55269288365835">
     <log_lengthscale>2.3006195037167383 2.2315598078028396 2.1012388450052546 0.8886796272187822 0.6339081475693884 2.4934356792530803</log_lengthscale>
-    <training log_evidence="31267.551452055573" gradient_norm="0.012612141270338542" starts="6" converged_starts="3" active_bounds=""/>
+    <training log_evidence="31267.551452055573" gradient_norm="0.012612141270338542" starts="3" converged_starts="3" active_bounds=""/>
   </target>
-  <target name="d_y" offset="-0.0005450802935682784" scale="0.24409092467121785" log_signal_std="-2.6766935879732303" log_noise_std="-9.173289858832012">
-    <log_lengthscale>2.842669152883493 -0.9630091802825463 2.2338804262250584 2.035646392853658 2.8169076188674427 2.134267033197471</log_lengthscale>
-    <training log_evidence="77229.00271892548" gradient_norm="0.0015293619659613395" starts="6" converged_starts="4" active_bounds="l[x_dot]=upper l[z_dot]=upper"/>
+  <target name="d_y" offset="-0.0005450802935682784" scale="0.24409092467121785" log_signal_std="-2.67669371500937" log_noise_std="-9.17328994520406">
+    <log_lengthscale>2.842669152883493 -0.9630085671959963 2.2338804262250584 2.0356460974762354 2.816908324273177 2.1342695292130007</log_lengthscale>
+    <training log_evidence="77229.00271081924" gradient_norm="0.0006789947581491033" starts="3" converged_starts="3" active_bounds="l[x_dot]=upper l[z_dot]=upper"/>
   </target>
   <target name="d_y_dot" offset="6.336893288078357e-05" scale="0.46756235952569475" log_signal_std="-0.15239139637554827" log_noise_std="-4.542632924366831">
     <log_lengthscale>2.397609463698218 2.4137913425348185 2.1290025383012035 0.8093617717521921 2.5469012557156003 0.6812548559601558</log_lengthscale>
-    <training log_evidence="31168.357270818204" gradient_norm="0.020884900918978863" starts="6" converged_starts="3" active_bounds=""/>
+    <training log_evidence="31168.357270818204" gradient_norm="0.020884900918978863" starts="3" converged_starts="3" active_bounds=""/>
   </target>
   <target name="d_z" offset="2.9849130699707958e-06" scale="0.004710622932876107" log_signal_std="-0.29063058011392895" log_noise_std="-5.252405719635183">
     <log_lengthscale>2.6665840012291864 2.642212608438209 1.1697161326363117 0.1127077933457765 0.25053990613067817 0.2614450640905965</log_lengthscale>
-    <training log_evidence="38168.220255449414" gradient_norm="0.001426478868852323" starts="6" converged_starts="4" active_bounds=""/>
+    <training log_evidence="38168.220255449414" gradient_norm="0.001426478868852323" starts="3" converged_starts="3" active_bounds=""/>
   </target>
   <target name="d_z_dot" offset="-3.490788500053807e-06" scale="0.05805003116062182" log_signal_std="-0.01164094575666133" log_noise_std="-2.4678305710086756">
     <log_lengthscale>2.2354109153706188 2.1889045607703794 2.2153777502779723 -0.47555619226661844 -0.88343826987771 -0.8730221668356136</log_lengthscale>
-    <training log_evidence="10345.950259742094" gradient_norm="0.0015077936136447035" starts="6" converged_starts="3" active_bounds="sf=upper"/>
+    <training log_evidence="10345.950259742094" gradient_norm="0.0015077936136447035" starts="3" converged_starts="3" active_bounds="sf=upper"/>
   </target>
   <training_inputs rows="10000">
 0 0 0 6.376500000000001 0.0005690150305009138 -0.0003359891238658442

@@ -15,6 +15,7 @@
 #include "controllers/cli/gp_commands.hpp"
 #include "controllers/gp/model_file.hpp"
 #include "controllers/gp/model_text.hpp"
+#include "controllers/gp/training.hpp"
 #include "gp_test_support.hpp"
 #include "test_support.hpp"
 
@@ -517,6 +518,11 @@ TEST(GpCommands, SparseModelsTrainRoundTripAndRefuseBadInput) {
     EXPECT_EQ(g.training_size(), 10);
   }
   EXPECT_NE(test::read_text(file).find("kind=\"sparse\""), std::string::npos);
+  // Without --restarts a sparse model runs, and records, its own default starts.
+  EXPECT_NE(r.out.find("of " + std::to_string(gp::kDefaultSparseRestarts) + " starts converged"), std::string::npos)
+      << r.out;
+  EXPECT_NE(test::read_text(file).find("restarts=\"" + std::to_string(gp::kDefaultSparseRestarts) + "\""),
+            std::string::npos);
   // XML again: the same bytes. The text twin: the same predictions, bit for bit.
   gp::write_model(model, dir / "again.xml");
   EXPECT_EQ(test::read_text(file), test::read_text(dir / "again.xml"));

@@ -289,6 +289,18 @@ TEST(SparseGp, OptimisingTheInducingInputsRaisesTheBoundsTogether) {
   const auto optimised_one = GpModel::train({"a", "b"}, {"f", "g"}, X, Y, Scaling::standard, options, &moved_one_thread);
   ASSERT_EQ(moved.size(), 2u);
   EXPECT_EQ(*optimised.inducing_inputs(), *optimised_one.inducing_inputs());
+  // restarts = 0: a sparse model's default starts, not the full GP's (which a full
+  // model of the same data runs).
+  EXPECT_EQ(fixed[0].starts.size(), static_cast<std::size_t>(kDefaultSparseRestarts));
+  EXPECT_EQ(kmeans.training_reports().at(0).starts, kDefaultSparseRestarts);
+  {
+    TrainingOptions full;
+    full.lengthscale_prior_sd = 0;
+    std::vector<TrainingResult> dense;
+    (void)GpModel::train({"a", "b"}, {"f", "g"}, X, Y, Scaling::standard, full, &dense);
+    EXPECT_EQ(dense[0].starts.size(), static_cast<std::size_t>(kDefaultRestarts));
+    static_assert(kDefaultSparseRestarts != kDefaultRestarts, "the check above tells them apart");
+  }
   double sum_fixed = 0, sum_moved = 0;
   for (std::size_t t = 0; t < 2; ++t) {
     sum_fixed += fixed[t].log_marginal_likelihood;

@@ -516,11 +516,12 @@ std::vector<CommandExtension> gp_commands() {
                             ->check(unsigned_in(1, 10'000'000));
                         c.add_option("--scale", args->scale, "none, standard or minmax")->capture_default_str();
                         c.add_option("--restarts", args->restarts,
-                                     "optimiser starts per target (default: " + std::to_string(kDefaultRestarts) + "; " +
-                                         std::to_string(kDefaultSparseRestarts) + " with --sparse)")
+                                     "optimiser starts per target (default: " + std::to_string(kDefaultRestarts) +
+                                         "; " + std::to_string(kDefaultSparseRestarts) + " with --sparse)")
                             ->check(unsigned_in(1, 1000));
-                        c.add_option("--jobs", args->jobs, "threads, one optimiser run each (default: the number of cores); "
-                                                           "the model does not depend on it")
+                        c.add_option("--jobs", args->jobs,
+                                     "threads, one optimiser run each (default: the number of cores); "
+                                     "the model does not depend on it")
                             ->check(unsigned_in(1, 4096));
                         c.add_option("--seed", args->seed, "seed of the spread starts")->capture_default_str()->check(seed_check());
                         c.add_option("--noise-floor", args->noise_floor, "smallest noise std relative to std(target)")

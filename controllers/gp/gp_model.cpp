@@ -201,7 +201,8 @@ GpModel GpModel::train(std::vector<std::string> input_names, std::vector<std::st
       // The bound reads its data only and allocates per call: one serves every run.
       const SparseEvidence& bound = bounds[a].emplace(Xs, ys[a], Zs);
       p.make_evidence = [&bound] {
-        return NegativeEvidence([&bound](const Vector& theta, Vector* gradient) { return bound.evaluate(theta, gradient); });
+        return NegativeEvidence(
+            [&bound](const Vector& theta, Vector* gradient) { return bound.evaluate(theta, gradient); });
       };
     } else {
       const Vector& y = ys[a];

@@ -473,7 +473,8 @@ std::vector<TrainingResult> train_hyperparameters(const std::vector<TrainingProb
 TrainingResult train_hyperparameters(const NegativeEvidence& evidence, const Matrix& X, const Vector& y,
                                      const TrainingOptions& options) {
   // One thread: the runs share `evidence`, which may hold one workspace.
-  return std::move(train_hyperparameters({TrainingProblem{[&evidence] { return evidence; }, &X, &y, options}}, 1).front());
+  const TrainingProblem problem{[&evidence] { return evidence; }, &X, &y, options};
+  return std::move(train_hyperparameters({problem}, 1).front());
 }
 
 void for_each_target(std::size_t count, int threads, const std::function<void(std::size_t)>& body) {

@@ -47,9 +47,9 @@ class EvidenceWorkspace {
 /// Lorenz velocity model's d_z, on its 600 hyperparameter rows) ended 0.124 nats of log
 /// posterior below 50 starts, and its sixth start reaches it (README, "Training").
 inline constexpr int kDefaultRestarts = 6;
-/// The default of a sparse GP, whose every evaluation costs O(N M^2) on all N rows (13 ms
-/// at N = 10,000, M = 100, 9 inputs): on the shipped sparse model 3 starts reach the
-/// bound of 50 on every target, and 6 would take its training past 10 s.
+/// The default of a sparse GP, whose every evaluation costs O(N M^2) on all N rows (16 ms
+/// at N = 10,000 and M = 100, README "Sparse performance"): on the shipped sparse model
+/// 3 starts reach the bound of 50 on every target, and 6 took its training past 10 s.
 inline constexpr int kDefaultSparseRestarts = 3;
 
 struct TrainingOptions {
